@@ -1,0 +1,14 @@
+//! mmrl: a deep-RL policy steering motion matching.
+//!
+//! Layers, from the bottom up:
+//! - [`motion`]: BVH, skeleton, 27-d features, nearest-neighbour search, inertialized
+//!   motion-matching playback, the synthetic database. Knows nothing of RL.
+//! - [`tasks`]: the goal and obstacle tasks and the scripted (gamepad-like) controller,
+//!   built on `motion`, exposed to learning through [`rl::env::Env`].
+//! - [`rl`]: networks, PPO, rollouts, checkpoints. Uses tasks only through the `Env` trait.
+//! - [`config`] and the `mmrl` binary wire them together.
+
+pub mod config;
+pub mod motion;
+pub mod rl;
+pub mod tasks;

@@ -1,0 +1,3 @@
+//! Motion matching: BVH, skeleton, features, search, playback. Knows nothing of RL.
+
+pub mod bvh;

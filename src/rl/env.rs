@@ -1,0 +1,70 @@
+//! The small boundary between learning and tasks.
+//!
+//! The trainer only ever sees an [`Env`]: fixed-size observations and actions, a reward, and
+//! whether (and how) an episode ended. Environments are stepped one per call; the trainer
+//! batches many of them across threads.
+
+/// What an observation is made of, so a network can split it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ObservationSpec {
+    /// Length of the flat state vector (e.g. 17 for the goal task).
+    pub state: usize,
+    /// Optional occupancy grid `[channels, height, width]`, stored first in the observation,
+    /// row-major, before the state vector.
+    pub grid: Option<[usize; 3]>,
+}
+
+impl ObservationSpec {
+    /// Total number of floats in one observation.
+    pub fn size(&self) -> usize {
+        self.state + self.grid.map_or(0, |[c, h, w]| c * h * w)
+    }
+}
+
+/// How a step ended the episode, if it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Done {
+    /// The episode goes on.
+    No,
+    /// A true end (goal reached, collision): the value of the next state is zero.
+    Terminated,
+    /// Cut by a time limit: the next state still has value, so bootstrap from it.
+    Truncated,
+}
+
+/// Summary of a finished episode, for metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct EpisodeInfo {
+    pub steps: u32,
+    pub episode_return: f32,
+    pub success: bool,
+    pub collision: bool,
+    pub timeout: bool,
+    /// Seconds of simulated time until success (only meaningful when `success`).
+    pub time_s: f32,
+    /// Distance to the goal (m) at the end of the episode.
+    pub final_distance: f32,
+}
+
+/// Result of one [`Env::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    pub reward: f32,
+    pub done: Done,
+    /// Set on the step that ends an episode.
+    pub episode: Option<EpisodeInfo>,
+}
+
+/// A reinforcement-learning environment.
+///
+/// `step` writes the observation that follows the action into `obs`; when the step ends the
+/// episode, that is the final observation (needed to bootstrap truncated episodes) and the
+/// caller must call [`Env::reset`] before stepping again.
+pub trait Env: Send {
+    fn observation_spec(&self) -> ObservationSpec;
+    fn action_size(&self) -> usize;
+    /// Starts a new episode drawn from `seed`, writing its first observation.
+    fn reset(&mut self, seed: u64, obs: &mut [f32]);
+    /// Applies `action` (length `action_size`), writes the next observation.
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+}

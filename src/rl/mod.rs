@@ -1,0 +1,3 @@
+//! Reinforcement learning: environment boundary, networks, PPO, checkpoints.
+
+pub mod env;

@@ -1,3 +1,4 @@
 //! Motion matching: BVH, skeleton, features, search, playback. Knows nothing of RL.
 
 pub mod bvh;
+pub mod sliding;

@@ -1,1 +1,154 @@
-//! Experiment configuration.
+//! Experiment configuration: one TOML file, every key overridable from the command line.
+//!
+//! ```
+//! use mmrl::config::Experiment;
+//! let exp = Experiment::from_toml_str("[task]\nmax_steps = 50\n", "inline", &["task.goal_range_m=5".into()]).unwrap();
+//! assert_eq!(exp.task.max_steps, 50);
+//! assert_eq!(exp.task.goal_range_m, 5.0);
+//! ```
+
+use crate::motion::settings::MotionConfig;
+use crate::tasks::scripted::ScriptedConfig;
+use crate::tasks::TaskConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// `[experiment]`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExperimentInfo {
+    pub name: String,
+    pub seed: u64,
+}
+
+impl Default for ExperimentInfo {
+    fn default() -> Self {
+        Self { name: "experiment".into(), seed: 1 }
+    }
+}
+
+/// A whole experiment, as resolved from its file and overrides.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Experiment {
+    pub experiment: ExperimentInfo,
+    pub motion: MotionConfig,
+    pub task: TaskConfig,
+    pub scripted: ScriptedConfig,
+}
+
+/// Parses one `KEY=VALUE` override into `table`. The value is read as a TOML value, and as a
+/// plain string when it is not one.
+pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), String> {
+    let (key, raw) = assignment
+        .split_once('=')
+        .ok_or_else(|| format!("--set {assignment:?}: expected KEY=VALUE"))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").expect("parsed table has v"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("--set {assignment:?}: bad key {key:?}"));
+    }
+    let mut node = table;
+    for (i, part) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = node
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        node = entry
+            .as_table_mut()
+            .ok_or_else(|| format!("--set {key}: {} is not a table", parts[..=i].join(".")))?;
+    }
+    node.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+impl Experiment {
+    /// Reads `path`, applies `overrides` (`KEY=VALUE`), checks every value.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Experiment, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        Self::from_toml_str(&text, &path.display().to_string(), overrides)
+    }
+
+    /// Parses config text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str, overrides: &[String]) -> Result<Experiment, String> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].lines().count().max(1))
+                .unwrap_or(0);
+            format!("{origin}:{line}: {}", e.message())
+        })?;
+        for assignment in overrides {
+            apply_override(&mut table, assignment)?;
+        }
+        let experiment: Experiment = serde_path_to_error::deserialize(table).map_err(|e| {
+            let key = e.path().to_string();
+            let message = e.inner().message().to_string();
+            if key == "." || key.is_empty() {
+                format!("{origin}: {message}")
+            } else {
+                format!("{origin}: {key}: {message}")
+            }
+        })?;
+        experiment.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(experiment)
+    }
+
+    /// Checks every section; the message names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.experiment.name.is_empty()
+            || self.experiment.name.contains(['/', '\\'])
+            || self.experiment.name.starts_with('.')
+        {
+            return Err(format!(
+                "experiment.name must be a plain folder name, got {:?}",
+                self.experiment.name
+            ));
+        }
+        self.motion.validate()?;
+        self.task.validate()?;
+        self.scripted.validate()?;
+        Ok(())
+    }
+
+    /// The resolved config as TOML (saved with checkpoints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("an experiment serializes to TOML")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_read_toml_values_and_fall_back_to_strings() {
+        let mut t = toml::Table::new();
+        apply_override(&mut t, "a.b=3").unwrap();
+        apply_override(&mut t, "a.c=some/path").unwrap();
+        apply_override(&mut t, "a.d=[1, 2]").unwrap();
+        assert_eq!(t["a"]["b"].as_integer(), Some(3));
+        assert_eq!(t["a"]["c"].as_str(), Some("some/path"));
+        assert_eq!(t["a"]["d"].as_array().map(|a| a.len()), Some(2));
+        assert!(apply_override(&mut t, "a.b.c=1").unwrap_err().contains("a.b is not a table"));
+        assert!(apply_override(&mut t, "novalue").is_err());
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let e = Experiment::from_toml_str("[task]\nmax_stepz = 3\n", "x.toml", &[]).unwrap_err();
+        assert!(e.contains("task") && e.contains("max_stepz"), "{e}");
+        let e = Experiment::from_toml_str("[task]\nmax_steps = \"many\"\n", "x.toml", &[]).unwrap_err();
+        assert!(e.contains("task.max_steps"), "{e}");
+        let e = Experiment::from_toml_str("", "x.toml", &["task.success_radius_m=-1".into()]).unwrap_err();
+        assert!(e.contains("task.success_radius_m"), "{e}");
+        let e = Experiment::from_toml_str("[task\n", "x.toml", &[]).unwrap_err();
+        assert!(e.starts_with("x.toml:1:"), "{e}");
+        let e = Experiment::from_toml_str("", "x.toml", &["motion.bvh_dir=/no/such/dir".into()]).unwrap_err();
+        assert!(e.contains("motion.bvh_dir") && e.contains("/no/such/dir"), "{e}");
+    }
+}

@@ -1,4 +1,17 @@
 //! Motion matching: BVH, skeleton, features, search, playback. Knows nothing of RL.
 
 pub mod bvh;
+pub mod database;
+pub mod features;
+pub mod matching;
+pub mod pose;
+pub mod search;
+pub mod settings;
+pub mod skeleton;
 pub mod sliding;
+pub mod spring;
+
+/// The built-in synthetic clips.
+pub fn synth_clips() -> Vec<database::SourceClip> {
+    Vec::new()
+}

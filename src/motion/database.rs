@@ -1,0 +1,482 @@
+//! The motion database: every frame of every clip as plain arrays (poses, the ground-projected
+//! root, features), built from BVH clips.
+//!
+//! ```no_run
+//! use mmrl::motion::{database::Database, settings::MotionConfig};
+//! let db = Database::load(&MotionConfig::default()).unwrap();
+//! println!("{} frames, {} searchable", db.frame_count(), db.searchable.len());
+//! ```
+
+use crate::motion::bvh::Bvh;
+use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
+use crate::motion::settings::{Forward, MotionConfig, Units};
+use crate::motion::skeleton::Skeleton;
+use crate::motion::sliding::{ground_level, SlidingMeter};
+use glam::{Mat3, Quat, Vec3};
+use std::path::{Path, PathBuf};
+
+/// A clip before it enters the database.
+#[derive(Debug, Clone)]
+pub struct SourceClip {
+    pub name: String,
+    pub bvh: Bvh,
+}
+
+/// Where the frames came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    Synthetic,
+    Bvh(PathBuf),
+}
+
+/// A clip's frames are `start..end` in the database arrays.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Clip {
+    pub name: String,
+    pub start: usize,
+    pub end: usize,
+    pub mirrored: bool,
+}
+
+/// All frames, data-oriented: index `frame` (and `frame * joints + j` for per-joint arrays).
+#[derive(Debug, Clone)]
+pub struct Database {
+    pub source: Source,
+    pub skeleton: Skeleton,
+    pub fps: f32,
+    pub clips: Vec<Clip>,
+    /// Clip index of every frame.
+    pub clip_of: Vec<u32>,
+    /// Local joint translations (m); top-level joints are relative to the frame's root.
+    pub local_translations: Vec<Vec3>,
+    /// Local joint rotations; top-level joints are relative to the frame's root.
+    pub local_rotations: Vec<Quat>,
+    /// Ground-projected, smoothed character root ("simulation bone"), y = 0.
+    pub root_positions: Vec<Vec3>,
+    /// Facing of the root: a rotation about Y taking +Z to the facing direction.
+    pub root_rotations: Vec<Quat>,
+    /// Ground level of the left and right foot joints (m), for foot sliding.
+    pub foot_ground: [f32; 2],
+    /// Foot sliding of the clips played straight (cm/s).
+    pub raw_foot_sliding_cm_per_s: f32,
+    pub raw_features: Vec<Feature>,
+    /// Normalized features, what search compares.
+    pub features: Vec<Feature>,
+    pub normalization: Normalization,
+    /// Frames whose whole future lies inside their clip.
+    pub searchable: Vec<u32>,
+    /// Future times of the trajectory features, in frames.
+    pub future_frames: [usize; 3],
+}
+
+/// Summary numbers (`mmrl db`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DatabaseStats {
+    pub source: String,
+    pub clips: usize,
+    pub frames: usize,
+    pub searchable_frames: usize,
+    pub fps: f32,
+    pub duration_s: f32,
+    pub feature_dim: usize,
+    pub joints: usize,
+    pub mirrored: bool,
+    pub speed_p50_m_per_s: f32,
+    pub speed_max_m_per_s: f32,
+    pub raw_foot_sliding_cm_per_s: f32,
+}
+
+/// Every `.bvh` file below `dir`, sorted by path.
+pub fn bvh_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
+        for entry in std::fs::read_dir(dir)? {
+            let path = entry?.path();
+            if path.is_dir() {
+                walk(&path, out)?;
+            } else if path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("bvh"))
+            {
+                out.push(path);
+            }
+        }
+        Ok(())
+    }
+    let mut files = Vec::new();
+    walk(dir, &mut files).map_err(|e| format!("motion.bvh_dir: cannot read {}: {e}", dir.display()))?;
+    files.sort();
+    if files.is_empty() {
+        return Err(format!("motion.bvh_dir: no .bvh files in {}", dir.display()));
+    }
+    Ok(files)
+}
+
+/// Loads every BVH file below `dir`.
+pub fn load_bvh_dir(dir: &Path) -> Result<Vec<SourceClip>, String> {
+    bvh_files(dir)?
+        .into_iter()
+        .map(|path| {
+            let bvh = Bvh::load(&path).map_err(|e| e.to_string())?;
+            let name = path
+                .strip_prefix(dir)
+                .unwrap_or(&path)
+                .with_extension("")
+                .to_string_lossy()
+                .into_owned();
+            Ok(SourceClip { name, bvh })
+        })
+        .collect()
+}
+
+/// Scale from file units to metres.
+fn unit_scale(units: Units, hip_height: f32) -> f32 {
+    match units {
+        Units::M => 1.0,
+        Units::Cm => 0.01,
+        Units::Mm => 0.001,
+        // A standing human's hips are ~0.9 m: ~90 in centimetres, ~900 in millimetres.
+        Units::Auto if hip_height > 300.0 => 0.001,
+        Units::Auto if hip_height > 3.0 => 0.01,
+        Units::Auto => 1.0,
+    }
+}
+
+/// World positions and rotations of all joints from local ones.
+pub fn forward_kinematics(
+    parents: &[Option<usize>],
+    translations: &[Vec3],
+    rotations: &[Quat],
+    world_positions: &mut [Vec3],
+    world_rotations: &mut [Quat],
+) {
+    for j in 0..parents.len() {
+        match parents[j] {
+            None => {
+                world_rotations[j] = rotations[j];
+                world_positions[j] = translations[j];
+            }
+            Some(p) => {
+                world_rotations[j] = world_rotations[p] * rotations[j];
+                world_positions[j] = world_positions[p] + world_rotations[p] * translations[j];
+            }
+        }
+    }
+}
+
+/// Gaussian smoothing of a sequence of vectors, the window clamped at the ends.
+fn smooth(values: &[Vec3], sigma_frames: f32) -> Vec<Vec3> {
+    if sigma_frames < 0.5 {
+        return values.to_vec();
+    }
+    let radius = (3.0 * sigma_frames).ceil() as isize;
+    let weights: Vec<f32> = (-radius..=radius)
+        .map(|k| (-(k * k) as f32 / (2.0 * sigma_frames * sigma_frames)).exp())
+        .collect();
+    let n = values.len() as isize;
+    (0..n)
+        .map(|i| {
+            let mut sum = Vec3::ZERO;
+            let mut total = 0.0;
+            for (w, k) in weights.iter().zip(-radius..=radius) {
+                let j = (i + k).clamp(0, n - 1);
+                sum += values[j as usize] * *w;
+                total += w;
+            }
+            sum / total
+        })
+        .collect()
+}
+
+/// Rotation about Y that takes +Z to the horizontal direction `d`.
+pub fn yaw_rotation(d: Vec3) -> Quat {
+    Quat::from_rotation_y(d.x.atan2(d.z))
+}
+
+/// Mirrors one frame's local pose across the world YZ plane (see
+/// [`crate::motion::skeleton::mirror_reflections`]).
+fn mirror_pose(skeleton: &Skeleton, t: &[Vec3], r: &[Quat], out_t: &mut [Vec3], out_r: &mut [Quat]) {
+    let m = Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0));
+    for j in 0..skeleton.len() {
+        let s = skeleton.reflections[j];
+        let left = match skeleton.parents[j] {
+            None => m,
+            Some(p) => skeleton.reflections[p],
+        };
+        let twin = skeleton.mirror[j];
+        out_t[twin] = left * t[j];
+        out_r[twin] = Quat::from_mat3(&(left * Mat3::from_quat(r[j]) * s)).normalize();
+    }
+}
+
+impl Database {
+    /// Loads the configured data (a BVH folder, else the synthetic database) and builds it.
+    pub fn load(config: &MotionConfig) -> Result<Database, String> {
+        config.validate()?;
+        match &config.bvh_dir {
+            Some(dir) => {
+                let clips = load_bvh_dir(dir)?;
+                Self::build(clips, Source::Bvh(dir.clone()), config)
+            }
+            None => Self::build(crate::motion::synth_clips(), Source::Synthetic, config),
+        }
+    }
+
+    /// Builds the database from clips that share one skeleton and frame rate.
+    pub fn build(clips: Vec<SourceClip>, source: Source, config: &MotionConfig) -> Result<Database, String> {
+        let first = clips.first().ok_or("no clips to build a database from")?;
+        let frame_time = first.bvh.frame_time;
+        for clip in &clips[1..] {
+            let same = clip.bvh.joints.len() == first.bvh.joints.len()
+                && clip.bvh.joints.iter().zip(&first.bvh.joints).all(|(a, b)| a.name == b.name && a.parent == b.parent);
+            if !same {
+                return Err(format!("{}: its skeleton differs from {}'s", clip.name, first.name));
+            }
+            if (clip.bvh.frame_time - frame_time).abs() > 1e-4 * frame_time {
+                return Err(format!(
+                    "{}: frame time {} differs from {}'s {}",
+                    clip.name, clip.bvh.frame_time, first.name, frame_time
+                ));
+            }
+        }
+        let fps = 1.0 / frame_time;
+        let joints = first.bvh.joints.len();
+        let skeleton_units = Skeleton::from_bvh(&first.bvh, 1.0, &config.joints)?;
+        let hip_height = {
+            let mut heights: Vec<f32> = (0..first.bvh.frame_count())
+                .map(|f| first.bvh.world_positions(f)[skeleton_units.roles.hips].y)
+                .collect();
+            heights.sort_by(f32::total_cmp);
+            heights.get(heights.len() / 2).copied().unwrap_or(1.0)
+        };
+        let scale = unit_scale(config.units, hip_height);
+        let skeleton = Skeleton::from_bvh(&first.bvh, scale, &config.joints)?;
+
+        // Local poses, in metres, original clips then their mirrors.
+        let mut out_clips = Vec::new();
+        let mut local_t: Vec<Vec3> = Vec::new();
+        let mut local_r: Vec<Quat> = Vec::new();
+        let mut t = vec![Vec3::ZERO; joints];
+        let mut r = vec![Quat::IDENTITY; joints];
+        for clip in &clips {
+            let start = local_t.len() / joints;
+            for f in 0..clip.bvh.frame_count() {
+                clip.bvh.local_pose(f, &mut t, &mut r);
+                local_t.extend(t.iter().map(|v| *v * scale));
+                local_r.extend(r.iter().map(|q| q.normalize()));
+            }
+            let end = local_t.len() / joints;
+            if end - start < 2 {
+                return Err(format!("{}: a clip needs at least 2 frames", clip.name));
+            }
+            out_clips.push(Clip { name: clip.name.clone(), start, end, mirrored: false });
+        }
+        if config.mirror {
+            let originals = out_clips.clone();
+            let mut mt = vec![Vec3::ZERO; joints];
+            let mut mr = vec![Quat::IDENTITY; joints];
+            for clip in originals {
+                let start = local_t.len() / joints;
+                for f in clip.start..clip.end {
+                    let range = f * joints..(f + 1) * joints;
+                    mirror_pose(&skeleton, &local_t[range.clone()], &local_r[range], &mut mt, &mut mr);
+                    local_t.extend_from_slice(&mt);
+                    local_r.extend_from_slice(&mr);
+                }
+                let end = local_t.len() / joints;
+                out_clips.push(Clip { name: format!("{} (mirrored)", clip.name), start, end, mirrored: true });
+            }
+        }
+        let frames = local_t.len() / joints;
+
+        // World positions of the joints the features need, frame by frame.
+        let roles = skeleton.roles;
+        let mut world_p = vec![Vec3::ZERO; joints];
+        let mut world_r = vec![Quat::IDENTITY; joints];
+        let mut hips = Vec::with_capacity(frames);
+        let mut feet = Vec::with_capacity(frames);
+        let mut raw_forward = Vec::with_capacity(frames);
+        for f in 0..frames {
+            let range = f * joints..(f + 1) * joints;
+            forward_kinematics(&skeleton.parents, &local_t[range.clone()], &local_r[range], &mut world_p, &mut world_r);
+            hips.push(world_p[roles.hips]);
+            feet.push([world_p[roles.left_foot], world_p[roles.right_foot]]);
+            let axis = match config.forward {
+                Forward::HipLine => None,
+                Forward::PosX => Some(Vec3::X),
+                Forward::NegX => Some(Vec3::NEG_X),
+                Forward::PosY => Some(Vec3::Y),
+                Forward::NegY => Some(Vec3::NEG_Y),
+                Forward::PosZ => Some(Vec3::Z),
+                Forward::NegZ => Some(Vec3::NEG_Z),
+            };
+            let forward = match axis {
+                // Left hip minus right hip points left; left x up points forward.
+                None => (world_p[roles.left_up_leg] - world_p[roles.right_up_leg]).cross(Vec3::Y),
+                Some(a) => world_r[roles.hips] * a,
+            };
+            raw_forward.push(Vec3::new(forward.x, 0.0, forward.z).normalize_or(Vec3::Z));
+        }
+
+        // The ground-projected, smoothed root.
+        let sigma = config.root_smoothing_s * fps;
+        let mut root_positions = Vec::with_capacity(frames);
+        let mut root_rotations = Vec::with_capacity(frames);
+        for clip in &out_clips {
+            let ground: Vec<Vec3> = hips[clip.start..clip.end].iter().map(|h| Vec3::new(h.x, 0.0, h.z)).collect();
+            root_positions.extend(smooth(&ground, sigma));
+            let dirs = smooth(&raw_forward[clip.start..clip.end], sigma);
+            root_rotations.extend(dirs.iter().map(|d| yaw_rotation(d.normalize_or(Vec3::Z))));
+        }
+
+        // Top-level joints become relative to the root, so a pose can be placed anywhere.
+        for f in 0..frames {
+            let inv = root_rotations[f].inverse();
+            for j in 0..joints {
+                if skeleton.parents[j].is_none() {
+                    let k = f * joints + j;
+                    local_t[k] = inv * (local_t[k] - root_positions[f]);
+                    local_r[k] = inv * local_r[k];
+                }
+            }
+        }
+
+        // Features.
+        let future_frames = config.future_seconds.map(|s| ((s * fps).round() as usize).max(1));
+        let dt = 1.0 / fps;
+        let velocity = |values: &[Vec3], i: usize, clip: &Clip| -> Vec3 {
+            let a = if i > clip.start { i - 1 } else { i };
+            let b = if i + 1 < clip.end { i + 1 } else { i };
+            (values[b] - values[a]) / ((b - a).max(1) as f32 * dt)
+        };
+        let left_feet: Vec<Vec3> = feet.iter().map(|f| f[0]).collect();
+        let right_feet: Vec<Vec3> = feet.iter().map(|f| f[1]).collect();
+        let mut raw_features = Vec::with_capacity(frames);
+        let mut clip_of = Vec::with_capacity(frames);
+        let mut searchable = Vec::new();
+        let margin = (config.searchable_margin_s * fps).round() as usize;
+        for (c, clip) in out_clips.iter().enumerate() {
+            for i in clip.start..clip.end {
+                let p = root_positions[i];
+                let inv = root_rotations[i].inverse();
+                let mut f = [0f32; FEATURE_DIM];
+                let put = |f: &mut Feature, at: usize, v: Vec3| f[at..at + 3].copy_from_slice(&v.to_array());
+                put(&mut f, 0, inv * (left_feet[i] - p));
+                put(&mut f, 3, inv * (right_feet[i] - p));
+                put(&mut f, 6, inv * velocity(&left_feet, i, clip));
+                put(&mut f, 9, inv * velocity(&right_feet, i, clip));
+                put(&mut f, 12, inv * velocity(&hips, i, clip));
+                for (k, &ahead) in future_frames.iter().enumerate() {
+                    let j = (i + ahead).min(clip.end - 1);
+                    let d = inv * (root_positions[j] - p);
+                    f[15 + 2 * k] = d.x;
+                    f[16 + 2 * k] = d.z;
+                    let dir = inv * (root_rotations[j] * Vec3::Z);
+                    f[21 + 2 * k] = dir.x;
+                    f[22 + 2 * k] = dir.z;
+                }
+                raw_features.push(f);
+                clip_of.push(c as u32);
+                if i + future_frames[2] + margin < clip.end {
+                    searchable.push(i as u32);
+                }
+            }
+        }
+        if searchable.is_empty() {
+            return Err(format!(
+                "no searchable frames: every clip is shorter than motion.future_seconds ({} s) plus the margin",
+                config.future_seconds[2]
+            ));
+        }
+        let normalization = Normalization::fit(&raw_features, &config.weights);
+        let features = raw_features.iter().map(|f| normalization.normalize(f)).collect();
+
+        // Foot ground levels and the clips' own foot sliding.
+        let foot_ground = [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
+        let mut meter = SlidingMeter::new(foot_ground);
+        for clip in &out_clips {
+            meter.cut();
+            for f in &feet[clip.start..clip.end] {
+                meter.add(*f, dt);
+            }
+        }
+
+        Ok(Database {
+            source,
+            skeleton,
+            fps,
+            clips: out_clips,
+            clip_of,
+            local_translations: local_t,
+            local_rotations: local_r,
+            root_positions,
+            root_rotations,
+            foot_ground,
+            raw_foot_sliding_cm_per_s: meter.cm_per_s(),
+            raw_features,
+            features,
+            normalization,
+            searchable,
+            future_frames,
+        })
+    }
+
+    pub fn frame_count(&self) -> usize {
+        self.clip_of.len()
+    }
+
+    pub fn joint_count(&self) -> usize {
+        self.skeleton.len()
+    }
+
+    /// The clip holding `frame`.
+    pub fn clip(&self, frame: usize) -> &Clip {
+        &self.clips[self.clip_of[frame] as usize]
+    }
+
+    /// Local pose of `frame` (top-level joints relative to the root).
+    pub fn pose(&self, frame: usize) -> (&[Vec3], &[Quat]) {
+        let n = self.joint_count();
+        (
+            &self.local_translations[frame * n..(frame + 1) * n],
+            &self.local_rotations[frame * n..(frame + 1) * n],
+        )
+    }
+
+    /// Root displacement from `frame` to `frame + 1`, in `frame`'s root frame, and the yaw change.
+    /// The last frame of a clip repeats the delta before it, so the root never stalls.
+    pub fn root_delta(&self, frame: usize) -> (Vec3, Quat) {
+        let from = frame.min(self.clip(frame).end - 2);
+        let inv = self.root_rotations[from].inverse();
+        (
+            inv * (self.root_positions[from + 1] - self.root_positions[from]),
+            inv * self.root_rotations[from + 1],
+        )
+    }
+
+    pub fn stats(&self) -> DatabaseStats {
+        let mut speeds = Vec::with_capacity(self.frame_count());
+        for clip in &self.clips {
+            for i in clip.start..clip.end - 1 {
+                speeds.push((self.root_positions[i + 1] - self.root_positions[i]).length() * self.fps);
+            }
+        }
+        speeds.sort_by(f32::total_cmp);
+        DatabaseStats {
+            source: match self.source {
+                Source::Synthetic => "synthetic".into(),
+                Source::Bvh(_) => "bvh".into(),
+            },
+            clips: self.clips.len(),
+            frames: self.frame_count(),
+            searchable_frames: self.searchable.len(),
+            fps: self.fps,
+            duration_s: self.frame_count() as f32 / self.fps,
+            feature_dim: FEATURE_DIM,
+            joints: self.joint_count(),
+            mirrored: self.clips.iter().any(|c| c.mirrored),
+            speed_p50_m_per_s: speeds.get(speeds.len() / 2).copied().unwrap_or(0.0),
+            speed_max_m_per_s: speeds.last().copied().unwrap_or(0.0),
+            raw_foot_sliding_cm_per_s: self.raw_foot_sliding_cm_per_s,
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! The motion-matching controller: plays the database, searches at a fixed interval with a
+//! query of the current pose features plus a trajectory supplied from outside, and integrates
+//! root motion in world space.
+//!
+//! This is the training hot path: it touches only features and root motion. Full poses
+//! (inertialized, forward kinematics) are built on demand by [`crate::motion::pose`] from the
+//! [`FrameEvent`]s the controller reports.
+
+use crate::motion::database::Database;
+use crate::motion::features::{Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::search::KdSearch;
+use glam::{Quat, Vec3};
+use std::sync::Arc;
+
+/// What happened on one played frame, for whoever builds full poses or metrics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameEvent {
+    /// Database frame shown now.
+    pub frame: usize,
+    /// Set when playback jumped here from that frame instead of advancing.
+    pub jumped_from: Option<usize>,
+    /// World transform of the character's root.
+    pub root_position: Vec3,
+    pub root_rotation: Quat,
+}
+
+/// Counts of one [`Matcher::step`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepReport {
+    pub searches: u32,
+    pub jumps: u32,
+}
+
+/// Plays a database under motion-matching control.
+#[derive(Clone)]
+pub struct Matcher {
+    pub db: Arc<Database>,
+    search: Arc<KdSearch>,
+    /// Current database frame.
+    pub frame: usize,
+    pub root_position: Vec3,
+    pub root_rotation: Quat,
+    /// Frames between searches.
+    pub step_frames: usize,
+    same_frame_window: usize,
+}
+
+impl Matcher {
+    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, step_seconds: f32, same_frame_window: usize) -> Self {
+        let step_frames = ((step_seconds * db.fps).round() as usize).max(1);
+        Self {
+            db,
+            search,
+            frame: 0,
+            root_position: Vec3::ZERO,
+            root_rotation: Quat::IDENTITY,
+            step_frames,
+            same_frame_window,
+        }
+    }
+
+    /// Puts the character at database `frame`, its root at `position` facing `rotation`.
+    pub fn reset(&mut self, frame: usize, position: Vec3, rotation: Quat) {
+        self.frame = frame;
+        self.root_position = position;
+        self.root_rotation = rotation;
+    }
+
+    /// Normalized current-pose features (feet and hips) of the current frame.
+    pub fn pose_features(&self) -> &[f32] {
+        &self.db.features[self.frame][..POSE_DIM]
+    }
+
+    /// World velocity of the root at the current frame (m/s).
+    pub fn root_velocity(&self) -> Vec3 {
+        let (delta, _) = self.db.root_delta(self.frame);
+        self.root_rotation * delta * self.db.fps
+    }
+
+    /// Yaw rate of the root at the current frame (rad/s, positive = turning left, towards +X).
+    pub fn root_yaw_rate(&self) -> f32 {
+        let (_, turn) = self.db.root_delta(self.frame);
+        let (axis, angle) = turn.to_axis_angle();
+        axis.y.signum() * angle * self.db.fps
+    }
+
+    /// The query for the current frame with `trajectory` (normalized feature units).
+    pub fn query(&self, trajectory: &[f32]) -> Feature {
+        let mut q = [0f32; FEATURE_DIM];
+        q[..POSE_DIM].copy_from_slice(self.pose_features());
+        q[POSE_DIM..].copy_from_slice(&trajectory[..TRAJECTORY_DIM]);
+        q
+    }
+
+    /// Searches with `trajectory` and jumps if the best frame is not (near) the current one.
+    /// Returns where it jumped from.
+    fn search_and_jump(&mut self, trajectory: &[f32]) -> Option<usize> {
+        let best = self.search.nearest(&self.query(trajectory));
+        let clip = self.db.clip_of[self.frame];
+        let near = self.db.clip_of[best.frame] == clip && best.frame.abs_diff(self.frame) <= self.same_frame_window;
+        if near {
+            None
+        } else {
+            let from = self.frame;
+            self.frame = best.frame;
+            Some(from)
+        }
+    }
+
+    /// One control interval: search with `trajectory`, then play `step_frames` frames,
+    /// reporting each to `on_frame`. A search is forced when playback reaches a clip's end.
+    pub fn step(&mut self, trajectory: &[f32], mut on_frame: impl FnMut(&FrameEvent)) -> StepReport {
+        let mut report = StepReport { searches: 1, jumps: 0 };
+        let mut jumped_from = self.search_and_jump(trajectory);
+        for _ in 0..self.step_frames {
+            if jumped_from.is_none() && self.frame + 1 >= self.db.clip(self.frame).end {
+                report.searches += 1;
+                jumped_from = self.search_and_jump(trajectory);
+            }
+            if jumped_from.is_some() {
+                report.jumps += 1;
+            } else {
+                self.frame += 1;
+            }
+            // Root motion of the frame now shown, integrated in world space.
+            let (delta, turn) = self.db.root_delta(self.frame);
+            self.root_position += self.root_rotation * delta;
+            self.root_rotation = (self.root_rotation * turn).normalize();
+            on_frame(&FrameEvent {
+                frame: self.frame,
+                jumped_from,
+                root_position: self.root_position,
+                root_rotation: self.root_rotation,
+            });
+            jumped_from = None;
+        }
+        report
+    }
+}

@@ -1,0 +1,123 @@
+//! Full-pose synthesis: the inertialized local pose of every joint and its world positions.
+//!
+//! When playback jumps, the difference between the pose being shown and the destination pose
+//! (and of their velocities) becomes an offset that decays with a critically damped spring, so
+//! the jump never pops (Bollo's inertialization, as in Holden's motion-matching demo). Top-level
+//! joints are stored relative to the character root, so the root is blended too.
+
+use crate::motion::database::{forward_kinematics, Database};
+use crate::motion::matching::FrameEvent;
+use crate::motion::spring::{decay_spring, decay_spring_rotation, shortest};
+use glam::{Quat, Vec3};
+use std::sync::Arc;
+
+/// Tracks the displayed pose frame by frame.
+pub struct PoseTracker {
+    db: Arc<Database>,
+    halflife: f32,
+    offset_t: Vec<Vec3>,
+    offset_v: Vec<Vec3>,
+    offset_r: Vec<Quat>,
+    offset_w: Vec<Vec3>,
+    /// The displayed local pose and its velocities.
+    pub local_translations: Vec<Vec3>,
+    pub local_rotations: Vec<Quat>,
+    velocities: Vec<Vec3>,
+    angular_velocities: Vec<Vec3>,
+    /// World pose of every joint (m).
+    pub world_positions: Vec<Vec3>,
+    pub world_rotations: Vec<Quat>,
+    // Scratch for the database pose of the current frame.
+    in_t: Vec<Vec3>,
+    in_r: Vec<Quat>,
+    in_v: Vec<Vec3>,
+    in_w: Vec<Vec3>,
+}
+
+impl PoseTracker {
+    pub fn new(db: Arc<Database>, halflife: f32) -> Self {
+        let n = db.joint_count();
+        Self {
+            db,
+            halflife,
+            offset_t: vec![Vec3::ZERO; n],
+            offset_v: vec![Vec3::ZERO; n],
+            offset_r: vec![Quat::IDENTITY; n],
+            offset_w: vec![Vec3::ZERO; n],
+            local_translations: vec![Vec3::ZERO; n],
+            local_rotations: vec![Quat::IDENTITY; n],
+            velocities: vec![Vec3::ZERO; n],
+            angular_velocities: vec![Vec3::ZERO; n],
+            world_positions: vec![Vec3::ZERO; n],
+            world_rotations: vec![Quat::IDENTITY; n],
+            in_t: vec![Vec3::ZERO; n],
+            in_r: vec![Quat::IDENTITY; n],
+            in_v: vec![Vec3::ZERO; n],
+            in_w: vec![Vec3::ZERO; n],
+        }
+    }
+
+    /// Database pose of `frame` and its velocities into the scratch arrays.
+    fn load_database_pose(&mut self, frame: usize) {
+        let db = &self.db;
+        let clip = db.clip(frame);
+        let (a, b) = if frame + 1 < clip.end { (frame, frame + 1) } else { (frame - 1, frame) };
+        let (t0, r0) = db.pose(a);
+        let (t1, r1) = db.pose(b);
+        let (t, r) = db.pose(frame);
+        self.in_t.copy_from_slice(t);
+        self.in_r.copy_from_slice(r);
+        for j in 0..t.len() {
+            self.in_v[j] = (t1[j] - t0[j]) * db.fps;
+            self.in_w[j] = shortest(r1[j] * r0[j].inverse()).to_scaled_axis() * db.fps;
+        }
+    }
+
+    /// Starts showing `event.frame` with no blending.
+    pub fn reset(&mut self, event: &FrameEvent) {
+        self.offset_t.fill(Vec3::ZERO);
+        self.offset_v.fill(Vec3::ZERO);
+        self.offset_r.fill(Quat::IDENTITY);
+        self.offset_w.fill(Vec3::ZERO);
+        self.update(&FrameEvent { jumped_from: None, ..*event }, 0.0);
+    }
+
+    /// Advances to the frame in `event`, `dt` seconds after the previous one.
+    pub fn update(&mut self, event: &FrameEvent, dt: f32) {
+        self.load_database_pose(event.frame);
+        if event.jumped_from.is_some() {
+            // The offset takes the displayed pose onto the destination pose.
+            for j in 0..self.in_t.len() {
+                self.offset_t[j] = self.local_translations[j] - self.in_t[j];
+                self.offset_v[j] = self.velocities[j] - self.in_v[j];
+                self.offset_r[j] = shortest(self.local_rotations[j] * self.in_r[j].inverse());
+                self.offset_w[j] = self.angular_velocities[j] - self.in_w[j];
+            }
+        }
+        for j in 0..self.in_t.len() {
+            decay_spring(&mut self.offset_t[j], &mut self.offset_v[j], self.halflife, dt);
+            decay_spring_rotation(&mut self.offset_r[j], &mut self.offset_w[j], self.halflife, dt);
+            self.local_translations[j] = self.in_t[j] + self.offset_t[j];
+            self.velocities[j] = self.in_v[j] + self.offset_v[j];
+            self.local_rotations[j] = (self.offset_r[j] * self.in_r[j]).normalize();
+            self.angular_velocities[j] = self.in_w[j] + self.offset_w[j];
+        }
+        forward_kinematics(
+            &self.db.skeleton.parents,
+            &self.local_translations,
+            &self.local_rotations,
+            &mut self.world_positions,
+            &mut self.world_rotations,
+        );
+        for j in 0..self.world_positions.len() {
+            self.world_positions[j] = event.root_position + event.root_rotation * self.world_positions[j];
+            self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
+        }
+    }
+
+    /// World positions of the left and right foot joints.
+    pub fn feet(&self) -> [Vec3; 2] {
+        let r = &self.db.skeleton.roles;
+        [self.world_positions[r.left_foot], self.world_positions[r.right_foot]]
+    }
+}

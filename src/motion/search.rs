@@ -1,0 +1,92 @@
+//! Exact nearest-neighbour search over the normalized features of the searchable frames.
+//!
+//! [`KdSearch`] (kiddo's immutable k-d tree) is what runs; [`BruteForce`] is the reference it
+//! is tested against.
+//!
+//! ```no_run
+//! # use mmrl::motion::{database::Database, settings::MotionConfig, search::KdSearch};
+//! let db = Database::load(&MotionConfig::default()).unwrap();
+//! let search = KdSearch::new(&db);
+//! let best = search.nearest(&db.features[100]);
+//! assert_eq!(best.cost, 0.0);
+//! ```
+
+use crate::motion::database::Database;
+use crate::motion::features::{Feature, FEATURE_DIM};
+use kiddo::immutable::float::kdtree::ImmutableKdTree;
+use kiddo::SquaredEuclidean;
+
+/// A search result: a database frame and its squared distance to the query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Match {
+    pub frame: usize,
+    pub cost: f32,
+}
+
+/// Squared Euclidean distance, the cost motion matching minimizes.
+#[inline]
+pub fn squared_distance(a: &Feature, b: &Feature) -> f32 {
+    let mut s = 0.0;
+    for d in 0..FEATURE_DIM {
+        let e = a[d] - b[d];
+        s += e * e;
+    }
+    s
+}
+
+/// k-d tree over the searchable frames.
+pub struct KdSearch {
+    tree: ImmutableKdTree<f32, u32, FEATURE_DIM, 32>,
+    /// Tree item -> database frame.
+    frames: Vec<u32>,
+}
+
+impl KdSearch {
+    pub fn new(db: &Database) -> KdSearch {
+        let points: Vec<Feature> = db.searchable.iter().map(|&f| db.features[f as usize]).collect();
+        KdSearch {
+            tree: ImmutableKdTree::new_from_slice(&points),
+            frames: db.searchable.clone(),
+        }
+    }
+
+    /// The searchable frame nearest to `query`.
+    pub fn nearest(&self, query: &Feature) -> Match {
+        let n = self.tree.nearest_one::<SquaredEuclidean>(query);
+        Match {
+            frame: self.frames[n.item as usize] as usize,
+            cost: n.distance,
+        }
+    }
+}
+
+/// Scans every searchable frame: slow, obviously right.
+pub struct BruteForce<'a> {
+    db: &'a Database,
+}
+
+impl<'a> BruteForce<'a> {
+    pub fn new(db: &'a Database) -> Self {
+        Self { db }
+    }
+
+    pub fn nearest(&self, query: &Feature) -> Match {
+        let mut best = Match {
+            frame: usize::MAX,
+            cost: f32::INFINITY,
+        };
+        for &f in &self.db.searchable {
+            let cost = squared_distance(query, &self.db.features[f as usize]);
+            if cost < best.cost {
+                best = Match { frame: f as usize, cost };
+            }
+        }
+        best
+    }
+}
+
+/// Whether two answers to one query agree: the same frame, or an exact tie in cost (up to
+/// float rounding of the distance sum).
+pub fn agree(a: &Match, b: &Match) -> bool {
+    a.frame == b.frame || (a.cost - b.cost).abs() <= 1e-5 * a.cost.max(b.cost).max(1.0)
+}

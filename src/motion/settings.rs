@@ -1,0 +1,157 @@
+//! The `[motion]` section of an experiment: where the data comes from and how it is matched.
+
+use crate::motion::skeleton::RoleNames;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Length unit of BVH files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    /// Centimetres when the standing hip height is above 3 units, else metres.
+    Auto,
+    M,
+    Cm,
+    Mm,
+}
+
+/// How the character's facing direction is found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+pub enum Forward {
+    /// Perpendicular to the line between the hip (upper-leg) joints.
+    #[serde(rename = "hips")]
+    HipLine,
+    /// An axis of the hips joint's local frame.
+    #[serde(rename = "+x")]
+    PosX,
+    #[serde(rename = "-x")]
+    NegX,
+    #[serde(rename = "+y")]
+    PosY,
+    #[serde(rename = "-y")]
+    NegY,
+    #[serde(rename = "+z")]
+    PosZ,
+    #[serde(rename = "-z")]
+    NegZ,
+}
+
+/// Weights of the feature blocks (Holden's defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeatureWeights {
+    pub foot_position: f32,
+    pub foot_velocity: f32,
+    pub hip_velocity: f32,
+    pub trajectory_position: f32,
+    pub trajectory_direction: f32,
+}
+
+impl Default for FeatureWeights {
+    fn default() -> Self {
+        Self {
+            foot_position: 0.75,
+            foot_velocity: 1.0,
+            hip_velocity: 1.0,
+            trajectory_position: 1.0,
+            trajectory_direction: 1.5,
+        }
+    }
+}
+
+/// `[motion]`: the database and the matching controller.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MotionConfig {
+    /// Folder of BVH files (searched recursively); none = the built-in synthetic database.
+    pub bvh_dir: Option<PathBuf>,
+    pub units: Units,
+    /// Joint names for the roles, when auto-detection does not find them.
+    pub joints: RoleNames,
+    pub forward: Forward,
+    /// Add left/right mirrored copies of every clip.
+    pub mirror: bool,
+    /// The three future times of the trajectory features (s).
+    pub future_seconds: [f32; 3],
+    pub weights: FeatureWeights,
+    /// Extra time (s) a frame must have left in its clip beyond the last future time to be
+    /// searchable.
+    pub searchable_margin_s: f32,
+    /// Gaussian smoothing (standard deviation, s) of the ground-projected root.
+    pub root_smoothing_s: f32,
+    /// Time between searches (s): one task step.
+    pub step_seconds: f32,
+    /// Half-life (s) of the inertialization offset decay.
+    pub blend_halflife_s: f32,
+    /// A best match within this many frames of the current frame (same clip) is no jump.
+    pub same_frame_window: usize,
+}
+
+impl Default for MotionConfig {
+    fn default() -> Self {
+        Self {
+            bvh_dir: None,
+            units: Units::Auto,
+            joints: RoleNames::default(),
+            forward: Forward::HipLine,
+            mirror: true,
+            future_seconds: [1.0 / 3.0, 2.0 / 3.0, 1.0],
+            weights: FeatureWeights::default(),
+            searchable_margin_s: 0.0,
+            root_smoothing_s: 0.1,
+            step_seconds: 0.2,
+            blend_halflife_s: 0.1,
+            same_frame_window: 3,
+        }
+    }
+}
+
+impl MotionConfig {
+    /// Checks values; the error names the key.
+    pub fn validate(&self) -> Result<(), String> {
+        let f = &self.future_seconds;
+        if !(f[0] > 0.0 && f[0] < f[1] && f[1] < f[2] && f[2] <= 10.0) {
+            return Err(format!(
+                "motion.future_seconds must be increasing, in (0, 10] s, got {f:?}"
+            ));
+        }
+        let w = &self.weights;
+        for (key, v) in [
+            ("foot_position", w.foot_position),
+            ("foot_velocity", w.foot_velocity),
+            ("hip_velocity", w.hip_velocity),
+            ("trajectory_position", w.trajectory_position),
+            ("trajectory_direction", w.trajectory_direction),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("motion.weights.{key} must be >= 0, got {v}"));
+            }
+        }
+        let positive = [
+            ("step_seconds", self.step_seconds),
+            ("blend_halflife_s", self.blend_halflife_s),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("motion.{key} must be > 0, got {v}"));
+            }
+        }
+        for (key, v) in [
+            ("searchable_margin_s", self.searchable_margin_s),
+            ("root_smoothing_s", self.root_smoothing_s),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("motion.{key} must be >= 0, got {v}"));
+            }
+        }
+        if let Some(dir) = &self.bvh_dir {
+            if !dir.is_dir() {
+                return Err(format!(
+                    "motion.bvh_dir: folder {} does not exist",
+                    dir.display()
+                ));
+            }
+        }
+        Ok(())
+    }
+}

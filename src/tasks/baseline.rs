@@ -1,0 +1,88 @@
+//! Runs the scripted controller on the goal task: the game-style rival of the learned policy.
+
+use crate::motion::database::Database;
+use crate::motion::features::TRAJECTORY_DIM;
+use crate::motion::search::KdSearch;
+use crate::motion::settings::MotionConfig;
+use crate::rl::env::{Done, Env, EpisodeInfo};
+use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
+use crate::tasks::TaskConfig;
+use std::sync::Arc;
+
+/// What `mmrl baseline` and `mmrl eval` print.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EpisodeSummary {
+    pub episodes: usize,
+    pub success_rate: f32,
+    pub collision_rate: f32,
+    pub timeout_rate: f32,
+    /// Mean over successful episodes.
+    pub mean_time_to_success_s: f32,
+    pub mean_final_distance_m: f32,
+    pub mean_return: f32,
+    /// Generated motion.
+    pub foot_sliding_cm_per_s: f32,
+    /// The database's own clips played straight.
+    pub raw_foot_sliding_cm_per_s: f32,
+}
+
+impl EpisodeSummary {
+    pub fn new(infos: &[EpisodeInfo], foot_sliding: f32, raw_foot_sliding: f32) -> Self {
+        let n = infos.len().max(1) as f32;
+        let successes: Vec<&EpisodeInfo> = infos.iter().filter(|i| i.success).collect();
+        Self {
+            episodes: infos.len(),
+            success_rate: successes.len() as f32 / n,
+            collision_rate: infos.iter().filter(|i| i.collision).count() as f32 / n,
+            timeout_rate: infos.iter().filter(|i| i.timeout).count() as f32 / n,
+            mean_time_to_success_s: if successes.is_empty() {
+                f32::NAN
+            } else {
+                successes.iter().map(|i| i.time_s).sum::<f32>() / successes.len() as f32
+            },
+            mean_final_distance_m: infos.iter().map(|i| i.final_distance).sum::<f32>() / n,
+            mean_return: infos.iter().map(|i| i.episode_return).sum::<f32>() / n,
+            foot_sliding_cm_per_s: foot_sliding,
+            raw_foot_sliding_cm_per_s: raw_foot_sliding,
+        }
+    }
+}
+
+/// Seed of episode `i` of a run seeded `seed` (shared by baseline and eval so both face the
+/// same goals).
+pub fn episode_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64 + 1)
+}
+
+/// Runs `episodes` goal-task episodes with the scripted controller, full poses tracked.
+pub fn run_goal_baseline(
+    db: Arc<Database>,
+    search: Arc<KdSearch>,
+    motion: &MotionConfig,
+    task: &TaskConfig,
+    scripted: &ScriptedConfig,
+    episodes: usize,
+    seed: u64,
+) -> EpisodeSummary {
+    let raw = db.raw_foot_sliding_cm_per_s;
+    let mut env = GoalEnv::new(db, search, motion, task);
+    env.track_poses();
+    let mut obs = [0f32; OBSERVATION_SIZE];
+    let mut action = [0f32; TRAJECTORY_DIM];
+    let mut infos = Vec::with_capacity(episodes);
+    for i in 0..episodes {
+        env.reset(episode_seed(seed, i), &mut obs);
+        loop {
+            let v = scripted.desired_velocity(env.matcher.root_position, env.goal);
+            trajectory_towards(&env.matcher, v, scripted, &mut action);
+            let step = env.step(&action, &mut obs);
+            if step.done != Done::No {
+                infos.push(step.episode.expect("a finished episode reports itself"));
+                break;
+            }
+        }
+    }
+    let sliding = env.output.as_ref().map_or(0.0, |o| o.sliding.cm_per_s());
+    EpisodeSummary::new(&infos, sliding, raw)
+}

@@ -1,0 +1,178 @@
+//! The goal task: steer the character to a goal on the ground.
+//!
+//! Observation (17): the 15 normalized current-pose features, then the goal's (x, z) in the
+//! character's root frame (m). Action (12): the trajectory part of the motion-matching query,
+//! in normalized feature units. Reward: `-reward_distance_scale * distance` every step.
+//! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
+//! after `max_steps`.
+
+use crate::motion::database::Database;
+use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::matching::Matcher;
+use crate::motion::pose::PoseTracker;
+use crate::motion::search::KdSearch;
+use crate::motion::settings::MotionConfig;
+use crate::motion::sliding::SlidingMeter;
+use crate::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
+use crate::tasks::TaskConfig;
+use glam::{Quat, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+pub const OBSERVATION_SIZE: usize = POSE_DIM + 2;
+
+/// Full poses and foot sliding of the generated motion, when someone wants them.
+pub struct PoseOutput {
+    pub pose: PoseTracker,
+    pub sliding: SlidingMeter,
+}
+
+/// The goal task around one motion-matching character.
+pub struct GoalEnv {
+    pub matcher: Matcher,
+    pub config: TaskConfig,
+    pub goal: Vec3,
+    pub steps: u32,
+    episode_return: f32,
+    /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
+    pub output: Option<PoseOutput>,
+    halflife: f32,
+}
+
+impl GoalEnv {
+    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, motion: &MotionConfig, config: &TaskConfig) -> Self {
+        Self {
+            matcher: Matcher::new(db, search, motion.step_seconds, motion.same_frame_window),
+            config: config.clone(),
+            goal: Vec3::ZERO,
+            steps: 0,
+            episode_return: 0.0,
+            output: None,
+            halflife: motion.blend_halflife_s,
+        }
+    }
+
+    /// Builds inertialized full poses and measures foot sliding from now on.
+    pub fn track_poses(&mut self) {
+        let db = self.matcher.db.clone();
+        self.output = Some(PoseOutput {
+            sliding: SlidingMeter::new(db.foot_ground),
+            pose: PoseTracker::new(db, self.halflife),
+        });
+    }
+
+    /// Seconds of one step.
+    pub fn step_seconds(&self) -> f32 {
+        self.matcher.step_frames as f32 / self.matcher.db.fps
+    }
+
+    pub fn distance_to_goal(&self) -> f32 {
+        let d = self.goal - self.matcher.root_position;
+        (d.x * d.x + d.z * d.z).sqrt()
+    }
+
+    /// The goal in the root frame (x, z).
+    pub fn goal_in_root_frame(&self) -> [f32; 2] {
+        let d = self.matcher.root_rotation.inverse() * (self.goal - self.matcher.root_position);
+        [d.x, d.z]
+    }
+
+    fn observe(&self, obs: &mut [f32]) {
+        obs[..POSE_DIM].copy_from_slice(self.matcher.pose_features());
+        obs[POSE_DIM..OBSERVATION_SIZE].copy_from_slice(&self.goal_in_root_frame());
+    }
+
+    /// Starts an episode at a random searchable frame, root at the origin with a random facing,
+    /// and a goal drawn uniformly from the square around it (at least the minimum distance away).
+    pub fn reset_episode(&mut self, rng: &mut impl Rng) {
+        let db = &self.matcher.db;
+        let frame = db.searchable[rng.random_range(0..db.searchable.len())] as usize;
+        let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
+        self.matcher.reset(frame, Vec3::ZERO, Quat::from_rotation_y(yaw));
+        let r = self.config.goal_range_m;
+        self.goal = loop {
+            let g = Vec3::new(rng.random_range(-r..=r), 0.0, rng.random_range(-r..=r));
+            if g.length() >= self.config.goal_min_distance_m {
+                break g;
+            }
+        };
+        self.begin_episode();
+    }
+
+    /// Resets the episode counters (and pose output) for the matcher's current state.
+    pub fn begin_episode(&mut self) {
+        self.steps = 0;
+        self.episode_return = 0.0;
+        if let Some(out) = &mut self.output {
+            out.pose.reset(&crate::motion::matching::FrameEvent {
+                frame: self.matcher.frame,
+                jumped_from: None,
+                root_position: self.matcher.root_position,
+                root_rotation: self.matcher.root_rotation,
+            });
+            out.sliding.cut();
+            out.sliding.add(out.pose.feet(), 0.0);
+        }
+    }
+
+    /// Plays one control interval with `trajectory` (normalized, 12 numbers).
+    pub fn play(&mut self, trajectory: &[f32]) {
+        let dt = 1.0 / self.matcher.db.fps;
+        let output = &mut self.output;
+        self.matcher.step(trajectory, |event| {
+            if let Some(out) = output.as_mut() {
+                out.pose.update(event, dt);
+                out.sliding.add(out.pose.feet(), dt);
+            }
+        });
+        self.steps += 1;
+    }
+
+    /// Reward and episode end after a step, given the distance to the goal.
+    pub fn judge(&mut self, distance: f32, extra_reward: f32) -> Step {
+        let reward = -self.config.reward_distance_scale * distance + extra_reward;
+        self.episode_return += reward;
+        let success = distance < self.config.success_radius_m;
+        let done = if success {
+            Done::Terminated
+        } else if self.steps >= self.config.max_steps {
+            Done::Truncated
+        } else {
+            Done::No
+        };
+        let episode = (done != Done::No).then(|| EpisodeInfo {
+            steps: self.steps,
+            episode_return: self.episode_return,
+            success,
+            collision: false,
+            timeout: done == Done::Truncated,
+            time_s: self.steps as f32 * self.step_seconds(),
+            final_distance: distance,
+        });
+        Step { reward, done, episode }
+    }
+}
+
+impl Env for GoalEnv {
+    fn observation_spec(&self) -> ObservationSpec {
+        ObservationSpec { state: OBSERVATION_SIZE, grid: None }
+    }
+
+    fn action_size(&self) -> usize {
+        TRAJECTORY_DIM
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.reset_episode(&mut rng);
+        self.observe(obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        self.play(action);
+        let step = self.judge(self.distance_to_goal(), 0.0);
+        self.observe(obs);
+        step
+    }
+}

@@ -5,9 +5,18 @@
 //! let bvh = Bvh::load("walk.bvh".as_ref()).unwrap();
 //! let world = bvh.world_positions(0);
 //! println!("{} joints, hips at {:?}", bvh.joints.len(), world[0]);
+//! bvh.save("walk-copy.bvh".as_ref()).unwrap();
 //! ```
+//!
+//! Conventions: rotation channels are in degrees and apply left to right, so
+//! `CHANNELS 3 Zrotation Xrotation Yrotation` means `R = Rz * Rx * Ry` (intrinsic rotations,
+//! glam's `EulerRot::ZXY`). Position channels replace the matching component of the offset.
+//! Keywords and channel names are matched case-insensitively.
 
 use glam::{EulerRot, Quat, Vec3};
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One animation channel of a joint.
@@ -19,6 +28,35 @@ pub enum Channel {
     Xrotation,
     Yrotation,
     Zrotation,
+}
+
+impl Channel {
+    const ALL: [Channel; 6] = [
+        Channel::Xposition,
+        Channel::Yposition,
+        Channel::Zposition,
+        Channel::Xrotation,
+        Channel::Yrotation,
+        Channel::Zrotation,
+    ];
+
+    /// The channel's name as written in a BVH file.
+    fn name(self) -> &'static str {
+        match self {
+            Channel::Xposition => "Xposition",
+            Channel::Yposition => "Yposition",
+            Channel::Zposition => "Zposition",
+            Channel::Xrotation => "Xrotation",
+            Channel::Yrotation => "Yrotation",
+            Channel::Zrotation => "Zrotation",
+        }
+    }
+
+    fn from_name(name: &str) -> Option<Channel> {
+        Self::ALL
+            .into_iter()
+            .find(|c| c.name().eq_ignore_ascii_case(name))
+    }
 }
 
 /// A joint of the hierarchy. Joints are stored parents-first (`parent < index`).
@@ -47,7 +85,8 @@ pub struct Bvh {
 #[error("{}:{line}: {message}", file.display())]
 pub struct BvhError {
     pub file: PathBuf,
-    /// 1-based line number (0 when the file could not be read at all).
+    /// 1-based line number (0 when the error is not about a line: the file could not be read
+    /// or written).
     pub line: usize,
     pub message: String,
 }
@@ -60,39 +99,35 @@ impl Bvh {
 
     /// Number of frames.
     pub fn frame_count(&self) -> usize {
-        let c = self.channel_count();
-        if c == 0 {
-            0
-        } else {
-            self.motion.len() / c
-        }
+        self.motion
+            .len()
+            .checked_div(self.channel_count())
+            .unwrap_or(0)
     }
 
-    /// Local translation and rotation of every joint at `frame`. A joint without position
-    /// channels has its offset as translation; position channels replace the offset.
+    /// Local translation and rotation of every joint at `frame`. A joint's translation is its
+    /// offset, with each component that has a position channel replaced by that channel.
+    ///
+    /// # Panics
+    /// If `frame >= frame_count()` or a slice is shorter than `joints`.
     pub fn local_pose(&self, frame: usize, translations: &mut [Vec3], rotations: &mut [Quat]) {
         let values = &self.motion[frame * self.channel_count()..];
         let mut k = 0;
         for (j, joint) in self.joints.iter().enumerate() {
             let mut t = joint.offset;
-            let mut has_position = false;
-            let mut pos = Vec3::ZERO;
             let mut q = Quat::IDENTITY;
             for &c in &joint.channels {
                 let v = values[k];
                 k += 1;
                 match c {
-                    Channel::Xposition => (pos.x, has_position) = (v, true),
-                    Channel::Yposition => (pos.y, has_position) = (v, true),
-                    Channel::Zposition => (pos.z, has_position) = (v, true),
+                    Channel::Xposition => t.x = v,
+                    Channel::Yposition => t.y = v,
+                    Channel::Zposition => t.z = v,
                     // Channels apply left to right: R = R1 * R2 * R3.
                     Channel::Xrotation => q *= Quat::from_rotation_x(v.to_radians()),
                     Channel::Yrotation => q *= Quat::from_rotation_y(v.to_radians()),
                     Channel::Zrotation => q *= Quat::from_rotation_z(v.to_radians()),
                 }
-            }
-            if has_position {
-                t = pos;
             }
             translations[j] = t;
             rotations[j] = q;
@@ -100,6 +135,9 @@ impl Bvh {
     }
 
     /// World position of every joint at `frame` (file units).
+    ///
+    /// # Panics
+    /// If `frame >= frame_count()`.
     pub fn world_positions(&self, frame: usize) -> Vec<Vec3> {
         let n = self.joints.len();
         let mut t = vec![Vec3::ZERO; n];
@@ -125,8 +163,21 @@ impl Bvh {
 
 /// Euler angles (degrees) of `q` for the rotation channels `order` (applied left to right),
 /// as written to a BVH file.
+///
+/// ```
+/// use glam::{EulerRot, Quat};
+/// use mmrl::motion::bvh::{quat_to_euler_degrees, Channel::*};
+/// let q = Quat::from_euler(EulerRot::ZXY, 0.1, 0.2, 0.3);
+/// let [z, x, y] = quat_to_euler_degrees(q, [Zrotation, Xrotation, Yrotation]);
+/// assert!((z - 0.1f32.to_degrees()).abs() < 1e-3 && (y - 0.3f32.to_degrees()).abs() < 1e-3);
+/// # assert!((x - 0.2f32.to_degrees()).abs() < 1e-3);
+/// ```
+///
+/// # Panics
+/// If `order` is not a permutation of the three rotation channels.
 pub fn quat_to_euler_degrees(q: Quat, order: [Channel; 3]) -> [f32; 3] {
     use Channel::*;
+    // glam's three-letter orders are intrinsic: EulerRot::ZXY is Rz * Rx * Ry, the BVH order.
     let rot = match order {
         [Xrotation, Yrotation, Zrotation] => EulerRot::XYZ,
         [Xrotation, Zrotation, Yrotation] => EulerRot::XZY,
@@ -142,8 +193,27 @@ pub fn quat_to_euler_degrees(q: Quat, order: [Channel; 3]) -> [f32; 3] {
 
 impl Bvh {
     /// Parses BVH text; `file` only names the source in errors.
-    pub fn parse(_text: &str, _file: &Path) -> Result<Bvh, BvhError> {
-        todo!("BVH parser")
+    ///
+    /// Accepts any hierarchy (one or more `ROOT`s, `JOINT`s with 0 to 6 channels in any order,
+    /// `End Site`s) and any whitespace (tabs, CRLF, blank lines). Anything malformed is an
+    /// error naming its 1-based line; no input makes it panic.
+    ///
+    /// ```
+    /// use mmrl::motion::bvh::Bvh;
+    /// let text = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n}\n\
+    ///             MOTION\nFrames: 1\nFrame Time: 0.0333333\n1 2 3\n";
+    /// let bvh = Bvh::parse(text, "inline.bvh".as_ref()).unwrap();
+    /// assert_eq!((bvh.joints.len(), bvh.frame_count()), (1, 1));
+    ///
+    /// let err = Bvh::parse(&text.replace("1 2 3", "1 2"), "inline.bvh".as_ref()).unwrap_err();
+    /// assert_eq!(err.to_string(), "inline.bvh:10: expected 3 values, found 2");
+    /// ```
+    pub fn parse(text: &str, file: &Path) -> Result<Bvh, BvhError> {
+        Parser {
+            tokens: Tokens::new(text),
+            file,
+        }
+        .parse(text.len())
     }
 
     /// Reads and parses a BVH file.
@@ -156,8 +226,680 @@ impl Bvh {
         Self::parse(&text, path)
     }
 
-    /// BVH text of this motion.
+    /// BVH text of this motion: tab-indented hierarchy, then one line of values per frame.
+    ///
+    /// Numbers are printed in the shortest form that reads back to the same `f32`, so
+    /// `Bvh::parse(&bvh.to_bvh_string(), ..)` gives back `bvh` exactly when its joints are in
+    /// depth-first order (as `parse` stores them). Other parents-first orders are written
+    /// depth-first, with their channel values moved along; joints whose parent does not come
+    /// before them are left out.
     pub fn to_bvh_string(&self) -> String {
-        todo!("BVH writer")
+        let n = self.joints.len();
+        let mut children = vec![Vec::new(); n];
+        let mut roots = Vec::new();
+        // Column of each joint's first channel in a frame.
+        let mut first_channel = Vec::with_capacity(n);
+        let mut column = 0;
+        for (j, joint) in self.joints.iter().enumerate() {
+            match joint.parent {
+                None => roots.push(j),
+                Some(p) if p < j => children[p].push(j),
+                Some(_) => {}
+            }
+            first_channel.push(column);
+            column += joint.channels.len();
+        }
+
+        enum Step {
+            Open { joint: usize, depth: usize },
+            Close { joint: usize, depth: usize },
+        }
+        let mut out = String::with_capacity(n * 120 + self.motion.len() * 11 + 64);
+        out.push_str("HIERARCHY\n");
+        // Depth-first with an explicit stack: a deep hierarchy must not overflow the call stack.
+        let mut steps: Vec<Step> = roots
+            .iter()
+            .rev()
+            .map(|&joint| Step::Open { joint, depth: 0 })
+            .collect();
+        let mut written = Vec::with_capacity(n);
+        while let Some(step) = steps.pop() {
+            match step {
+                Step::Open { joint, depth } => {
+                    let j = &self.joints[joint];
+                    let keyword = if depth == 0 { "ROOT" } else { "JOINT" };
+                    push_indent(&mut out, depth);
+                    let _ = writeln!(out, "{keyword} {}", j.name);
+                    push_indent(&mut out, depth);
+                    out.push_str("{\n");
+                    push_offset(&mut out, depth + 1, j.offset);
+                    push_indent(&mut out, depth + 1);
+                    let _ = write!(out, "CHANNELS {}", j.channels.len());
+                    for c in &j.channels {
+                        out.push(' ');
+                        out.push_str(c.name());
+                    }
+                    out.push('\n');
+                    written.push(joint);
+                    steps.push(Step::Close { joint, depth });
+                    for &child in children[joint].iter().rev() {
+                        steps.push(Step::Open {
+                            joint: child,
+                            depth: depth + 1,
+                        });
+                    }
+                }
+                Step::Close { joint, depth } => {
+                    if let Some(end) = self.joints[joint].end_site {
+                        push_indent(&mut out, depth + 1);
+                        out.push_str("End Site\n");
+                        push_indent(&mut out, depth + 1);
+                        out.push_str("{\n");
+                        push_offset(&mut out, depth + 2, end);
+                        push_indent(&mut out, depth + 1);
+                        out.push_str("}\n");
+                    }
+                    push_indent(&mut out, depth);
+                    out.push_str("}\n");
+                }
+            }
+        }
+
+        let frames = self.frame_count();
+        let _ = write!(
+            out,
+            "MOTION\nFrames: {frames}\nFrame Time: {}\n",
+            self.frame_time
+        );
+        let width = self.channel_count();
+        for frame in self.motion.chunks_exact(width.max(1)).take(frames) {
+            let mut separator = "";
+            for &joint in &written {
+                let start = first_channel[joint];
+                for v in &frame[start..start + self.joints[joint].channels.len()] {
+                    let _ = write!(out, "{separator}{v}");
+                    separator = " ";
+                }
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Writes [`to_bvh_string`](Self::to_bvh_string) to `path`, atomically: the text goes to a
+    /// temporary file in the same folder, which then replaces `path`, so an interrupted save
+    /// leaves either the old file or the new one, never a partial file.
+    pub fn save(&self, path: &Path) -> Result<(), BvhError> {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        // Distinguishes concurrent saves from one process; the pid, saves from other processes.
+        static SAVES: AtomicUsize = AtomicUsize::new(0);
+
+        let error = |message: String| BvhError {
+            file: path.to_path_buf(),
+            line: 0,
+            message,
+        };
+        let name = path
+            .file_name()
+            .ok_or_else(|| error("cannot write: not a file path".into()))?;
+        let mut tmp_name = std::ffi::OsString::from(".");
+        tmp_name.push(name);
+        tmp_name.push(format!(
+            ".{}-{}.tmp",
+            std::process::id(),
+            SAVES.fetch_add(1, Ordering::Relaxed)
+        ));
+        let tmp = path.with_file_name(tmp_name);
+        let written = std::fs::File::create(&tmp).and_then(|mut f| {
+            f.write_all(self.to_bvh_string().as_bytes())?;
+            // On disk before the rename, or a crash could leave the new name on empty data.
+            f.sync_all()
+        });
+        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(error(format!("cannot write: {e}")));
+        }
+        Ok(())
+    }
+
+    /// Motion generated from local joint rotations, on the skeleton of `template`.
+    ///
+    /// `root_positions` has one entry per frame; `rotations` is frame-major, `frames x joints`
+    /// local rotations (unit quaternions; they are renormalised to absorb drift). Joint 0 gets
+    /// the channels `Xposition Yposition Zposition Zrotation Yrotation Xrotation`, every other
+    /// joint `Zrotation Yrotation Xrotation`, so non-root joints are placed by their template
+    /// offsets, also when the template gave them position channels.
+    ///
+    /// ```
+    /// use glam::{Quat, Vec3};
+    /// use mmrl::motion::bvh::{Bvh, BvhJoint};
+    /// let joint = |name: &str, parent, offset| BvhJoint {
+    ///     name: name.into(), parent, offset, channels: vec![], end_site: None,
+    /// };
+    /// let skeleton = [joint("Hips", None, Vec3::ZERO), joint("Spine", Some(0), Vec3::Y)];
+    /// let turn = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
+    /// let bvh = Bvh::from_local_poses(&skeleton, 1.0 / 30.0, &[Vec3::X], &[turn, Quat::IDENTITY]);
+    /// assert!(bvh.world_positions(0)[1].distance(Vec3::ZERO) < 1e-6); // X + Rz(90) * Y
+    /// ```
+    ///
+    /// # Panics
+    /// If `rotations.len() != root_positions.len() * template.len()`.
+    pub fn from_local_poses(
+        template: &[BvhJoint],
+        frame_time: f32,
+        root_positions: &[Vec3],
+        rotations: &[Quat],
+    ) -> Bvh {
+        use Channel::*;
+        const ROTATION: [Channel; 3] = [Zrotation, Yrotation, Xrotation];
+        let n = template.len();
+        assert_eq!(
+            rotations.len(),
+            root_positions.len() * n,
+            "rotations must be frames x joints"
+        );
+        let joints = template
+            .iter()
+            .enumerate()
+            .map(|(j, t)| BvhJoint {
+                channels: if j == 0 {
+                    [Xposition, Yposition, Zposition]
+                        .into_iter()
+                        .chain(ROTATION)
+                        .collect()
+                } else {
+                    ROTATION.to_vec()
+                },
+                ..t.clone()
+            })
+            .collect();
+        let mut motion = Vec::with_capacity(root_positions.len() * (3 * n + 3));
+        if n > 0 {
+            for (root, pose) in root_positions.iter().zip(rotations.chunks_exact(n)) {
+                motion.extend_from_slice(&root.to_array());
+                for q in pose {
+                    motion.extend(quat_to_euler_degrees(q.normalize(), ROTATION));
+                }
+            }
+        }
+        Bvh {
+            joints,
+            frame_time,
+            motion,
+        }
+    }
+}
+
+fn push_indent(out: &mut String, depth: usize) {
+    out.extend(std::iter::repeat_n('\t', depth));
+}
+
+fn push_offset(out: &mut String, depth: usize, v: Vec3) {
+    push_indent(out, depth);
+    let _ = writeln!(out, "OFFSET {} {} {}", v.x, v.y, v.z);
+}
+
+/// Whitespace-separated tokens of a text, with the 1-based number of the current line.
+struct Tokens<'a> {
+    lines: std::str::Lines<'a>,
+    /// Number of the line the last token came from (0 before the first).
+    line: usize,
+    /// The unread part of that line.
+    rest: &'a str,
+}
+
+impl<'a> Tokens<'a> {
+    fn new(text: &'a str) -> Self {
+        Tokens {
+            lines: text.lines(),
+            line: 0,
+            rest: "",
+        }
+    }
+
+    /// The next token on the current line, if any.
+    fn token_on_line(&mut self) -> Option<&'a str> {
+        let s = self.rest.trim_ascii_start();
+        let end = s.find(|c: char| c.is_ascii_whitespace()).unwrap_or(s.len());
+        let (token, rest) = s.split_at(end);
+        self.rest = rest;
+        (!token.is_empty()).then_some(token)
+    }
+
+    /// The next token, from a later line if the current one is used up.
+    fn token(&mut self) -> Option<&'a str> {
+        loop {
+            if let Some(token) = self.token_on_line() {
+                return Some(token);
+            }
+            self.rest = self.lines.next()?;
+            self.line += 1;
+        }
+    }
+
+    /// The unread rest of the current line, trimmed.
+    fn rest_of_line(&mut self) -> &'a str {
+        std::mem::take(&mut self.rest).trim_ascii()
+    }
+}
+
+/// A block being read: a joint's `{ ... }`, or the `End Site { ... }` inside it.
+struct Open {
+    joint: usize,
+    end_site: bool,
+    has_offset: bool,
+    has_channels: bool,
+}
+
+struct Parser<'a> {
+    tokens: Tokens<'a>,
+    file: &'a Path,
+}
+
+impl<'a> Parser<'a> {
+    fn error(&self, line: usize, message: impl Into<String>) -> BvhError {
+        BvhError {
+            file: self.file.to_path_buf(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// An error on the line of the last token.
+    fn here(&self, message: impl Into<String>) -> BvhError {
+        // max(1): an empty file has no line 1, but line 0 means "not about a line".
+        self.error(self.tokens.line.max(1), message)
+    }
+
+    /// The next token, which must be `expected` (case-insensitive) and on the current line
+    /// when `same_line`.
+    fn expect(&mut self, expected: &str, same_line: bool) -> Result<(), BvhError> {
+        let token = if same_line {
+            self.tokens.token_on_line()
+        } else {
+            self.tokens.token()
+        };
+        match token {
+            Some(t) if t.eq_ignore_ascii_case(expected) => Ok(()),
+            Some(t) => Err(self.here(format!("expected '{expected}', found '{t}'"))),
+            None if same_line => Err(self.here(format!("expected '{expected}' on this line"))),
+            None => Err(self.here(format!("unexpected end of file, expected '{expected}'"))),
+        }
+    }
+
+    /// Requires the rest of the current line to be empty.
+    fn end_of_line(&mut self) -> Result<(), BvhError> {
+        match self.tokens.token_on_line() {
+            Some(t) => Err(self.here(format!("unexpected '{t}' at the end of the line"))),
+            None => Ok(()),
+        }
+    }
+
+    fn parse(mut self, text_len: usize) -> Result<Bvh, BvhError> {
+        match self.tokens.token() {
+            Some(t) if t.eq_ignore_ascii_case("HIERARCHY") => self.end_of_line()?,
+            Some(t) => return Err(self.here(format!("expected 'HIERARCHY', found '{t}'"))),
+            None => return Err(self.here("empty file")),
+        }
+        let joints = self.hierarchy()?;
+        let motion_line = self.tokens.line;
+        self.end_of_line()?;
+
+        self.expect("Frames:", false)?;
+        let frames_token = self.tokens.token_on_line().unwrap_or("");
+        let frames: usize = frames_token.parse().map_err(|_| {
+            self.here(format!(
+                "Frames: needs a whole number, found '{frames_token}'"
+            ))
+        })?;
+        self.end_of_line()?;
+        self.expect("Frame", false)?;
+        self.expect("Time:", true)?;
+        let time_token = self.tokens.token_on_line().unwrap_or("");
+        let frame_time = match time_token.parse::<f32>() {
+            Ok(t) if t.is_finite() && t > 0.0 => t,
+            _ => {
+                return Err(self.here(format!(
+                    "frame time must be a positive number, found '{time_token}'"
+                )))
+            }
+        };
+        self.end_of_line()?;
+
+        let width: usize = joints.iter().map(|j| j.channels.len()).sum();
+        if width == 0 && frames > 0 {
+            return Err(self.error(
+                motion_line,
+                format!("Frames: {frames} but the hierarchy has no channels"),
+            ));
+        }
+        // Every value takes at least two bytes, which bounds the reservation on lying headers.
+        let capacity = frames.saturating_mul(width).min(text_len / 2 + width);
+        let mut motion = Vec::with_capacity(capacity);
+        let mut read = 0;
+        // Moved out so the loop body may borrow `self` for errors.
+        let lines = std::mem::replace(&mut self.tokens.lines, "".lines());
+        for text in lines {
+            self.tokens.line += 1;
+            let line = self.tokens.line;
+            let start = motion.len();
+            for token in text.split_ascii_whitespace() {
+                if motion.len() - start == width {
+                    let found = text.split_ascii_whitespace().count();
+                    return Err(self.error(line, format!("expected {width} values, found {found}")));
+                }
+                motion.push(parse_number(token).map_err(|m| self.error(line, m))?);
+            }
+            let found = motion.len() - start;
+            if found == 0 {
+                continue; // blank line
+            }
+            if found < width {
+                return Err(self.error(line, format!("expected {width} values, found {found}")));
+            }
+            if read == frames {
+                return Err(self.error(line, format!("more motion lines than Frames: {frames}")));
+            }
+            read += 1;
+        }
+        if read < frames {
+            return Err(self.here(format!(
+                "file ends after {read} of {frames} frames (Frames: {frames})"
+            )));
+        }
+        Ok(Bvh {
+            joints,
+            frame_time,
+            motion,
+        })
+    }
+
+    /// Reads the joint blocks up to and including the `MOTION` keyword.
+    fn hierarchy(&mut self) -> Result<Vec<BvhJoint>, BvhError> {
+        let mut joints: Vec<BvhJoint> = Vec::new();
+        let mut names: HashSet<&str> = HashSet::new();
+        // Open blocks, innermost last. An explicit stack: deep nesting must not overflow.
+        let mut open: Vec<Open> = Vec::new();
+        loop {
+            let Some(token) = self.tokens.token() else {
+                return Err(match open.last() {
+                    Some(o) => self.here(format!(
+                        "unexpected end of file inside joint '{}'",
+                        joints[o.joint].name
+                    )),
+                    None if joints.is_empty() => self.here("empty hierarchy: no ROOT"),
+                    None => self.here("missing MOTION section"),
+                });
+            };
+            let keyword = |k: &str| token.eq_ignore_ascii_case(k);
+            if keyword("ROOT") || keyword("JOINT") {
+                match open.last() {
+                    Some(_) if keyword("ROOT") => {
+                        return Err(self.here("ROOT inside a joint block"));
+                    }
+                    None if keyword("JOINT") => {
+                        return Err(self.here("JOINT outside a joint block"));
+                    }
+                    Some(o) if o.end_site => return Err(self.here("JOINT inside an End Site")),
+                    _ => {}
+                }
+                // The name is the rest of the line, so it may contain spaces; a brace may
+                // follow it on the same line.
+                let rest = self.tokens.rest_of_line();
+                let (name, brace) = match rest.strip_suffix('{') {
+                    Some(name) => (name.trim_ascii_end(), true),
+                    None => (rest, false),
+                };
+                if name.is_empty() {
+                    return Err(self.here(format!("{token} without a name")));
+                }
+                if !names.insert(name) {
+                    return Err(self.here(format!("duplicate joint name '{name}'")));
+                }
+                if !brace {
+                    self.expect("{", false)?;
+                }
+                open.push(Open {
+                    joint: joints.len(),
+                    end_site: false,
+                    has_offset: false,
+                    has_channels: false,
+                });
+                joints.push(BvhJoint {
+                    name: name.to_string(),
+                    parent: open.len().checked_sub(2).map(|i| open[i].joint),
+                    offset: Vec3::ZERO,
+                    channels: Vec::new(),
+                    end_site: None,
+                });
+            } else if keyword("End") {
+                let joint = match open.last() {
+                    Some(o) if !o.end_site => o.joint,
+                    Some(_) => return Err(self.here("End Site inside an End Site")),
+                    None => return Err(self.here("End Site outside a joint block")),
+                };
+                self.expect("Site", true)?;
+                if joints[joint].end_site.is_some() {
+                    return Err(self.here(format!(
+                        "joint '{}' has a second End Site",
+                        joints[joint].name
+                    )));
+                }
+                match self.tokens.token_on_line() {
+                    Some("{") => self.end_of_line()?,
+                    Some(t) => return Err(self.here(format!("expected '{{', found '{t}'"))),
+                    None => self.expect("{", false)?,
+                }
+                // Marks the End Site as present; its OFFSET fills it in.
+                joints[joint].end_site = Some(Vec3::ZERO);
+                open.push(Open {
+                    joint,
+                    end_site: true,
+                    has_offset: false,
+                    has_channels: false,
+                });
+            } else if keyword("OFFSET") {
+                let line = self.tokens.line;
+                let Some(o) = open.last_mut() else {
+                    return Err(self.here("OFFSET outside a joint block"));
+                };
+                if std::mem::replace(&mut o.has_offset, true) {
+                    return Err(self.here("second OFFSET in a block"));
+                }
+                let (joint, end_site) = (o.joint, o.end_site);
+                let offset = self.vec3().map_err(|m| self.error(line, m))?;
+                if end_site {
+                    joints[joint].end_site = Some(offset);
+                } else {
+                    joints[joint].offset = offset;
+                }
+            } else if keyword("CHANNELS") {
+                let o = match open.last_mut() {
+                    Some(o) if !o.end_site => o,
+                    Some(_) => return Err(self.here("CHANNELS inside an End Site")),
+                    None => return Err(self.here("CHANNELS outside a joint block")),
+                };
+                if std::mem::replace(&mut o.has_channels, true) {
+                    return Err(self.here("second CHANNELS in a joint"));
+                }
+                let joint = o.joint;
+                joints[joint].channels = self.channels()?;
+            } else if token == "}" {
+                let Some(o) = open.pop() else {
+                    return Err(self.here("unbalanced '}': no block is open"));
+                };
+                let name = &joints[o.joint].name;
+                if !o.has_offset {
+                    let block = if o.end_site { "End Site of" } else { "joint" };
+                    return Err(self.here(format!("{block} '{name}' has no OFFSET")));
+                }
+                if !o.end_site && !o.has_channels {
+                    return Err(self.here(format!("joint '{name}' has no CHANNELS")));
+                }
+            } else if keyword("MOTION") {
+                if let Some(o) = open.last() {
+                    return Err(self.here(format!(
+                        "MOTION inside joint '{}': unbalanced braces, missing '}}'",
+                        joints[o.joint].name
+                    )));
+                }
+                if joints.is_empty() {
+                    return Err(self.here("empty hierarchy: no ROOT before MOTION"));
+                }
+                return Ok(joints);
+            } else {
+                return Err(self.here(format!("unexpected '{token}'")));
+            }
+        }
+    }
+
+    /// Exactly three numbers, on the current line.
+    fn vec3(&mut self) -> Result<Vec3, String> {
+        let mut v = [0.0; 3];
+        let mut found = 0;
+        while let Some(token) = self.tokens.token_on_line() {
+            if found == 3 {
+                return Err("OFFSET needs 3 numbers, found more".into());
+            }
+            v[found] = parse_number(token)?;
+            found += 1;
+        }
+        if found < 3 {
+            return Err(format!("OFFSET needs 3 numbers, found {found}"));
+        }
+        Ok(Vec3::from_array(v))
+    }
+
+    /// The count and names after `CHANNELS`, all on the current line.
+    fn channels(&mut self) -> Result<Vec<Channel>, BvhError> {
+        let count_token = self.tokens.token_on_line().unwrap_or("");
+        let count: usize = match count_token.parse() {
+            Ok(n) if n <= 6 => n,
+            _ => {
+                return Err(self.here(format!(
+                    "CHANNELS needs a count from 0 to 6, found '{count_token}'"
+                )))
+            }
+        };
+        let mut channels = Vec::with_capacity(count);
+        while let Some(name) = self.tokens.token_on_line() {
+            let channel = Channel::from_name(name)
+                .ok_or_else(|| self.here(format!("unknown channel name '{name}'")))?;
+            if channels.contains(&channel) {
+                return Err(self.here(format!("channel {name} listed twice")));
+            }
+            channels.push(channel);
+        }
+        if channels.len() != count {
+            return Err(self.here(format!(
+                "CHANNELS says {count} but lists {} names",
+                channels.len()
+            )));
+        }
+        Ok(channels)
+    }
+}
+
+/// A finite number; `nan`, `inf` and out-of-range values like `1e999` are errors.
+fn parse_number(token: &str) -> Result<f32, String> {
+    match token.parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("value '{token}' is not finite")),
+        Err(_) => Err(format!("'{token}' is not a number")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Bvh, BvhError> {
+        Bvh::parse(text, Path::new("t.bvh"))
+    }
+
+    const TWO_JOINTS: &str = "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition \
+        Yposition Zposition Zrotation Xrotation Yrotation\nJOINT B\n{\nOFFSET 0 1 0\nCHANNELS 3 \
+        Zrotation Xrotation Yrotation\n}\n}\nMOTION\nFrames: 1\nFrame Time: 0.5\n\
+        1 2 3 90 0 0 0 0 0\n";
+
+    #[test]
+    fn tokens_track_lines_across_crlf_and_blank_lines() {
+        let mut t = Tokens::new("a b\r\n\r\n\t c  \r\nd");
+        let mut seen = Vec::new();
+        while let Some(token) = t.token() {
+            seen.push((t.line, token));
+        }
+        assert_eq!(seen, [(1, "a"), (1, "b"), (3, "c"), (4, "d")]);
+    }
+
+    #[test]
+    fn channel_names_round_trip_and_ignore_case() {
+        for c in Channel::ALL {
+            assert_eq!(Channel::from_name(c.name()), Some(c));
+            assert_eq!(Channel::from_name(&c.name().to_uppercase()), Some(c));
+        }
+        assert_eq!(Channel::from_name("Wrotation"), None);
+    }
+
+    #[test]
+    fn partial_position_channels_keep_the_other_offset_components() {
+        let text = "HIERARCHY\nROOT A\n{\nOFFSET 1 2 3\nCHANNELS 1 Yposition\n}\nMOTION\n\
+                    Frames: 1\nFrame Time: 1\n7\n";
+        let bvh = parse(text).unwrap();
+        assert_eq!(bvh.world_positions(0), [Vec3::new(1.0, 7.0, 3.0)]);
+    }
+
+    #[test]
+    fn parses_brace_on_the_joint_line_and_names_with_spaces() {
+        let text = TWO_JOINTS.replace("JOINT B\n{", "JOINT Left Arm {");
+        let bvh = parse(&text).unwrap();
+        assert_eq!(bvh.joints[1].name, "Left Arm");
+        assert_eq!(bvh.joints[1].parent, Some(0));
+        assert_eq!(parse(&bvh.to_bvh_string()).unwrap(), bvh);
+    }
+
+    #[test]
+    fn empty_text_is_an_error_on_line_1() {
+        for text in ["", "\n", "  \r\n"] {
+            let e = parse(text).unwrap_err();
+            assert_eq!((e.line, e.message.as_str()), (1, "empty file"), "{text:?}");
+        }
+    }
+
+    #[test]
+    fn lying_frame_count_does_not_reserve_huge_memory() {
+        let text = TWO_JOINTS.replace("Frames: 1", "Frames: 18446744073709551615");
+        let e = parse(&text).unwrap_err();
+        assert!(e.message.contains("ends after 1 of"), "{e}");
+    }
+
+    #[test]
+    fn writer_reorders_breadth_first_joints_depth_first() {
+        // Parents-first but not depth-first: A, B(A), C(A), D(B).
+        let joint = |name: &str, parent, x| BvhJoint {
+            name: name.into(),
+            parent,
+            offset: Vec3::new(x, 1.0, 0.0),
+            channels: vec![Channel::Zrotation],
+            end_site: None,
+        };
+        let bvh = Bvh {
+            joints: vec![
+                joint("A", None, 0.0),
+                joint("B", Some(0), 1.0),
+                joint("C", Some(0), 2.0),
+                joint("D", Some(1), 3.0),
+            ],
+            frame_time: 0.1,
+            motion: vec![10.0, 20.0, 30.0, 40.0],
+        };
+        let back = parse(&bvh.to_bvh_string()).unwrap();
+        let names: Vec<_> = back.joints.iter().map(|j| j.name.as_str()).collect();
+        assert_eq!(names, ["A", "B", "D", "C"]);
+        assert_eq!(back.motion, [10.0, 20.0, 40.0, 30.0]);
+        let (before, after) = (bvh.world_positions(0), back.world_positions(0));
+        for (i, j) in [(0, 0), (1, 1), (3, 2), (2, 3)] {
+            assert!(before[i].distance(after[j]) < 1e-5);
+        }
     }
 }

@@ -13,7 +13,7 @@
 //! glam's `EulerRot::ZXY`). Position channels replace the matching component of the offset.
 //! Keywords and channel names are matched case-insensitively.
 
-use glam::{EulerRot, Quat, Vec3};
+use glam::{DQuat, EulerRot, Quat, Vec3};
 use std::collections::HashSet;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -187,8 +187,22 @@ pub fn quat_to_euler_degrees(q: Quat, order: [Channel; 3]) -> [f32; 3] {
         [Zrotation, Yrotation, Xrotation] => EulerRot::ZYX,
         _ => panic!("not a rotation order: {order:?}"),
     };
-    let (a, b, c) = q.to_euler(rot);
-    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+    // Near gimbal lock glam's first and third angles are each ill-conditioned and need not
+    // agree (0.6 rad off at the lock), so the third is recovered from what the first two leave
+    // over: that rest is a rotation about the third axis up to ~1e-7 whatever the first angle.
+    let q = q.as_dquat();
+    let (a, b, _) = q.to_euler(rot);
+    let mut rest = DQuat::from_euler(rot, a, b, 0.0).inverse() * q;
+    if rest.w < 0.0 {
+        rest = -rest; // the same rotation, with c in [-180, 180]
+    }
+    let sin = match order[2] {
+        Xrotation => rest.x,
+        Yrotation => rest.y,
+        _ => rest.z,
+    };
+    let c = 2.0 * sin.atan2(rest.w);
+    [a, b, c].map(|angle| angle.to_degrees() as f32)
 }
 
 impl Bvh {
@@ -652,6 +666,9 @@ impl<'a> Parser<'a> {
                 };
                 if name.is_empty() {
                     return Err(self.here(format!("{token} without a name")));
+                }
+                if name.contains(['{', '}']) {
+                    return Err(self.here(format!("joint name '{name}' contains a brace")));
                 }
                 if !names.insert(name) {
                     return Err(self.here(format!("duplicate joint name '{name}'")));

@@ -23,7 +23,10 @@ pub struct ExperimentInfo {
 
 impl Default for ExperimentInfo {
     fn default() -> Self {
-        Self { name: "experiment".into(), seed: 1 }
+        Self {
+            name: "experiment".into(),
+            seed: 1,
+        }
     }
 }
 
@@ -69,12 +72,17 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
 impl Experiment {
     /// Reads `path`, applies `overrides` (`KEY=VALUE`), checks every value.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Experiment, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
         Self::from_toml_str(&text, &path.display().to_string(), overrides)
     }
 
     /// Parses config text; `origin` names it in errors.
-    pub fn from_toml_str(text: &str, origin: &str, overrides: &[String]) -> Result<Experiment, String> {
+    pub fn from_toml_str(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Experiment, String> {
         let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
             let line = e
                 .span()
@@ -94,7 +102,9 @@ impl Experiment {
                 format!("{origin}: {key}: {message}")
             }
         })?;
-        experiment.validate().map_err(|e| format!("{origin}: {e}"))?;
+        experiment
+            .validate()
+            .map_err(|e| format!("{origin}: {e}"))?;
         Ok(experiment)
     }
 
@@ -134,7 +144,9 @@ mod tests {
         assert_eq!(t["a"]["b"].as_integer(), Some(3));
         assert_eq!(t["a"]["c"].as_str(), Some("some/path"));
         assert_eq!(t["a"]["d"].as_array().map(|a| a.len()), Some(2));
-        assert!(apply_override(&mut t, "a.b.c=1").unwrap_err().contains("a.b is not a table"));
+        assert!(apply_override(&mut t, "a.b.c=1")
+            .unwrap_err()
+            .contains("a.b is not a table"));
         assert!(apply_override(&mut t, "novalue").is_err());
     }
 
@@ -142,13 +154,19 @@ mod tests {
     fn errors_name_the_key() {
         let e = Experiment::from_toml_str("[task]\nmax_stepz = 3\n", "x.toml", &[]).unwrap_err();
         assert!(e.contains("task") && e.contains("max_stepz"), "{e}");
-        let e = Experiment::from_toml_str("[task]\nmax_steps = \"many\"\n", "x.toml", &[]).unwrap_err();
+        let e =
+            Experiment::from_toml_str("[task]\nmax_steps = \"many\"\n", "x.toml", &[]).unwrap_err();
         assert!(e.contains("task.max_steps"), "{e}");
-        let e = Experiment::from_toml_str("", "x.toml", &["task.success_radius_m=-1".into()]).unwrap_err();
+        let e = Experiment::from_toml_str("", "x.toml", &["task.success_radius_m=-1".into()])
+            .unwrap_err();
         assert!(e.contains("task.success_radius_m"), "{e}");
         let e = Experiment::from_toml_str("[task\n", "x.toml", &[]).unwrap_err();
         assert!(e.starts_with("x.toml:1:"), "{e}");
-        let e = Experiment::from_toml_str("", "x.toml", &["motion.bvh_dir=/no/such/dir".into()]).unwrap_err();
-        assert!(e.contains("motion.bvh_dir") && e.contains("/no/such/dir"), "{e}");
+        let e = Experiment::from_toml_str("", "x.toml", &["motion.bvh_dir=/no/such/dir".into()])
+            .unwrap_err();
+        assert!(
+            e.contains("motion.bvh_dir") && e.contains("/no/such/dir"),
+            "{e}"
+        );
     }
 }

@@ -47,9 +47,10 @@ pub struct Database {
     pub clips: Vec<Clip>,
     /// Clip index of every frame.
     pub clip_of: Vec<u32>,
-    /// Local joint translations (m); top-level joints are relative to the frame's root.
+    /// Local joint translations (m). The hips (and any other top-level joint) are relative to
+    /// the frame's root; joints above the hips are identities.
     pub local_translations: Vec<Vec3>,
-    /// Local joint rotations; top-level joints are relative to the frame's root.
+    /// Local joint rotations, relative as the translations are.
     pub local_rotations: Vec<Quat>,
     /// Ground-projected, smoothed character root ("simulation bone"), y = 0.
     pub root_positions: Vec<Vec3>,
@@ -103,10 +104,14 @@ pub fn bvh_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
         Ok(())
     }
     let mut files = Vec::new();
-    walk(dir, &mut files).map_err(|e| format!("motion.bvh_dir: cannot read {}: {e}", dir.display()))?;
+    walk(dir, &mut files)
+        .map_err(|e| format!("motion.bvh_dir: cannot read {}: {e}", dir.display()))?;
     files.sort();
     if files.is_empty() {
-        return Err(format!("motion.bvh_dir: no .bvh files in {}", dir.display()));
+        return Err(format!(
+            "motion.bvh_dir: no .bvh files in {}",
+            dir.display()
+        ));
     }
     Ok(files)
 }
@@ -194,7 +199,13 @@ pub fn yaw_rotation(d: Vec3) -> Quat {
 
 /// Mirrors one frame's local pose across the world YZ plane (see
 /// [`crate::motion::skeleton::mirror_reflections`]).
-fn mirror_pose(skeleton: &Skeleton, t: &[Vec3], r: &[Quat], out_t: &mut [Vec3], out_r: &mut [Quat]) {
+fn mirror_pose(
+    skeleton: &Skeleton,
+    t: &[Vec3],
+    r: &[Quat],
+    out_t: &mut [Vec3],
+    out_r: &mut [Quat],
+) {
     let m = Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0));
     for j in 0..skeleton.len() {
         let s = skeleton.reflections[j];
@@ -222,14 +233,26 @@ impl Database {
     }
 
     /// Builds the database from clips that share one skeleton and frame rate.
-    pub fn build(clips: Vec<SourceClip>, source: Source, config: &MotionConfig) -> Result<Database, String> {
+    pub fn build(
+        clips: Vec<SourceClip>,
+        source: Source,
+        config: &MotionConfig,
+    ) -> Result<Database, String> {
         let first = clips.first().ok_or("no clips to build a database from")?;
         let frame_time = first.bvh.frame_time;
         for clip in &clips[1..] {
             let same = clip.bvh.joints.len() == first.bvh.joints.len()
-                && clip.bvh.joints.iter().zip(&first.bvh.joints).all(|(a, b)| a.name == b.name && a.parent == b.parent);
+                && clip
+                    .bvh
+                    .joints
+                    .iter()
+                    .zip(&first.bvh.joints)
+                    .all(|(a, b)| a.name == b.name && a.parent == b.parent);
             if !same {
-                return Err(format!("{}: its skeleton differs from {}'s", clip.name, first.name));
+                return Err(format!(
+                    "{}: its skeleton differs from {}'s",
+                    clip.name, first.name
+                ));
             }
             if (clip.bvh.frame_time - frame_time).abs() > 1e-4 * frame_time {
                 return Err(format!(
@@ -268,7 +291,12 @@ impl Database {
             if end - start < 2 {
                 return Err(format!("{}: a clip needs at least 2 frames", clip.name));
             }
-            out_clips.push(Clip { name: clip.name.clone(), start, end, mirrored: false });
+            out_clips.push(Clip {
+                name: clip.name.clone(),
+                start,
+                end,
+                mirrored: false,
+            });
         }
         if config.mirror {
             let originals = out_clips.clone();
@@ -278,12 +306,23 @@ impl Database {
                 let start = local_t.len() / joints;
                 for f in clip.start..clip.end {
                     let range = f * joints..(f + 1) * joints;
-                    mirror_pose(&skeleton, &local_t[range.clone()], &local_r[range], &mut mt, &mut mr);
+                    mirror_pose(
+                        &skeleton,
+                        &local_t[range.clone()],
+                        &local_r[range],
+                        &mut mt,
+                        &mut mr,
+                    );
                     local_t.extend_from_slice(&mt);
                     local_r.extend_from_slice(&mr);
                 }
                 let end = local_t.len() / joints;
-                out_clips.push(Clip { name: format!("{} (mirrored)", clip.name), start, end, mirrored: true });
+                out_clips.push(Clip {
+                    name: format!("{} (mirrored)", clip.name),
+                    start,
+                    end,
+                    mirrored: true,
+                });
             }
         }
         let frames = local_t.len() / joints;
@@ -297,7 +336,13 @@ impl Database {
         let mut raw_forward = Vec::with_capacity(frames);
         for f in 0..frames {
             let range = f * joints..(f + 1) * joints;
-            forward_kinematics(&skeleton.parents, &local_t[range.clone()], &local_r[range], &mut world_p, &mut world_r);
+            forward_kinematics(
+                &skeleton.parents,
+                &local_t[range.clone()],
+                &local_r[range],
+                &mut world_p,
+                &mut world_r,
+            );
             hips.push(world_p[roles.hips]);
             feet.push([world_p[roles.left_foot], world_p[roles.right_foot]]);
             let axis = match config.forward {
@@ -322,26 +367,52 @@ impl Database {
         let mut root_positions = Vec::with_capacity(frames);
         let mut root_rotations = Vec::with_capacity(frames);
         for clip in &out_clips {
-            let ground: Vec<Vec3> = hips[clip.start..clip.end].iter().map(|h| Vec3::new(h.x, 0.0, h.z)).collect();
+            let ground: Vec<Vec3> = hips[clip.start..clip.end]
+                .iter()
+                .map(|h| Vec3::new(h.x, 0.0, h.z))
+                .collect();
             root_positions.extend(smooth(&ground, sigma));
             let dirs = smooth(&raw_forward[clip.start..clip.end], sigma);
             root_rotations.extend(dirs.iter().map(|d| yaw_rotation(d.normalize_or(Vec3::Z))));
         }
 
-        // Top-level joints become relative to the root, so a pose can be placed anywhere.
+        // The hips become relative to the root, so a pose can be placed anywhere; joints above
+        // them (a static `joint_Root` and the like) become identities, so that blending the
+        // hips never swings the body around a far-away parent.
+        let mut above_hips = vec![false; joints];
+        let mut a = skeleton.parents[roles.hips];
+        while let Some(j) = a {
+            above_hips[j] = true;
+            a = skeleton.parents[j];
+        }
         for f in 0..frames {
             let inv = root_rotations[f].inverse();
+            let base = f * joints;
+            forward_kinematics(
+                &skeleton.parents,
+                &local_t[base..base + joints],
+                &local_r[base..base + joints],
+                &mut world_p,
+                &mut world_r,
+            );
             for j in 0..joints {
-                if skeleton.parents[j].is_none() {
-                    let k = f * joints + j;
-                    local_t[k] = inv * (local_t[k] - root_positions[f]);
-                    local_r[k] = inv * local_r[k];
+                if j == roles.hips {
+                    local_t[base + j] = inv * (world_p[j] - root_positions[f]);
+                    local_r[base + j] = inv * world_r[j];
+                } else if above_hips[j] {
+                    local_t[base + j] = Vec3::ZERO;
+                    local_r[base + j] = Quat::IDENTITY;
+                } else if skeleton.parents[j].is_none() {
+                    local_t[base + j] = inv * (local_t[base + j] - root_positions[f]);
+                    local_r[base + j] = inv * local_r[base + j];
                 }
             }
         }
 
         // Features.
-        let future_frames = config.future_seconds.map(|s| ((s * fps).round() as usize).max(1));
+        let future_frames = config
+            .future_seconds
+            .map(|s| ((s * fps).round() as usize).max(1));
         let dt = 1.0 / fps;
         let velocity = |values: &[Vec3], i: usize, clip: &Clip| -> Vec3 {
             let a = if i > clip.start { i - 1 } else { i };
@@ -359,7 +430,9 @@ impl Database {
                 let p = root_positions[i];
                 let inv = root_rotations[i].inverse();
                 let mut f = [0f32; FEATURE_DIM];
-                let put = |f: &mut Feature, at: usize, v: Vec3| f[at..at + 3].copy_from_slice(&v.to_array());
+                let put = |f: &mut Feature, at: usize, v: Vec3| {
+                    f[at..at + 3].copy_from_slice(&v.to_array())
+                };
                 put(&mut f, 0, inv * (left_feet[i] - p));
                 put(&mut f, 3, inv * (right_feet[i] - p));
                 put(&mut f, 6, inv * velocity(&left_feet, i, clip));
@@ -388,10 +461,14 @@ impl Database {
             ));
         }
         let normalization = Normalization::fit(&raw_features, &config.weights);
-        let features = raw_features.iter().map(|f| normalization.normalize(f)).collect();
+        let features = raw_features
+            .iter()
+            .map(|f| normalization.normalize(f))
+            .collect();
 
         // Foot ground levels and the clips' own foot sliding.
-        let foot_ground = [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
+        let foot_ground =
+            [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
         let mut meter = SlidingMeter::new(foot_ground);
         for clip in &out_clips {
             meter.cut();
@@ -457,7 +534,9 @@ impl Database {
         let mut speeds = Vec::with_capacity(self.frame_count());
         for clip in &self.clips {
             for i in clip.start..clip.end - 1 {
-                speeds.push((self.root_positions[i + 1] - self.root_positions[i]).length() * self.fps);
+                speeds.push(
+                    (self.root_positions[i + 1] - self.root_positions[i]).length() * self.fps,
+                );
             }
         }
         speeds.sort_by(f32::total_cmp);

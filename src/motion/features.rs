@@ -68,7 +68,8 @@ impl Normalization {
         let w = block_weights(weights);
         let mut scale = [1f32; FEATURE_DIM];
         for (b, &(start, end)) in BLOCKS.iter().enumerate() {
-            let std_mean = (start..end).map(|d| (var[d] / n).sqrt()).sum::<f64>() / (end - start) as f64;
+            let std_mean =
+                (start..end).map(|d| (var[d] / n).sqrt()).sum::<f64>() / (end - start) as f64;
             // A zero weight removes the block from matching: an infinite scale maps it to 0.
             let s = if w[b] > 0.0 {
                 (std_mean.max(1e-6) / w[b] as f64) as f32
@@ -98,7 +99,11 @@ impl Normalization {
     pub fn denormalize_part(&self, offset: usize, values: &mut [f32]) {
         for (k, v) in values.iter_mut().enumerate() {
             let s = self.scale[offset + k];
-            *v = if s.is_finite() { *v * s + self.mean[offset + k] } else { self.mean[offset + k] };
+            *v = if s.is_finite() {
+                *v * s + self.mean[offset + k]
+            } else {
+                self.mean[offset + k]
+            };
         }
     }
 }

@@ -8,7 +8,8 @@
 
 use crate::motion::database::Database;
 use crate::motion::features::{Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
-use crate::motion::search::KdSearch;
+use crate::motion::search::{squared_distance, KdSearch};
+use crate::motion::settings::MotionConfig;
 use glam::{Quat, Vec3};
 use std::sync::Arc;
 
@@ -43,11 +44,12 @@ pub struct Matcher {
     /// Frames between searches.
     pub step_frames: usize,
     same_frame_window: usize,
+    jump_cost_bias: f32,
 }
 
 impl Matcher {
-    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, step_seconds: f32, same_frame_window: usize) -> Self {
-        let step_frames = ((step_seconds * db.fps).round() as usize).max(1);
+    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, config: &MotionConfig) -> Self {
+        let step_frames = ((config.step_seconds * db.fps).round() as usize).max(1);
         Self {
             db,
             search,
@@ -55,7 +57,8 @@ impl Matcher {
             root_position: Vec3::ZERO,
             root_rotation: Quat::IDENTITY,
             step_frames,
-            same_frame_window,
+            same_frame_window: config.same_frame_window,
+            jump_cost_bias: config.jump_cost_bias,
         }
     }
 
@@ -94,10 +97,24 @@ impl Matcher {
 
     /// Searches with `trajectory` and jumps if the best frame is not (near) the current one.
     /// Returns where it jumped from.
-    fn search_and_jump(&mut self, trajectory: &[f32]) -> Option<usize> {
-        let best = self.search.nearest(&self.query(trajectory));
+    fn search_and_jump(&mut self, trajectory: &[f32], forced: bool) -> Option<usize> {
+        let query = self.query(trajectory);
+        let best = if forced {
+            self.search.nearest(&query)
+        } else {
+            // Only a frame that beats carrying on from the current one is worth a jump.
+            let current = squared_distance(&query, &self.db.features[self.frame]);
+            match self
+                .search
+                .nearest_within(&query, current - self.jump_cost_bias)
+            {
+                Some(m) => m,
+                None => return None,
+            }
+        };
         let clip = self.db.clip_of[self.frame];
-        let near = self.db.clip_of[best.frame] == clip && best.frame.abs_diff(self.frame) <= self.same_frame_window;
+        let near = self.db.clip_of[best.frame] == clip
+            && best.frame.abs_diff(self.frame) <= self.same_frame_window;
         if near {
             None
         } else {
@@ -109,21 +126,33 @@ impl Matcher {
 
     /// One control interval: search with `trajectory`, then play `step_frames` frames,
     /// reporting each to `on_frame`. A search is forced when playback reaches a clip's end.
-    pub fn step(&mut self, trajectory: &[f32], mut on_frame: impl FnMut(&FrameEvent)) -> StepReport {
-        let mut report = StepReport { searches: 1, jumps: 0 };
-        let mut jumped_from = self.search_and_jump(trajectory);
+    pub fn step(
+        &mut self,
+        trajectory: &[f32],
+        mut on_frame: impl FnMut(&FrameEvent),
+    ) -> StepReport {
+        let mut report = StepReport {
+            searches: 1,
+            jumps: 0,
+        };
+        let mut jumped_from = self.search_and_jump(trajectory, false);
         for _ in 0..self.step_frames {
             if jumped_from.is_none() && self.frame + 1 >= self.db.clip(self.frame).end {
                 report.searches += 1;
-                jumped_from = self.search_and_jump(trajectory);
+                jumped_from = self.search_and_jump(trajectory, true);
             }
-            if jumped_from.is_some() {
-                report.jumps += 1;
-            } else {
-                self.frame += 1;
-            }
-            // Root motion of the frame now shown, integrated in world space.
-            let (delta, turn) = self.db.root_delta(self.frame);
+            // The root moves as the frame being left moves it; then the next frame shows.
+            let leaving = match jumped_from {
+                Some(from) => {
+                    report.jumps += 1;
+                    from
+                }
+                None => {
+                    self.frame += 1;
+                    self.frame - 1
+                }
+            };
+            let (delta, turn) = self.db.root_delta(leaving);
             self.root_position += self.root_rotation * delta;
             self.root_rotation = (self.root_rotation * turn).normalize();
             on_frame(&FrameEvent {

@@ -4,6 +4,7 @@ pub mod bvh;
 pub mod database;
 pub mod features;
 pub mod matching;
+pub mod pca;
 pub mod pose;
 pub mod search;
 pub mod settings;

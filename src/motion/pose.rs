@@ -61,7 +61,11 @@ impl PoseTracker {
     fn load_database_pose(&mut self, frame: usize) {
         let db = &self.db;
         let clip = db.clip(frame);
-        let (a, b) = if frame + 1 < clip.end { (frame, frame + 1) } else { (frame - 1, frame) };
+        let (a, b) = if frame + 1 < clip.end {
+            (frame, frame + 1)
+        } else {
+            (frame - 1, frame)
+        };
         let (t0, r0) = db.pose(a);
         let (t1, r1) = db.pose(b);
         let (t, r) = db.pose(frame);
@@ -79,7 +83,13 @@ impl PoseTracker {
         self.offset_v.fill(Vec3::ZERO);
         self.offset_r.fill(Quat::IDENTITY);
         self.offset_w.fill(Vec3::ZERO);
-        self.update(&FrameEvent { jumped_from: None, ..*event }, 0.0);
+        self.update(
+            &FrameEvent {
+                jumped_from: None,
+                ..*event
+            },
+            0.0,
+        );
     }
 
     /// Advances to the frame in `event`, `dt` seconds after the previous one.
@@ -95,8 +105,18 @@ impl PoseTracker {
             }
         }
         for j in 0..self.in_t.len() {
-            decay_spring(&mut self.offset_t[j], &mut self.offset_v[j], self.halflife, dt);
-            decay_spring_rotation(&mut self.offset_r[j], &mut self.offset_w[j], self.halflife, dt);
+            decay_spring(
+                &mut self.offset_t[j],
+                &mut self.offset_v[j],
+                self.halflife,
+                dt,
+            );
+            decay_spring_rotation(
+                &mut self.offset_r[j],
+                &mut self.offset_w[j],
+                self.halflife,
+                dt,
+            );
             self.local_translations[j] = self.in_t[j] + self.offset_t[j];
             self.velocities[j] = self.in_v[j] + self.offset_v[j];
             self.local_rotations[j] = (self.offset_r[j] * self.in_r[j]).normalize();
@@ -110,7 +130,8 @@ impl PoseTracker {
             &mut self.world_rotations,
         );
         for j in 0..self.world_positions.len() {
-            self.world_positions[j] = event.root_position + event.root_rotation * self.world_positions[j];
+            self.world_positions[j] =
+                event.root_position + event.root_rotation * self.world_positions[j];
             self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
         }
     }
@@ -118,6 +139,9 @@ impl PoseTracker {
     /// World positions of the left and right foot joints.
     pub fn feet(&self) -> [Vec3; 2] {
         let r = &self.db.skeleton.roles;
-        [self.world_positions[r.left_foot], self.world_positions[r.right_foot]]
+        [
+            self.world_positions[r.left_foot],
+            self.world_positions[r.right_foot],
+        ]
     }
 }

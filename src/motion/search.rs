@@ -13,6 +13,7 @@
 
 use crate::motion::database::Database;
 use crate::motion::features::{Feature, FEATURE_DIM};
+use crate::motion::pca::principal_axes;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
@@ -34,30 +35,77 @@ pub fn squared_distance(a: &Feature, b: &Feature) -> f32 {
     s
 }
 
-/// k-d tree over the searchable frames.
+/// k-d tree over the searchable frames, in principal axes (see [`crate::motion::pca`]).
 pub struct KdSearch {
     tree: ImmutableKdTree<f32, u32, FEATURE_DIM, 32>,
+    /// Rows: principal axes, by decreasing variance.
+    axes: [Feature; FEATURE_DIM],
     /// Tree item -> database frame.
     frames: Vec<u32>,
+    /// The searchable frames' features, by tree item, to report costs in feature space.
+    features: Vec<Feature>,
 }
 
 impl KdSearch {
     pub fn new(db: &Database) -> KdSearch {
-        let points: Vec<Feature> = db.searchable.iter().map(|&f| db.features[f as usize]).collect();
+        let features: Vec<Feature> = db
+            .searchable
+            .iter()
+            .map(|&f| db.features[f as usize])
+            .collect();
+        let axes = principal_axes(&features).map(|row| row.map(|v| v as f32));
+        let rotated: Vec<Feature> = features.iter().map(|f| rotate(&axes, f)).collect();
         KdSearch {
-            tree: ImmutableKdTree::new_from_slice(&points),
+            tree: ImmutableKdTree::new_from_slice(&rotated),
+            axes,
             frames: db.searchable.clone(),
+            features,
         }
     }
 
     /// The searchable frame nearest to `query`.
     pub fn nearest(&self, query: &Feature) -> Match {
-        let n = self.tree.nearest_one::<SquaredEuclidean>(query);
+        let n = self
+            .tree
+            .nearest_one::<SquaredEuclidean>(&rotate(&self.axes, query));
+        let item = n.item as usize;
         Match {
-            frame: self.frames[n.item as usize] as usize,
-            cost: n.distance,
+            frame: self.frames[item] as usize,
+            cost: squared_distance(query, &self.features[item]),
         }
     }
+}
+
+impl KdSearch {
+    /// The searchable frame nearest to `query` if its cost is at most `bound` (as when the
+    /// frame playing now costs `bound`: the tree then prunes from the start).
+    pub fn nearest_within(&self, query: &Feature, bound: f32) -> Option<Match> {
+        let found = self.tree.nearest_n_within::<SquaredEuclidean>(
+            &rotate(&self.axes, query),
+            bound,
+            std::num::NonZero::<usize>::MIN,
+            false,
+        );
+        found.first().map(|n| {
+            let item = n.item as usize;
+            Match {
+                frame: self.frames[item] as usize,
+                cost: squared_distance(query, &self.features[item]),
+            }
+        })
+    }
+}
+
+/// `axes * f`: the feature in principal-axis coordinates.
+#[inline]
+fn rotate(axes: &[Feature; FEATURE_DIM], f: &Feature) -> Feature {
+    std::array::from_fn(|r| {
+        let mut s = 0.0;
+        for d in 0..FEATURE_DIM {
+            s += axes[r][d] * f[d];
+        }
+        s
+    })
 }
 
 /// Scans every searchable frame: slow, obviously right.
@@ -78,7 +126,10 @@ impl<'a> BruteForce<'a> {
         for &f in &self.db.searchable {
             let cost = squared_distance(query, &self.db.features[f as usize]);
             if cost < best.cost {
-                best = Match { frame: f as usize, cost };
+                best = Match {
+                    frame: f as usize,
+                    cost,
+                };
             }
         }
         best

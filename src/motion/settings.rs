@@ -85,6 +85,9 @@ pub struct MotionConfig {
     pub blend_halflife_s: f32,
     /// A best match within this many frames of the current frame (same clip) is no jump.
     pub same_frame_window: usize,
+    /// A jump must lower the matching cost by at least this much (squared normalized
+    /// distance), so playback does not hop between near-equal frames.
+    pub jump_cost_bias: f32,
 }
 
 impl Default for MotionConfig {
@@ -102,6 +105,7 @@ impl Default for MotionConfig {
             step_seconds: 0.2,
             blend_halflife_s: 0.1,
             same_frame_window: 3,
+            jump_cost_bias: 0.0,
         }
     }
 }
@@ -139,6 +143,7 @@ impl MotionConfig {
         for (key, v) in [
             ("searchable_margin_s", self.searchable_margin_s),
             ("root_smoothing_s", self.root_smoothing_s),
+            ("jump_cost_bias", self.jump_cost_bias),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("motion.{key} must be >= 0, got {v}"));

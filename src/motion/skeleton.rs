@@ -45,9 +45,31 @@ pub struct Skeleton {
 
 /// Common spellings of each role, compared after [`normalize_name`].
 const HIPS: &[&str] = &["hips", "pelvis", "hip"];
-const LEFT_FOOT: &[&str] = &["leftfoot", "footl", "lfoot", "leftankle", "anklel", "lankle"];
-const RIGHT_FOOT: &[&str] = &["rightfoot", "footr", "rfoot", "rightankle", "ankler", "rankle"];
-const LEFT_TOE: &[&str] = &["lefttoebase", "lefttoe", "toesl", "toel", "ltoe", "lefttoes", "toebasel"];
+const LEFT_FOOT: &[&str] = &[
+    "leftfoot",
+    "footl",
+    "lfoot",
+    "leftankle",
+    "anklel",
+    "lankle",
+];
+const RIGHT_FOOT: &[&str] = &[
+    "rightfoot",
+    "footr",
+    "rfoot",
+    "rightankle",
+    "ankler",
+    "rankle",
+];
+const LEFT_TOE: &[&str] = &[
+    "lefttoebase",
+    "lefttoe",
+    "toesl",
+    "toel",
+    "ltoe",
+    "lefttoes",
+    "toebasel",
+];
 const RIGHT_TOE: &[&str] = &[
     "righttoebase",
     "righttoe",
@@ -72,7 +94,10 @@ impl Skeleton {
     /// finds the role joints: by the names in `names` where given, else by common spellings.
     pub fn from_bvh(bvh: &Bvh, scale: f32, names: &RoleNames) -> Result<Skeleton, String> {
         let joint_names: Vec<String> = bvh.joints.iter().map(|j| j.name.clone()).collect();
-        let find = |role: &str, given: &Option<String>, spellings: &[&str]| -> Result<Option<usize>, String> {
+        let find = |role: &str,
+                    given: &Option<String>,
+                    spellings: &[&str]|
+         -> Result<Option<usize>, String> {
             if let Some(name) = given {
                 return joint_names
                     .iter()
@@ -86,20 +111,24 @@ impl Skeleton {
                     });
             }
             for spelling in spellings {
-                if let Some(j) = joint_names.iter().position(|n| normalize_name(n) == *spelling) {
+                if let Some(j) = joint_names
+                    .iter()
+                    .position(|n| normalize_name(n) == *spelling)
+                {
                     return Ok(Some(j));
                 }
             }
             Ok(None)
         };
-        let required = |role: &str, given: &Option<String>, spellings: &[&str]| -> Result<usize, String> {
-            find(role, given, spellings)?.ok_or_else(|| {
-                format!(
-                    "no {role} joint found (set motion.joints.{role}); joints are: {}",
-                    joint_names.join(", ")
-                )
-            })
-        };
+        let required =
+            |role: &str, given: &Option<String>, spellings: &[&str]| -> Result<usize, String> {
+                find(role, given, spellings)?.ok_or_else(|| {
+                    format!(
+                        "no {role} joint found (set motion.joints.{role}); joints are: {}",
+                        joint_names.join(", ")
+                    )
+                })
+            };
         let hips = required("hips", &names.hips, HIPS)?;
         let left_foot = required("left_foot", &names.left_foot, LEFT_FOOT)?;
         let right_foot = required("right_foot", &names.right_foot, RIGHT_FOOT)?;
@@ -110,7 +139,12 @@ impl Skeleton {
             parents[foot]
                 .and_then(|knee| parents[knee])
                 .filter(|&hip| hip != hips || parents[foot] != Some(hips))
-                .ok_or_else(|| format!("the {side} foot joint {:?} has no knee and hip above it", joint_names[foot]))
+                .ok_or_else(|| {
+                    format!(
+                        "the {side} foot joint {:?} has no knee and hip above it",
+                        joint_names[foot]
+                    )
+                })
         };
         let roles = Roles {
             hips,
@@ -122,10 +156,22 @@ impl Skeleton {
             right_up_leg: up_leg(right_foot, "right")?,
         };
         let offsets: Vec<Vec3> = bvh.joints.iter().map(|j| j.offset * scale).collect();
-        let end_sites: Vec<Option<Vec3>> = bvh.joints.iter().map(|j| j.end_site.map(|e| e * scale)).collect();
+        let end_sites: Vec<Option<Vec3>> = bvh
+            .joints
+            .iter()
+            .map(|j| j.end_site.map(|e| e * scale))
+            .collect();
         let mirror = mirror_pairs(&joint_names);
         let reflections = mirror_reflections(&parents, &offsets, &end_sites, &mirror);
-        Ok(Skeleton { names: joint_names, parents, offsets, end_sites, roles, mirror, reflections })
+        Ok(Skeleton {
+            names: joint_names,
+            parents,
+            offsets,
+            end_sites,
+            roles,
+            mirror,
+            reflections,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -213,8 +259,16 @@ pub fn mirror_reflections(
             }
             continue;
         }
-        let error = |s: &Mat3| -> f32 { pairs.iter().map(|(a, b)| (*s * *a - *b).length_squared()).sum() };
-        out[j] = *axes.iter().min_by(|a, b| error(a).total_cmp(&error(b))).unwrap();
+        let error = |s: &Mat3| -> f32 {
+            pairs
+                .iter()
+                .map(|(a, b)| (*s * *a - *b).length_squared())
+                .sum()
+        };
+        out[j] = *axes
+            .iter()
+            .min_by(|a, b| error(a).total_cmp(&error(b)))
+            .unwrap();
     }
     out
 }
@@ -234,7 +288,10 @@ mod tests {
     fn side_markers_swap() {
         assert_eq!(swap_side("Foot_L").as_deref(), Some("Foot_R"));
         assert_eq!(swap_side("LeftUpLeg").as_deref(), Some("RightUpLeg"));
-        assert_eq!(swap_side("mixamorig:RightHand").as_deref(), Some("mixamorig:LeftHand"));
+        assert_eq!(
+            swap_side("mixamorig:RightHand").as_deref(),
+            Some("mixamorig:LeftHand")
+        );
         assert_eq!(swap_side("L_Hip").as_deref(), Some("R_Hip"));
         assert_eq!(swap_side("Spine"), None);
         // `_L` inside a name is no side marker.

@@ -52,7 +52,11 @@ pub fn predict_position(
     let j0 = v - target_velocity;
     let j1 = a + j0 * y;
     let eydt = (-y * t).exp();
-    let x = eydt * ((-j1) / (y * y) + (-j0 - j1 * t) / y) + j1 / (y * y) + j0 / y + target_velocity * t + x;
+    let x = eydt * ((-j1) / (y * y) + (-j0 - j1 * t) / y)
+        + j1 / (y * y)
+        + j0 / y
+        + target_velocity * t
+        + x;
     let v = eydt * (j0 + j1 * t) + target_velocity;
     let a = eydt * (a - j1 * y * t);
     (x, v, a)
@@ -91,10 +95,17 @@ mod tests {
 
     #[test]
     fn predicted_velocity_reaches_the_target() {
-        let (x, v, _) = predict_position(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::Z * 2.0, 0.2, 3.0);
+        let (x, v, _) =
+            predict_position(Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::Z * 2.0, 0.2, 3.0);
         assert!((v - Vec3::Z * 2.0).length() < 1e-3);
         assert!(x.z > 5.0 && x.z < 6.0, "{x}");
-        let (q, _) = predict_rotation(Quat::IDENTITY, Vec3::ZERO, Quat::from_rotation_y(1.0), 0.2, 3.0);
+        let (q, _) = predict_rotation(
+            Quat::IDENTITY,
+            Vec3::ZERO,
+            Quat::from_rotation_y(1.0),
+            0.2,
+            3.0,
+        );
         assert!(q.angle_between(Quat::from_rotation_y(1.0)) < 1e-3);
     }
 }

@@ -52,7 +52,8 @@ impl EpisodeSummary {
 /// Seed of episode `i` of a run seeded `seed` (shared by baseline and eval so both face the
 /// same goals).
 pub fn episode_seed(seed: u64, i: usize) -> u64 {
-    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(i as u64 + 1)
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(i as u64 + 1)
 }
 
 /// Runs `episodes` goal-task episodes with the scripted controller, full poses tracked.

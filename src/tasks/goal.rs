@@ -41,9 +41,14 @@ pub struct GoalEnv {
 }
 
 impl GoalEnv {
-    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, motion: &MotionConfig, config: &TaskConfig) -> Self {
+    pub fn new(
+        db: Arc<Database>,
+        search: Arc<KdSearch>,
+        motion: &MotionConfig,
+        config: &TaskConfig,
+    ) -> Self {
         Self {
-            matcher: Matcher::new(db, search, motion.step_seconds, motion.same_frame_window),
+            matcher: Matcher::new(db, search, motion),
             config: config.clone(),
             goal: Vec3::ZERO,
             steps: 0,
@@ -89,7 +94,8 @@ impl GoalEnv {
         let db = &self.matcher.db;
         let frame = db.searchable[rng.random_range(0..db.searchable.len())] as usize;
         let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
-        self.matcher.reset(frame, Vec3::ZERO, Quat::from_rotation_y(yaw));
+        self.matcher
+            .reset(frame, Vec3::ZERO, Quat::from_rotation_y(yaw));
         let r = self.config.goal_range_m;
         self.goal = loop {
             let g = Vec3::new(rng.random_range(-r..=r), 0.0, rng.random_range(-r..=r));
@@ -150,13 +156,20 @@ impl GoalEnv {
             time_s: self.steps as f32 * self.step_seconds(),
             final_distance: distance,
         });
-        Step { reward, done, episode }
+        Step {
+            reward,
+            done,
+            episode,
+        }
     }
 }
 
 impl Env for GoalEnv {
     fn observation_spec(&self) -> ObservationSpec {
-        ObservationSpec { state: OBSERVATION_SIZE, grid: None }
+        ObservationSpec {
+            state: OBSERVATION_SIZE,
+            grid: None,
+        }
     }
 
     fn action_size(&self) -> usize {

@@ -63,7 +63,11 @@ impl ScriptedConfig {
         if distance < 1e-4 {
             return Vec3::ZERO;
         }
-        let cruise = if distance > self.run_distance { self.run_speed } else { self.walk_speed };
+        let cruise = if distance > self.run_distance {
+            self.run_speed
+        } else {
+            self.walk_speed
+        };
         let speed = cruise * (distance / self.slow_distance).min(1.0);
         to_goal / distance * speed
     }
@@ -71,7 +75,12 @@ impl ScriptedConfig {
 
 /// Writes the 12 normalized trajectory numbers that steer `matcher` towards the world
 /// velocity `desired_velocity`, facing along it (or keeping the facing when it is ~zero).
-pub fn trajectory_towards(matcher: &Matcher, desired_velocity: Vec3, config: &ScriptedConfig, out: &mut [f32]) {
+pub fn trajectory_towards(
+    matcher: &Matcher,
+    desired_velocity: Vec3,
+    config: &ScriptedConfig,
+    out: &mut [f32],
+) {
     let db = &matcher.db;
     let x0 = matcher.root_position;
     let v0 = matcher.root_velocity();
@@ -85,7 +94,14 @@ pub fn trajectory_towards(matcher: &Matcher, desired_velocity: Vec3, config: &Sc
     let inv = q0.inverse();
     for (k, &frames) in db.future_frames.iter().enumerate() {
         let t = frames as f32 / db.fps;
-        let (x, _, _) = predict_position(x0, v0, Vec3::ZERO, desired_velocity, config.velocity_halflife, t);
+        let (x, _, _) = predict_position(
+            x0,
+            v0,
+            Vec3::ZERO,
+            desired_velocity,
+            config.velocity_halflife,
+            t,
+        );
         let (q, _) = predict_rotation(q0, w0, target_rotation, config.rotation_halflife, t);
         let d = inv * (x - x0);
         let f = inv * (q * Vec3::Z);
@@ -94,5 +110,6 @@ pub fn trajectory_towards(matcher: &Matcher, desired_velocity: Vec3, config: &Sc
         out[6 + 2 * k] = f.x;
         out[6 + 2 * k + 1] = f.z;
     }
-    db.normalization.normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);
+    db.normalization
+        .normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);
 }

@@ -1,0 +1,87 @@
+//! The commands that describe, run and export motion.
+
+use crate::cli::{CliError, CliResult, ConfigArgs};
+use mmrl::config::Experiment;
+use mmrl::motion::database::Database;
+use mmrl::motion::search::KdSearch;
+use mmrl::tasks::baseline::run_goal_baseline;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The experiment named by `--config` (defaults without one), with `--set` overrides.
+pub fn load_experiment(args: &ConfigArgs) -> Result<Experiment, CliError> {
+    let exp = match &args.config {
+        Some(path) => Experiment::load(path, &args.overrides)?,
+        None => Experiment::from_toml_str("", "defaults", &args.overrides)?,
+    };
+    Ok(exp)
+}
+
+/// The motion database and its search structure.
+pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<KdSearch>), CliError> {
+    let db = Arc::new(Database::load(&exp.motion)?);
+    let search = Arc::new(KdSearch::new(&db));
+    Ok((db, search))
+}
+
+/// Prints `report` as pretty JSON, or as `key: value` lines for people.
+pub fn print_report(report: &impl Serialize, json: bool) {
+    let value = serde_json::to_value(report).expect("reports serialize");
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&value).expect("JSON prints")
+        );
+        return;
+    }
+    match value {
+        serde_json::Value::Object(map) => {
+            let width = map.keys().map(|k| k.len()).max().unwrap_or(0);
+            for (k, v) in map {
+                println!("{k:width$}  {v}");
+            }
+        }
+        other => println!("{other}"),
+    }
+}
+
+pub fn db(config: &ConfigArgs, json: bool) -> CliResult {
+    let exp = load_experiment(config)?;
+    let (db, _) = load_database(&exp)?;
+    print_report(&db.stats(), json);
+    Ok(())
+}
+
+pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
+    let exp = load_experiment(config)?;
+    if episodes == 0 {
+        return Err(CliError::input("--episodes must be >= 1"));
+    }
+    let (db, search) = load_database(&exp)?;
+    let summary = run_goal_baseline(
+        db,
+        search,
+        &exp.motion,
+        &exp.task,
+        &exp.scripted,
+        episodes,
+        seed,
+    );
+    print_report(&summary, json);
+    Ok(())
+}
+
+pub fn synth(out: &Path) -> CliResult {
+    std::fs::create_dir_all(out)
+        .map_err(|e| CliError::input(format!("{}: cannot create: {e}", out.display())))?;
+    let clips = mmrl::motion::synth_clips();
+    for clip in &clips {
+        let path = out.join(format!("{}.bvh", clip.name));
+        clip.bvh
+            .save(&path)
+            .map_err(|e| CliError::runtime(e.to_string()))?;
+    }
+    eprintln!("wrote {} clips to {}", clips.len(), out.display());
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! Command-line interface: parses arguments and wires motion, tasks and RL together.
+
+pub mod bench;
+pub mod commands;
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// An error for the user: one line, and the process exit code.
+#[derive(Debug)]
+pub struct CliError {
+    pub message: String,
+    pub code: i32,
+}
+
+impl CliError {
+    /// Bad input: a config, a file, an argument (exit code 2).
+    pub fn input(message: impl Into<String>) -> Self {
+        Self {
+            message: message.into(),
+            code: 2,
+        }
+    }
+
+    /// Something failed while running (exit code 1).
+    pub fn runtime(message: impl Into<String>) -> Self {
+        Self {
+            message: message.into(),
+            code: 1,
+        }
+    }
+}
+
+impl From<String> for CliError {
+    fn from(message: String) -> Self {
+        Self::input(message)
+    }
+}
+
+pub type CliResult = Result<(), CliError>;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "mmrl",
+    version,
+    about = "A deep-RL policy steering motion matching"
+)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Without a subcommand: train (same as `mmrl train ...`).
+    #[command(flatten)]
+    pub train: TrainArgs,
+}
+
+/// An experiment config file and overrides of its keys.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ConfigArgs {
+    /// Experiment TOML file (defaults are used for keys it leaves out).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override a config key, e.g. `--set motion.bvh_dir=PATH` (repeatable; the value is read
+    /// as TOML, or as a plain string when it is not TOML).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Run folder (default `checkpoints/<experiment name>`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Continue from the run folder's latest checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train a policy with PPO.
+    Train(TrainArgs),
+    /// Run the scripted (gamepad-like) controller on the task.
+    Baseline {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Describe the motion database.
+    Db {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmarks.
+    Bench {
+        #[command(subcommand)]
+        which: BenchCommand,
+    },
+    /// Write the built-in synthetic database as BVH files, one per clip.
+    Synth {
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// k-d tree against brute-force search: speed and agreement.
+    Search {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 2000)]
+        queries: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Goal-task steps per second with the scripted controller, one thread.
+    Env {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f32,
+        #[arg(long)]
+        json: bool,
+    },
+}

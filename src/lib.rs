@@ -8,6 +8,9 @@
 //! - [`rl`]: networks, PPO, rollouts, checkpoints. Uses tasks only through the `Env` trait.
 //! - [`config`] and the `mmrl` binary wire them together.
 
+// Index loops read like the math they implement (matrices, per-joint arrays).
+#![allow(clippy::needless_range_loop)]
+
 pub mod config;
 pub mod motion;
 pub mod rl;

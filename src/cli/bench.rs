@@ -2,8 +2,8 @@
 
 use crate::cli::commands::{load_database, load_experiment, print_report};
 use crate::cli::{CliResult, ConfigArgs};
-use mmrl::motion::features::{Feature, FEATURE_DIM, TRAJECTORY_DIM};
-use mmrl::motion::search::{agree, BruteForce};
+use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
+use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
@@ -17,9 +17,14 @@ struct SearchBench {
     frames: usize,
     searchable_frames: usize,
     queries: usize,
+    /// Plain nearest-neighbour queries.
     kdtree_us_per_query: f64,
     brute_us_per_query: f64,
     speedup: f64,
+    /// As the matcher searches: bounded by the cost of the frame playing now.
+    kdtree_bounded_us_per_query: f64,
+    bounded_speedup: f64,
+    /// Queries where a k-d tree answer (plain or bounded) disagrees with brute force.
     mismatches: usize,
 }
 
@@ -27,11 +32,16 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
     let exp = load_experiment(config)?;
     let (db, search) = load_database(&exp)?;
     let mut rng = ChaCha8Rng::seed_from_u64(exp.experiment.seed);
-    // Half the queries: database features with noise; half: the scripted controller's own.
-    let mut qs: Vec<Feature> = (0..queries / 2)
+    // Half the queries: searchable frames' features with noise; half: the scripted
+    // controller's own. Each comes with the frame "playing" when it is asked.
+    let mut qs: Vec<(Feature, usize)> = (0..queries / 2)
         .map(|_| {
-            let f = db.features[rng.random_range(0..db.frame_count())];
-            std::array::from_fn(|d| f[d] + 0.3 * (rng.random::<f32>() - 0.5))
+            let frame = db.searchable[rng.random_range(0..db.searchable.len())] as usize;
+            let f = db.features[frame];
+            (
+                std::array::from_fn(|d| f[d] + 0.3 * (rng.random::<f32>() - 0.5)),
+                frame,
+            )
         })
         .collect();
     let mut env = GoalEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
@@ -44,22 +54,41 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
             .scripted
             .desired_velocity(env.matcher.root_position, env.goal);
         trajectory_towards(&env.matcher, v, &exp.scripted, &mut traj);
-        qs.push(env.matcher.query(&traj));
+        qs.push((env.matcher.query(&traj), env.matcher.frame));
         if env.step(&traj, &mut obs).done != Done::No {
             episode += 1;
             env.reset(episode_seed(exp.experiment.seed, episode), &mut obs);
         }
     }
+    let bounds: Vec<f32> = qs
+        .iter()
+        .map(|(q, frame)| squared_distance(q, &db.features[*frame]))
+        .collect();
     let brute = BruteForce::new(&db);
     let t = Instant::now();
-    let kd: Vec<_> = qs.iter().map(|q| search.nearest(q)).collect();
+    let kd: Vec<_> = qs.iter().map(|(q, _)| search.nearest(q)).collect();
     let kd_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let bf: Vec<_> = qs.iter().map(|q| brute.nearest(q)).collect();
+    let bounded: Vec<_> = qs
+        .iter()
+        .zip(&bounds)
+        .map(|((q, _), b)| search.nearest_within(q, *b))
+        .collect();
+    let bounded_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let bf: Vec<_> = qs.iter().map(|(q, _)| brute.nearest(q)).collect();
     let bf_s = t.elapsed().as_secs_f64();
-    let mismatches = kd.iter().zip(&bf).filter(|(a, b)| !agree(a, b)).count();
+    let mismatches = (0..qs.len())
+        .filter(|&i| {
+            let bounded_ok = match bounded[i] {
+                Some(m) => agree(&m, &bf[i]),
+                // Nothing within the bound: brute force must find nothing better either.
+                None => bf[i].cost > bounds[i] * (1.0 - 1e-5),
+            };
+            !agree(&kd[i], &bf[i]) || !bounded_ok
+        })
+        .count();
     let n = qs.len().max(1) as f64;
-    debug_assert_eq!(FEATURE_DIM, qs.first().map_or(FEATURE_DIM, |q| q.len()));
     print_report(
         &SearchBench {
             frames: db.frame_count(),
@@ -68,6 +97,8 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
             kdtree_us_per_query: kd_s * 1e6 / n,
             brute_us_per_query: bf_s * 1e6 / n,
             speedup: bf_s / kd_s.max(1e-12),
+            kdtree_bounded_us_per_query: bounded_s * 1e6 / n,
+            bounded_speedup: bf_s / bounded_s.max(1e-12),
             mismatches,
         },
         json,

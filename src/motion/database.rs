@@ -60,6 +60,8 @@ pub struct Database {
     pub foot_ground: [f32; 2],
     /// Foot sliding of the clips played straight (cm/s).
     pub raw_foot_sliding_cm_per_s: f32,
+    /// Whether the left and right foot are planted at each frame.
+    pub contacts: Vec<[bool; 2]>,
     pub raw_features: Vec<Feature>,
     /// Normalized features, what search compares.
     pub features: Vec<Feature>,
@@ -477,8 +479,23 @@ impl Database {
             }
         }
 
+        // Planted feet: low and slow.
+        let contacts = (0..frames)
+            .map(|i| {
+                let clip = &out_clips[clip_of[i] as usize];
+                [0, 1].map(|s| {
+                    let foot: &[Vec3] = if s == 0 { &left_feet } else { &right_feet };
+                    let v = velocity(foot, i, clip);
+                    let horizontal = (v.x * v.x + v.z * v.z).sqrt();
+                    foot[i].y - foot_ground[s] < config.contact_height_m
+                        && horizontal < config.contact_speed_m_per_s
+                })
+            })
+            .collect();
+
         Ok(Database {
             source,
+            contacts,
             skeleton,
             fps,
             clips: out_clips,

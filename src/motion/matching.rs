@@ -10,6 +10,7 @@ use crate::motion::database::Database;
 use crate::motion::features::{Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::search::{squared_distance, KdSearch};
 use crate::motion::settings::MotionConfig;
+use crate::motion::spring::shortest;
 use glam::{Quat, Vec3};
 use std::sync::Arc;
 
@@ -83,7 +84,7 @@ impl Matcher {
     /// Yaw rate of the root at the current frame (rad/s, positive = turning left, towards +X).
     pub fn root_yaw_rate(&self) -> f32 {
         let (_, turn) = self.db.root_delta(self.frame);
-        let (axis, angle) = turn.to_axis_angle();
+        let (axis, angle) = shortest(turn).to_axis_angle();
         axis.y.signum() * angle * self.db.fps
     }
 
@@ -104,13 +105,8 @@ impl Matcher {
         } else {
             // Only a frame that beats carrying on from the current one is worth a jump.
             let current = squared_distance(&query, &self.db.features[self.frame]);
-            match self
-                .search
-                .nearest_within(&query, current - self.jump_cost_bias)
-            {
-                Some(m) => m,
-                None => return None,
-            }
+            self.search
+                .nearest_within(&query, current - self.jump_cost_bias)?
         };
         let clip = self.db.clip_of[self.frame];
         let near = self.db.clip_of[best.frame] == clip

@@ -3,6 +3,7 @@
 pub mod bvh;
 pub mod database;
 pub mod features;
+pub mod ik;
 pub mod matching;
 pub mod pca;
 pub mod pose;

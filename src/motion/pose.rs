@@ -4,17 +4,38 @@
 //! (and of their velocities) becomes an offset that decays with a critically damped spring, so
 //! the jump never pops (Bollo's inertialization, as in Holden's motion-matching demo). Top-level
 //! joints are stored relative to the character root, so the root is blended too.
+//!
+//! Blending moves planted feet, so (as in games) planted feet are then locked where they
+//! landed and the legs reach them with two-bone IK; when a foot lifts, the lock's offset
+//! decays with the same spring.
 
 use crate::motion::database::{forward_kinematics, Database};
+use crate::motion::ik::two_bone;
 use crate::motion::matching::FrameEvent;
+use crate::motion::settings::MotionConfig;
 use crate::motion::spring::{decay_spring, decay_spring_rotation, shortest};
 use glam::{Quat, Vec3};
 use std::sync::Arc;
+
+/// One foot's lock: where it is held while planted, and the offset that decays after.
+#[derive(Debug, Clone, Copy, Default)]
+struct FootLock {
+    locked: bool,
+    position: Vec3,
+    offset: Vec3,
+    offset_velocity: Vec3,
+}
 
 /// Tracks the displayed pose frame by frame.
 pub struct PoseTracker {
     db: Arc<Database>,
     halflife: f32,
+    foot_lock: bool,
+    unlock_radius: f32,
+    locks: [FootLock; 2],
+    /// Up-leg, knee, foot joints of each leg, and the joints below each foot.
+    legs: [[usize; 3]; 2],
+    below_feet: [Vec<usize>; 2],
     offset_t: Vec<Vec3>,
     offset_v: Vec<Vec3>,
     offset_r: Vec<Quat>,
@@ -35,11 +56,40 @@ pub struct PoseTracker {
 }
 
 impl PoseTracker {
-    pub fn new(db: Arc<Database>, halflife: f32) -> Self {
+    pub fn new(db: Arc<Database>, config: &MotionConfig) -> Self {
         let n = db.joint_count();
+        let sk = &db.skeleton;
+        let r = sk.roles;
+        let leg = |foot: usize, up_leg: usize| {
+            [up_leg, sk.parents[foot].expect("a foot has a knee"), foot]
+        };
+        let below = |foot: usize| -> Vec<usize> {
+            (0..n)
+                .filter(|&j| {
+                    let mut a = sk.parents[j];
+                    while let Some(p) = a {
+                        if p == foot {
+                            return true;
+                        }
+                        a = sk.parents[p];
+                    }
+                    false
+                })
+                .collect()
+        };
+        let legs = [
+            leg(r.left_foot, r.left_up_leg),
+            leg(r.right_foot, r.right_up_leg),
+        ];
+        let below_feet = [below(r.left_foot), below(r.right_foot)];
         Self {
+            halflife: config.blend_halflife_s,
+            foot_lock: config.foot_lock,
+            unlock_radius: config.foot_unlock_radius_m,
+            locks: [FootLock::default(); 2],
+            legs,
+            below_feet,
             db,
-            halflife,
             offset_t: vec![Vec3::ZERO; n],
             offset_v: vec![Vec3::ZERO; n],
             offset_r: vec![Quat::IDENTITY; n],
@@ -83,6 +133,7 @@ impl PoseTracker {
         self.offset_v.fill(Vec3::ZERO);
         self.offset_r.fill(Quat::IDENTITY);
         self.offset_w.fill(Vec3::ZERO);
+        self.locks = [FootLock::default(); 2];
         self.update(
             &FrameEvent {
                 jumped_from: None,
@@ -133,6 +184,68 @@ impl PoseTracker {
             self.world_positions[j] =
                 event.root_position + event.root_rotation * self.world_positions[j];
             self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
+        }
+        if self.foot_lock {
+            let contacts = self.db.contacts[event.frame];
+            for side in 0..2 {
+                self.lock_foot(side, contacts[side], dt);
+            }
+        }
+    }
+
+    /// Holds a planted foot where it landed (horizontally) and bends the leg to reach it.
+    fn lock_foot(&mut self, side: usize, contact: bool, dt: f32) {
+        let [hip, knee, foot] = self.legs[side];
+        let animated = self.world_positions[foot];
+        let lock = &mut self.locks[side];
+        let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+        if lock.locked
+            && (!contact || horizontal(lock.position - animated).length() > self.unlock_radius)
+        {
+            // Let go without a pop: the lock's offset decays from here.
+            lock.locked = false;
+            lock.offset = horizontal(lock.position - animated);
+            lock.offset_velocity = Vec3::ZERO;
+        }
+        if !lock.locked && contact {
+            lock.locked = true;
+            lock.position = animated + lock.offset;
+        }
+        let target = if lock.locked {
+            Vec3::new(lock.position.x, animated.y, lock.position.z)
+        } else {
+            decay_spring(
+                &mut lock.offset,
+                &mut lock.offset_velocity,
+                self.halflife,
+                dt,
+            );
+            animated + lock.offset
+        };
+        if (target - animated).length_squared() < 1e-10 {
+            return;
+        }
+        let (wp, wr) = (&mut self.world_positions, &mut self.world_rotations);
+        let (hip_local, knee_local) = two_bone(
+            wp[hip],
+            wp[knee],
+            wp[foot],
+            target,
+            wr[hip],
+            wr[knee],
+            self.local_rotations[hip],
+            self.local_rotations[knee],
+        );
+        let parent = self.db.skeleton.parents[hip].map_or(Quat::IDENTITY, |p| wr[p]);
+        wr[hip] = parent * hip_local;
+        wr[knee] = wr[hip] * knee_local;
+        wp[knee] = wp[hip] + wr[hip] * self.local_translations[knee];
+        let reached = wp[knee] + wr[knee] * self.local_translations[foot];
+        // The foot keeps its world orientation; what hangs below it moves with it.
+        let shift = reached - wp[foot];
+        wp[foot] = reached;
+        for &j in &self.below_feet[side] {
+            wp[j] += shift;
         }
     }
 

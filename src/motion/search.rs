@@ -35,9 +35,13 @@ pub fn squared_distance(a: &Feature, b: &Feature) -> f32 {
     s
 }
 
+/// Points per k-d tree leaf: measured on the mirrored Bandai database (66k frames), 128
+/// answers the scripted controller's queries ~25% faster than kiddo's usual 32.
+const LEAF_SIZE: usize = 128;
+
 /// k-d tree over the searchable frames, in principal axes (see [`crate::motion::pca`]).
 pub struct KdSearch {
-    tree: ImmutableKdTree<f32, u32, FEATURE_DIM, 32>,
+    tree: ImmutableKdTree<f32, u32, FEATURE_DIM, LEAF_SIZE>,
     /// Rows: principal axes, by decreasing variance.
     axes: [Feature; FEATURE_DIM],
     /// Tree item -> database frame.

@@ -88,6 +88,14 @@ pub struct MotionConfig {
     /// A jump must lower the matching cost by at least this much (squared normalized
     /// distance), so playback does not hop between near-equal frames.
     pub jump_cost_bias: f32,
+    /// Lock planted feet in place with two-bone leg IK (display only; features are untouched).
+    pub foot_lock: bool,
+    /// A foot is planted while within this height (m) of its ground level and slower than
+    /// `contact_speed_m_per_s`.
+    pub contact_height_m: f32,
+    pub contact_speed_m_per_s: f32,
+    /// A locked foot lets go when the animation's foot is this far (m) from the lock.
+    pub foot_unlock_radius_m: f32,
 }
 
 impl Default for MotionConfig {
@@ -106,6 +114,10 @@ impl Default for MotionConfig {
             blend_halflife_s: 0.1,
             same_frame_window: 3,
             jump_cost_bias: 0.0,
+            foot_lock: true,
+            contact_height_m: 0.045,
+            contact_speed_m_per_s: 1.0,
+            foot_unlock_radius_m: 0.2,
         }
     }
 }
@@ -144,6 +156,9 @@ impl MotionConfig {
             ("searchable_margin_s", self.searchable_margin_s),
             ("root_smoothing_s", self.root_smoothing_s),
             ("jump_cost_bias", self.jump_cost_bias),
+            ("contact_height_m", self.contact_height_m),
+            ("contact_speed_m_per_s", self.contact_speed_m_per_s),
+            ("foot_unlock_radius_m", self.foot_unlock_radius_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("motion.{key} must be >= 0, got {v}"));

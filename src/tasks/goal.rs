@@ -37,7 +37,7 @@ pub struct GoalEnv {
     episode_return: f32,
     /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
     pub output: Option<PoseOutput>,
-    halflife: f32,
+    motion: MotionConfig,
 }
 
 impl GoalEnv {
@@ -54,7 +54,7 @@ impl GoalEnv {
             steps: 0,
             episode_return: 0.0,
             output: None,
-            halflife: motion.blend_halflife_s,
+            motion: motion.clone(),
         }
     }
 
@@ -63,7 +63,7 @@ impl GoalEnv {
         let db = self.matcher.db.clone();
         self.output = Some(PoseOutput {
             sliding: SlidingMeter::new(db.foot_ground),
-            pose: PoseTracker::new(db, self.halflife),
+            pose: PoseTracker::new(db, &self.motion),
         });
     }
 

@@ -1,0 +1,83 @@
+//! Two-bone inverse kinematics (hip, knee, ankle), as in Holden's "Simple Two Joint IK".
+
+use glam::{Quat, Vec3};
+
+fn angle_between(a: Vec3, b: Vec3) -> f32 {
+    a.normalize_or_zero()
+        .dot(b.normalize_or_zero())
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// New local rotations of the first two joints of a chain `a -> b -> c` (world positions
+/// `a`, `b`, `c`, world rotations `a_world`, `b_world`, local rotations `a_local`, `b_local`)
+/// so that `c` reaches `target` (or gets as close as the bone lengths allow), bending in the
+/// plane the chain bends in now.
+#[allow(clippy::too_many_arguments)]
+pub fn two_bone(
+    a: Vec3,
+    b: Vec3,
+    c: Vec3,
+    target: Vec3,
+    a_world: Quat,
+    b_world: Quat,
+    a_local: Quat,
+    b_local: Quat,
+) -> (Quat, Quat) {
+    let eps = 1e-4;
+    let lab = (b - a).length();
+    let lcb = (b - c).length();
+    let lat = (target - a).length().clamp(eps, lab + lcb - eps);
+
+    let ac_ab_0 = angle_between(c - a, b - a);
+    let ba_bc_0 = angle_between(a - b, c - b);
+    let ac_at_0 = angle_between(c - a, target - a);
+
+    let ac_ab_1 = ((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat))
+        .clamp(-1.0, 1.0)
+        .acos();
+    let ba_bc_1 = ((lat * lat - lab * lab - lcb * lcb) / (-2.0 * lab * lcb))
+        .clamp(-1.0, 1.0)
+        .acos();
+
+    // The bending plane's normal; a straight leg has none, so fall back to the hip's side axis.
+    let mut axis0 = (c - a).cross(b - a);
+    if axis0.length_squared() < 1e-10 {
+        axis0 = a_world * Vec3::X;
+    }
+    let axis0 = axis0.normalize();
+    let axis1 = (c - a).cross(target - a);
+    let r0 = Quat::from_axis_angle(a_world.inverse() * axis0, ac_ab_1 - ac_ab_0);
+    let r1 = Quat::from_axis_angle(b_world.inverse() * axis0, ba_bc_1 - ba_bc_0);
+    let r2 = if axis1.length_squared() > 1e-12 {
+        Quat::from_axis_angle(a_world.inverse() * axis1.normalize(), ac_at_0)
+    } else {
+        Quat::IDENTITY
+    };
+    (
+        (a_local * (r0 * r2)).normalize(),
+        (b_local * r1).normalize(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ankle_reaches_a_reachable_target_and_bones_keep_their_length() {
+        // A bent leg hanging from the origin, in parent space = world space.
+        let a = Vec3::ZERO;
+        let (ta, tb) = (Vec3::new(0.0, -0.45, 0.05), Vec3::new(0.0, -0.42, -0.05));
+        let (la, lb) = (Quat::IDENTITY, Quat::IDENTITY);
+        let b = a + la * ta;
+        let c = b + la * lb * tb;
+        let target = Vec3::new(0.1, -0.7, 0.15);
+        let (na, nb) = two_bone(a, b, c, target, la, la * lb, la, lb);
+        let b1 = a + na * ta;
+        let c1 = b1 + na * nb * tb;
+        assert!((c1 - target).length() < 1e-3, "{c1} vs {target}");
+        assert!(((b1 - a).length() - ta.length()).abs() < 1e-5);
+        assert!(((c1 - b1).length() - tb.length()).abs() < 1e-5);
+    }
+}

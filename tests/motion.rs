@@ -14,11 +14,18 @@ use mmrl::tasks::TaskConfig;
 use std::sync::Arc;
 
 fn clip(name: &str, bvh: mmrl::motion::bvh::Bvh) -> SourceClip {
-    SourceClip { name: name.into(), bvh }
+    SourceClip {
+        name: name.into(),
+        bvh,
+    }
 }
 
 fn exact_config() -> MotionConfig {
-    MotionConfig { root_smoothing_s: 0.0, mirror: false, ..MotionConfig::default() }
+    MotionConfig {
+        root_smoothing_s: 0.0,
+        mirror: false,
+        ..MotionConfig::default()
+    }
 }
 
 fn close(a: f32, b: f32, tol: f32) -> bool {
@@ -27,44 +34,92 @@ fn close(a: f32, b: f32, tol: f32) -> bool {
 
 #[test]
 fn features_of_a_straight_glide_are_as_computed_by_hand() {
-    let db = Database::build(vec![clip("glide", glider(1.5, 0.0, 90, 1.0))], Source::Synthetic, &exact_config()).unwrap();
+    let db = Database::build(
+        vec![clip("glide", glider(1.5, 0.0, 90, 1.0))],
+        Source::Synthetic,
+        &exact_config(),
+    )
+    .unwrap();
     assert_eq!(db.future_frames, [10, 20, 30]);
     // Frames 0..59 have 30 frames of future inside the 90-frame clip.
     assert_eq!(db.searchable.len(), 60);
     let f = db.raw_features[10];
     // Left foot under the left hip, 5 cm up; right foot mirrored (left is +X).
-    let expected_pose = [0.1, 0.05, 0.0, -0.1, 0.05, 0.0, 0.0, 0.0, 1.5, 0.0, 0.0, 1.5, 0.0, 0.0, 1.5];
+    let expected_pose = [
+        0.1, 0.05, 0.0, -0.1, 0.05, 0.0, 0.0, 0.0, 1.5, 0.0, 0.0, 1.5, 0.0, 0.0, 1.5,
+    ];
     for d in 0..POSE_DIM {
-        assert!(close(f[d], expected_pose[d], 1e-3), "dim {d}: {} vs {}", f[d], expected_pose[d]);
+        assert!(
+            close(f[d], expected_pose[d], 1e-3),
+            "dim {d}: {} vs {}",
+            f[d],
+            expected_pose[d]
+        );
     }
     // Root 0.5, 1.0, 1.5 m ahead, facing straight on.
     let expected_trajectory = [0.0, 0.5, 0.0, 1.0, 0.0, 1.5, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0];
     for d in 0..12 {
-        assert!(close(f[POSE_DIM + d], expected_trajectory[d], 1e-3), "dim {}: {}", POSE_DIM + d, f[POSE_DIM + d]);
+        assert!(
+            close(f[POSE_DIM + d], expected_trajectory[d], 1e-3),
+            "dim {}: {}",
+            POSE_DIM + d,
+            f[POSE_DIM + d]
+        );
     }
 }
 
 #[test]
 fn turning_left_turns_the_future_facing_towards_plus_x() {
     // 90 degrees/s in place: after 1/3 s the facing has turned 30 degrees.
-    let db = Database::build(vec![clip("turn", glider(0.0, 90.0, 90, 1.0))], Source::Synthetic, &exact_config()).unwrap();
+    let db = Database::build(
+        vec![clip("turn", glider(0.0, 90.0, 90, 1.0))],
+        Source::Synthetic,
+        &exact_config(),
+    )
+    .unwrap();
     let f = db.raw_features[5];
     for (k, deg) in [30f32, 60.0, 90.0].into_iter().enumerate() {
         let (s, c) = deg.to_radians().sin_cos();
-        assert!(close(f[21 + 2 * k], s, 1e-3) && close(f[22 + 2 * k], c, 1e-3), "{k}: {:?}", &f[21..]);
+        assert!(
+            close(f[21 + 2 * k], s, 1e-3) && close(f[22 + 2 * k], c, 1e-3),
+            "{k}: {:?}",
+            &f[21..]
+        );
     }
 }
 
 #[test]
 fn centimetre_files_are_detected_and_give_the_same_features() {
-    let m = Database::build(vec![clip("m", glider(1.2, 20.0, 60, 1.0))], Source::Synthetic, &exact_config()).unwrap();
-    let cm = Database::build(vec![clip("cm", glider(1.2, 20.0, 60, 100.0))], Source::Synthetic, &exact_config()).unwrap();
-    let forced = MotionConfig { units: Units::Cm, ..exact_config() };
-    let cm_forced = Database::build(vec![clip("cm", glider(1.2, 20.0, 60, 100.0))], Source::Synthetic, &forced).unwrap();
+    let m = Database::build(
+        vec![clip("m", glider(1.2, 20.0, 60, 1.0))],
+        Source::Synthetic,
+        &exact_config(),
+    )
+    .unwrap();
+    let cm = Database::build(
+        vec![clip("cm", glider(1.2, 20.0, 60, 100.0))],
+        Source::Synthetic,
+        &exact_config(),
+    )
+    .unwrap();
+    let forced = MotionConfig {
+        units: Units::Cm,
+        ..exact_config()
+    };
+    let cm_forced = Database::build(
+        vec![clip("cm", glider(1.2, 20.0, 60, 100.0))],
+        Source::Synthetic,
+        &forced,
+    )
+    .unwrap();
     for f in 0..60 {
         for d in 0..FEATURE_DIM {
             assert!(close(m.raw_features[f][d], cm.raw_features[f][d], 1e-4));
-            assert!(close(m.raw_features[f][d], cm_forced.raw_features[f][d], 1e-4));
+            assert!(close(
+                m.raw_features[f][d],
+                cm_forced.raw_features[f][d],
+                1e-4
+            ));
         }
     }
 }
@@ -73,8 +128,12 @@ fn centimetre_files_are_detected_and_give_the_same_features() {
 fn a_missing_role_lists_the_joints_found() {
     let mut bvh = glider(1.0, 0.0, 40, 1.0);
     bvh.joints[4].name = "Ankle".into();
-    let err = Database::build(vec![clip("x", bvh)], Source::Synthetic, &exact_config()).unwrap_err();
-    assert!(err.contains("left_foot") && err.contains("Ankle") && err.contains("RightFoot"), "{err}");
+    let err =
+        Database::build(vec![clip("x", bvh)], Source::Synthetic, &exact_config()).unwrap_err();
+    assert!(
+        err.contains("left_foot") && err.contains("Ankle") && err.contains("RightFoot"),
+        "{err}"
+    );
     // Naming it in the config fixes it.
     let mut bvh = glider(1.0, 0.0, 40, 1.0);
     bvh.joints[4].name = "Ankle".into();
@@ -90,7 +149,9 @@ fn world(db: &Database, frame: usize) -> Vec<Vec3> {
     let mut p = vec![Vec3::ZERO; n];
     let mut q = vec![Quat::IDENTITY; n];
     forward_kinematics(&db.skeleton.parents, t, r, &mut p, &mut q);
-    p.iter().map(|v| db.root_positions[frame] + db.root_rotations[frame] * *v).collect()
+    p.iter()
+        .map(|v| db.root_positions[frame] + db.root_rotations[frame] * *v)
+        .collect()
 }
 
 /// Mirrored clips are the originals reflected in the YZ plane, left and right swapped.
@@ -114,8 +175,14 @@ fn assert_mirror_is_exact(db: &Database, step: usize) {
 
 #[test]
 fn mirrored_clips_reflect_every_joint() {
-    let clips = vec![clip("a", glider(1.0, 30.0, 60, 1.0)), clip("b", glider(2.0, -45.0, 60, 1.0))];
-    let config = MotionConfig { mirror: true, ..MotionConfig::default() };
+    let clips = vec![
+        clip("a", glider(1.0, 30.0, 60, 1.0)),
+        clip("b", glider(2.0, -45.0, 60, 1.0)),
+    ];
+    let config = MotionConfig {
+        mirror: true,
+        ..MotionConfig::default()
+    };
     let db = Database::build(clips, Source::Synthetic, &config).unwrap();
     assert_mirror_is_exact(&db, 1);
 }
@@ -123,7 +190,10 @@ fn mirrored_clips_reflect_every_joint() {
 #[test]
 fn bandai_database_mirrors_and_searches_exactly() {
     let Some(dir) = bandai_dir() else { return };
-    let config = MotionConfig { bvh_dir: Some(dir), ..MotionConfig::default() };
+    let config = MotionConfig {
+        bvh_dir: Some(dir),
+        ..MotionConfig::default()
+    };
     let db = Database::load(&config).unwrap();
     let stats = db.stats();
     assert_eq!(stats.frames, 2 * 42_591);
@@ -138,7 +208,9 @@ fn bandai_database_mirrors_and_searches_exactly() {
     let brute = BruteForce::new(&db);
     let mut state = 7u64;
     let mut next = move || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 33) as f32 / (1u64 << 31) as f32
     };
     for i in 0..300 {
@@ -148,7 +220,9 @@ fn bandai_database_mirrors_and_searches_exactly() {
         let (a, b) = (kd.nearest(&q), brute.nearest(&q));
         assert!(agree(&a, &b), "query {i}: kd {a:?} brute {b:?}");
         // Bounded by a cost just above the best, the tree finds the same frame.
-        let c = kd.nearest_within(&q, b.cost * 1.01 + 1e-6).expect("within the bound");
+        let c = kd
+            .nearest_within(&q, b.cost * 1.01 + 1e-6)
+            .expect("within the bound");
         assert!(agree(&c, &b));
         assert!(kd.nearest_within(&q, b.cost * 0.99 - 1e-6).is_none());
     }
@@ -157,11 +231,25 @@ fn bandai_database_mirrors_and_searches_exactly() {
 #[test]
 fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
     let Some(dir) = bandai_dir() else { return };
-    let motion = MotionConfig { bvh_dir: Some(dir), ..MotionConfig::default() };
+    let motion = MotionConfig {
+        bvh_dir: Some(dir),
+        ..MotionConfig::default()
+    };
     let db = Arc::new(Database::load(&motion).unwrap());
     let search = Arc::new(KdSearch::new(&db));
-    let summary = run_goal_baseline(db, search, &motion, &TaskConfig::default(), &ScriptedConfig::default(), 40, 11);
+    let summary = run_goal_baseline(
+        db,
+        search,
+        &motion,
+        &TaskConfig::default(),
+        &ScriptedConfig::default(),
+        40,
+        11,
+    );
     println!("{summary:?}");
     assert!(summary.success_rate >= 0.95, "{summary:?}");
-    assert!(summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s, "{summary:?}");
+    assert!(
+        summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
+        "{summary:?}"
+    );
 }

@@ -14,15 +14,24 @@ use std::sync::Arc;
 
 fn database(config: &MotionConfig) -> Arc<Database> {
     let clips = vec![
-        SourceClip { name: "walk".into(), bvh: glider(1.0, 0.0, 120, 1.0) },
-        SourceClip { name: "run-left".into(), bvh: glider(3.0, 60.0, 120, 1.0) },
+        SourceClip {
+            name: "walk".into(),
+            bvh: glider(1.0, 0.0, 120, 1.0),
+        },
+        SourceClip {
+            name: "run-left".into(),
+            bvh: glider(3.0, 60.0, 120, 1.0),
+        },
     ];
     Arc::new(Database::build(clips, Source::Synthetic, config).unwrap())
 }
 
 #[test]
 fn asking_for_the_current_trajectory_plays_straight_and_integrates_the_root() {
-    let config = MotionConfig { mirror: false, ..MotionConfig::default() };
+    let config = MotionConfig {
+        mirror: false,
+        ..MotionConfig::default()
+    };
     let db = database(&config);
     let search = Arc::new(KdSearch::new(&db));
     let mut m = Matcher::new(db.clone(), search, &config);
@@ -37,12 +46,19 @@ fn asking_for_the_current_trajectory_plays_straight_and_integrates_the_root() {
     // 60 frames of the 1 m/s walk (away from the clip ends, where smoothing bends the root): 2 m along the facing, wherever the character started.
     let travelled = m.root_position - Vec3::new(2.0, 0.0, 3.0);
     let expected = Quat::from_rotation_y(1.0) * Vec3::new(0.0, 0.0, 2.0);
-    assert!((travelled - expected).length() < 1e-3, "{travelled} vs {expected}");
+    assert!(
+        (travelled - expected).length() < 1e-3,
+        "{travelled} vs {expected}"
+    );
 }
 
 #[test]
 fn a_different_trajectory_jumps_and_inertialization_removes_the_pop() {
-    let config = MotionConfig { mirror: false, foot_lock: false, ..MotionConfig::default() };
+    let config = MotionConfig {
+        mirror: false,
+        foot_lock: false,
+        ..MotionConfig::default()
+    };
     let db = database(&config);
     let search = Arc::new(KdSearch::new(&db));
     let mut m = Matcher::new(db.clone(), search, &config);
@@ -71,5 +87,8 @@ fn a_different_trajectory_jumps_and_inertialization_removes_the_pop() {
     assert!(jumped, "the run clip should win the search");
     assert_eq!(db.clip_of[m.frame], 1);
     // The hips move smoothly (a 3 m/s run covers 0.1 m per frame).
-    assert!(largest_step < 0.15, "hips moved {largest_step} m in one frame");
+    assert!(
+        largest_step < 0.15,
+        "hips moved {largest_step} m in one frame"
+    );
 }

@@ -81,13 +81,15 @@ impl KdSearch {
 }
 
 impl KdSearch {
-    /// The searchable frame nearest to `query` if its cost is at most `bound` (as when the
-    /// frame playing now costs `bound`: the tree then prunes from the start).
+    /// The searchable frame nearest to `query` if its cost is below `bound` (as when the
+    /// frame playing now costs `bound`: the tree then prunes from the start, and a tie with
+    /// the frame playing is no reason to jump).
     pub fn nearest_within(&self, query: &Feature, bound: f32) -> Option<Match> {
-        let found = self.tree.nearest_n_within::<SquaredEuclidean>(
+        let found = self.tree.nearest_n_within_exclusive::<SquaredEuclidean>(
             &rotate(&self.axes, query),
             bound,
             std::num::NonZero::<usize>::MIN,
+            false,
             false,
         );
         found.first().map(|n| {

@@ -8,7 +8,10 @@ use std::path::PathBuf;
 /// The Bandai Namco dataset beside the repository, or `None` (with the reason printed) when a
 /// clone elsewhere does not have it.
 pub fn bandai_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/mocap/bandai-namco-2"));
+    let dir = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/mocap/bandai-namco-2"
+    ));
     if dir.is_dir() {
         Some(dir)
     } else {
@@ -17,8 +20,20 @@ pub fn bandai_dir() -> Option<PathBuf> {
     }
 }
 
-fn joint(name: &str, parent: Option<usize>, offset: Vec3, channels: Vec<Channel>, end_site: Option<Vec3>) -> BvhJoint {
-    BvhJoint { name: name.into(), parent, offset, channels, end_site }
+fn joint(
+    name: &str,
+    parent: Option<usize>,
+    offset: Vec3,
+    channels: Vec<Channel>,
+    end_site: Option<Vec3>,
+) -> BvhJoint {
+    BvhJoint {
+        name: name.into(),
+        parent,
+        offset,
+        channels,
+        end_site,
+    }
 }
 
 /// A minimal legged skeleton (metres x `scale`) that glides: hips at height 1, moving forward
@@ -33,18 +48,74 @@ pub fn glider(speed: f32, yaw_rate_deg: f32, frames: usize, scale: f32) -> Bvh {
             "Hips",
             None,
             Vec3::ZERO,
-            vec![Xposition, Yposition, Zposition, Yrotation, Xrotation, Zrotation],
+            vec![
+                Xposition, Yposition, Zposition, Yrotation, Xrotation, Zrotation,
+            ],
             None,
         ),
-        joint("Spine", Some(0), Vec3::new(0.0, 0.2, 0.0) * s, rot(), Some(Vec3::new(0.0, 0.3, 0.0) * s)),
-        joint("LeftUpLeg", Some(0), Vec3::new(0.1, -0.05, 0.0) * s, rot(), None),
-        joint("LeftLeg", Some(2), Vec3::new(0.0, -0.45, 0.0) * s, rot(), None),
-        joint("LeftFoot", Some(3), Vec3::new(0.0, -0.45, 0.0) * s, rot(), None),
-        joint("LeftToe", Some(4), Vec3::new(0.0, -0.05, 0.12) * s, rot(), Some(Vec3::new(0.0, 0.0, 0.05) * s)),
-        joint("RightUpLeg", Some(0), Vec3::new(-0.1, -0.05, 0.0) * s, rot(), None),
-        joint("RightLeg", Some(6), Vec3::new(0.0, -0.45, 0.0) * s, rot(), None),
-        joint("RightFoot", Some(7), Vec3::new(0.0, -0.45, 0.0) * s, rot(), None),
-        joint("RightToe", Some(8), Vec3::new(0.0, -0.05, 0.12) * s, rot(), Some(Vec3::new(0.0, 0.0, 0.05) * s)),
+        joint(
+            "Spine",
+            Some(0),
+            Vec3::new(0.0, 0.2, 0.0) * s,
+            rot(),
+            Some(Vec3::new(0.0, 0.3, 0.0) * s),
+        ),
+        joint(
+            "LeftUpLeg",
+            Some(0),
+            Vec3::new(0.1, -0.05, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "LeftLeg",
+            Some(2),
+            Vec3::new(0.0, -0.45, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "LeftFoot",
+            Some(3),
+            Vec3::new(0.0, -0.45, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "LeftToe",
+            Some(4),
+            Vec3::new(0.0, -0.05, 0.12) * s,
+            rot(),
+            Some(Vec3::new(0.0, 0.0, 0.05) * s),
+        ),
+        joint(
+            "RightUpLeg",
+            Some(0),
+            Vec3::new(-0.1, -0.05, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "RightLeg",
+            Some(6),
+            Vec3::new(0.0, -0.45, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "RightFoot",
+            Some(7),
+            Vec3::new(0.0, -0.45, 0.0) * s,
+            rot(),
+            None,
+        ),
+        joint(
+            "RightToe",
+            Some(8),
+            Vec3::new(0.0, -0.05, 0.12) * s,
+            rot(),
+            Some(Vec3::new(0.0, 0.0, 0.05) * s),
+        ),
     ];
     let channels: usize = joints.iter().map(|j| j.channels.len()).sum();
     let dt = 1.0 / 30.0;
@@ -57,5 +128,9 @@ pub fn glider(speed: f32, yaw_rate_deg: f32, frames: usize, scale: f32) -> Bvh {
         z += speed * dt * yaw.to_radians().cos();
         yaw += yaw_rate_deg * dt;
     }
-    Bvh { joints, frame_time: dt, motion }
+    Bvh {
+        joints,
+        frame_time: dt,
+        motion,
+    }
 }

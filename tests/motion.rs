@@ -8,7 +8,7 @@ use mmrl::motion::database::{forward_kinematics, Database, Source, SourceClip};
 use mmrl::motion::features::{FEATURE_DIM, POSE_DIM};
 use mmrl::motion::search::{agree, BruteForce, KdSearch};
 use mmrl::motion::settings::{MotionConfig, Units};
-use mmrl::tasks::baseline::run_goal_baseline;
+use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::scripted::ScriptedConfig;
 use mmrl::tasks::TaskConfig;
 use std::sync::Arc;
@@ -237,7 +237,7 @@ fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
     };
     let db = Arc::new(Database::load(&motion).unwrap());
     let search = Arc::new(KdSearch::new(&db));
-    let summary = run_goal_baseline(
+    let summary = run_baseline(
         db,
         search,
         &motion,

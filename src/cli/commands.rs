@@ -4,7 +4,7 @@ use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::config::Experiment;
 use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
-use mmrl::tasks::baseline::run_goal_baseline;
+use mmrl::tasks::baseline::run_baseline;
 use serde::Serialize;
 use std::path::Path;
 use std::sync::Arc;
@@ -59,7 +59,7 @@ pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> 
         return Err(CliError::input("--episodes must be >= 1"));
     }
     let (db, search) = load_database(&exp)?;
-    let summary = run_goal_baseline(
+    let summary = run_baseline(
         db,
         search,
         &exp.motion,

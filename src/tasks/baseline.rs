@@ -5,8 +5,8 @@ use crate::motion::features::TRAJECTORY_DIM;
 use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
-use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
+use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskConfig;
 use std::sync::Arc;
 
@@ -25,6 +25,9 @@ pub struct EpisodeSummary {
     pub foot_sliding_cm_per_s: f32,
     /// The database's own clips played straight.
     pub raw_foot_sliding_cm_per_s: f32,
+    /// Obstacle task: the fraction of box layouts drawn again because the goal was walled off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layout_resample_rate: Option<f32>,
 }
 
 impl EpisodeSummary {
@@ -45,6 +48,7 @@ impl EpisodeSummary {
             mean_return: infos.iter().map(|i| i.episode_return).sum::<f32>() / n,
             foot_sliding_cm_per_s: foot_sliding,
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
+            layout_resample_rate: None,
         }
     }
 }
@@ -56,8 +60,9 @@ pub fn episode_seed(seed: u64, i: usize) -> u64 {
         .wrapping_add(i as u64 + 1)
 }
 
-/// Runs `episodes` goal-task episodes with the scripted controller, full poses tracked.
-pub fn run_goal_baseline(
+/// Runs `episodes` episodes of the configured task with the scripted controller, full poses
+/// tracked.
+pub fn run_baseline(
     db: Arc<Database>,
     search: Arc<KdSearch>,
     motion: &MotionConfig,
@@ -67,16 +72,16 @@ pub fn run_goal_baseline(
     seed: u64,
 ) -> EpisodeSummary {
     let raw = db.raw_foot_sliding_cm_per_s;
-    let mut env = GoalEnv::new(db, search, motion, task);
-    env.track_poses();
-    let mut obs = [0f32; OBSERVATION_SIZE];
+    let mut env = TaskEnv::new(db, search, motion, task);
+    env.goal_env_mut().track_poses();
+    let mut obs = vec![0f32; env.observation_spec().size()];
     let mut action = [0f32; TRAJECTORY_DIM];
     let mut infos = Vec::with_capacity(episodes);
     for i in 0..episodes {
         env.reset(episode_seed(seed, i), &mut obs);
         loop {
-            let v = scripted.desired_velocity(env.matcher.root_position, env.goal);
-            trajectory_towards(&env.matcher, v, scripted, &mut action);
+            let v = env.scripted_velocity(scripted);
+            trajectory_towards(&env.goal_env().matcher, v, scripted, &mut action);
             let step = env.step(&action, &mut obs);
             if step.done != Done::No {
                 infos.push(step.episode.expect("a finished episode reports itself"));
@@ -84,6 +89,14 @@ pub fn run_goal_baseline(
             }
         }
     }
-    let sliding = env.output.as_ref().map_or(0.0, |o| o.sliding.cm_per_s());
-    EpisodeSummary::new(&infos, sliding, raw)
+    let sliding = env
+        .goal_env()
+        .output
+        .as_ref()
+        .map_or(0.0, |o| o.sliding.cm_per_s());
+    let mut summary = EpisodeSummary::new(&infos, sliding, raw);
+    if let TaskEnv::Obstacles(e) = &env {
+        summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
+    }
+    summary
 }

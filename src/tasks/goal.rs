@@ -8,7 +8,7 @@
 
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
-use crate::motion::matching::Matcher;
+use crate::motion::matching::{FrameEvent, Matcher};
 use crate::motion::pose::PoseTracker;
 use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
@@ -83,7 +83,8 @@ impl GoalEnv {
         [d.x, d.z]
     }
 
-    fn observe(&self, obs: &mut [f32]) {
+    /// Writes the 17-d state observation.
+    pub fn observe(&self, obs: &mut [f32]) {
         obs[..POSE_DIM].copy_from_slice(self.matcher.pose_features());
         obs[POSE_DIM..OBSERVATION_SIZE].copy_from_slice(&self.goal_in_root_frame());
     }
@@ -111,7 +112,7 @@ impl GoalEnv {
         self.steps = 0;
         self.episode_return = 0.0;
         if let Some(out) = &mut self.output {
-            out.pose.reset(&crate::motion::matching::FrameEvent {
+            out.pose.reset(&FrameEvent {
                 frame: self.matcher.frame,
                 jumped_from: None,
                 root_position: self.matcher.root_position,
@@ -124,6 +125,11 @@ impl GoalEnv {
 
     /// Plays one control interval with `trajectory` (normalized, 12 numbers).
     pub fn play(&mut self, trajectory: &[f32]) {
+        self.play_with(trajectory, |_| {});
+    }
+
+    /// Like [`GoalEnv::play`], also showing every frame to `on_frame`.
+    pub fn play_with(&mut self, trajectory: &[f32], mut on_frame: impl FnMut(&FrameEvent)) {
         let dt = 1.0 / self.matcher.db.fps;
         let output = &mut self.output;
         self.matcher.step(trajectory, |event| {
@@ -131,16 +137,27 @@ impl GoalEnv {
                 out.pose.update(event, dt);
                 out.sliding.add(out.pose.feet(), dt);
             }
+            on_frame(event);
         });
         self.steps += 1;
     }
 
-    /// Reward and episode end after a step, given the distance to the goal.
-    pub fn judge(&mut self, distance: f32, extra_reward: f32) -> Step {
-        let reward = -self.config.reward_distance_scale * distance + extra_reward;
+    /// Reward and episode end after a step, given the distance to the goal and whether the
+    /// character hit something.
+    ///
+    /// A collision ends the episode with a penalty of what standing still at this distance
+    /// would have cost until the time limit, plus `reward_distance_scale * goal_range_m`: so
+    /// ending an episode early never pays more than waiting does.
+    pub fn judge(&mut self, distance: f32, collision: bool) -> Step {
+        let scale = self.config.reward_distance_scale;
+        let mut reward = -scale * distance;
+        if collision {
+            let remaining = self.config.max_steps.saturating_sub(self.steps) as f32;
+            reward -= scale * (remaining * distance + self.config.goal_range_m);
+        }
         self.episode_return += reward;
-        let success = distance < self.config.success_radius_m;
-        let done = if success {
+        let success = !collision && distance < self.config.success_radius_m;
+        let done = if success || collision {
             Done::Terminated
         } else if self.steps >= self.config.max_steps {
             Done::Truncated
@@ -151,7 +168,7 @@ impl GoalEnv {
             steps: self.steps,
             episode_return: self.episode_return,
             success,
-            collision: false,
+            collision,
             timeout: done == Done::Truncated,
             time_s: self.steps as f32 * self.step_seconds(),
             final_distance: distance,
@@ -184,7 +201,7 @@ impl Env for GoalEnv {
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         self.play(action);
-        let step = self.judge(self.distance_to_goal(), 0.0);
+        let step = self.judge(self.distance_to_goal(), false);
         self.observe(obs);
         step
     }

@@ -1,8 +1,11 @@
 //! Tasks built on motion matching, exposed to learning through [`crate::rl::env::Env`].
 
 pub mod baseline;
+pub mod boxes;
 pub mod goal;
+pub mod obstacles;
 pub mod scripted;
+pub mod task_env;
 
 use serde::{Deserialize, Serialize};
 
@@ -11,6 +14,8 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum TaskKind {
     Goal,
+    /// The goal task among moving boxes, seen through a sensor grid.
+    Obstacles,
     /// The tiny built-in point-mass environment (no motion), for tests and sanity checks.
     PointMass,
 }
@@ -27,6 +32,25 @@ pub struct TaskConfig {
     pub max_steps: u32,
     /// Reward per step is `-reward_distance_scale * distance_to_goal_m`.
     pub reward_distance_scale: f32,
+    // The obstacle task's keys (ignored by the goal task).
+    pub obstacle_count: usize,
+    /// Boxes move at a random velocity below this (m/s).
+    pub obstacle_max_speed: f32,
+    /// Box lengths are uniform in (0.5, this] m.
+    pub obstacle_max_length: f32,
+    /// Box widths are uniform in this range (m).
+    pub obstacle_width: [f32; 2],
+    /// Side of the square (m) around the start that holds the boxes; they bounce at its edge.
+    pub area_size: f32,
+    /// The character is a circle of this radius (m) around its root for collisions.
+    pub character_radius_m: f32,
+    /// Boxes start at least this far (m) from the start and the goal.
+    pub clearance_m: f32,
+    /// Sensor grid: `sensor_cells` x `sensor_cells` over `sensor_size_m` around the character.
+    pub sensor_cells: usize,
+    pub sensor_size_m: f32,
+    /// 1: the current grid; 2: the current and the previous step's grid (shows motion).
+    pub sensor_channels: usize,
 }
 
 impl Default for TaskConfig {
@@ -38,6 +62,16 @@ impl Default for TaskConfig {
             success_radius_m: 0.5,
             max_steps: 1000,
             reward_distance_scale: 0.1,
+            obstacle_count: 200,
+            obstacle_max_speed: 0.5,
+            obstacle_max_length: 10.0,
+            obstacle_width: [0.2, 0.6],
+            area_size: 40.0,
+            character_radius_m: 0.3,
+            clearance_m: 1.0,
+            sensor_cells: 16,
+            sensor_size_m: 6.0,
+            sensor_channels: 2,
         }
     }
 }
@@ -57,6 +91,53 @@ impl TaskConfig {
             return Err(format!(
                 "task.goal_min_distance_m must be in [0, task.goal_range_m), got {}",
                 self.goal_min_distance_m
+            ));
+        }
+        for (key, v) in [
+            ("obstacle_max_length", self.obstacle_max_length),
+            ("area_size", self.area_size),
+            ("character_radius_m", self.character_radius_m),
+            ("sensor_size_m", self.sensor_size_m),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("task.{key} must be > 0, got {v}"));
+            }
+        }
+        if !(self.obstacle_max_speed.is_finite() && self.obstacle_max_speed >= 0.0) {
+            return Err(format!(
+                "task.obstacle_max_speed must be >= 0, got {}",
+                self.obstacle_max_speed
+            ));
+        }
+        let [w0, w1] = self.obstacle_width;
+        if !(w0 > 0.0 && w0 <= w1 && w1.is_finite()) {
+            return Err(format!(
+                "task.obstacle_width must be [min, max] with 0 < min <= max, got {:?}",
+                self.obstacle_width
+            ));
+        }
+        if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
+            return Err(format!(
+                "task.clearance_m must be >= 0, got {}",
+                self.clearance_m
+            ));
+        }
+        if !(1..=64).contains(&self.sensor_cells) {
+            return Err(format!(
+                "task.sensor_cells must be in 1..=64, got {}",
+                self.sensor_cells
+            ));
+        }
+        if !(1..=2).contains(&self.sensor_channels) {
+            return Err(format!(
+                "task.sensor_channels must be 1 or 2, got {}",
+                self.sensor_channels
+            ));
+        }
+        if self.kind == TaskKind::Obstacles && 2.0 * self.goal_range_m > self.area_size {
+            return Err(format!(
+                "task.goal_range_m ({}) must keep goals inside task.area_size ({})",
+                self.goal_range_m, self.area_size
             ));
         }
         if self.max_steps == 0 {

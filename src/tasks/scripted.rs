@@ -8,7 +8,8 @@
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::motion::spring::{predict_position, predict_rotation};
-use glam::{Quat, Vec3};
+use crate::tasks::boxes::SensorGrid;
+use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 /// `[scripted]`: the gamepad-like controller's tuning.
@@ -24,6 +25,10 @@ pub struct ScriptedConfig {
     /// Half-lives (s) of the velocity and facing springs.
     pub velocity_halflife: f32,
     pub rotation_halflife: f32,
+    /// Obstacle avoidance: how hard occupied sensor cells push the wanted direction away, and
+    /// from how far (m) they start to.
+    pub avoid_gain: f32,
+    pub avoid_range_m: f32,
 }
 
 impl Default for ScriptedConfig {
@@ -35,6 +40,8 @@ impl Default for ScriptedConfig {
             slow_distance: 1.0,
             velocity_halflife: 0.27,
             rotation_halflife: 0.27,
+            avoid_gain: 2.0,
+            avoid_range_m: 2.5,
         }
     }
 }
@@ -48,12 +55,58 @@ impl ScriptedConfig {
             ("slow_distance", self.slow_distance),
             ("velocity_halflife", self.velocity_halflife),
             ("rotation_halflife", self.rotation_halflife),
+            ("avoid_range_m", self.avoid_range_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
         }
+        if !(self.avoid_gain.is_finite() && self.avoid_gain >= 0.0) {
+            return Err(format!(
+                "scripted.avoid_gain must be >= 0, got {}",
+                self.avoid_gain
+            ));
+        }
         Ok(())
+    }
+
+    /// Turns the wanted world velocity away from occupied cells of the sensor grid (a
+    /// potential field: each cell within `avoid_range_m` pushes away from itself, harder when
+    /// near and ahead), and slows down to a walk when something is close ahead.
+    pub fn avoid(&self, desired: Vec3, rotation: Quat, grid: &SensorGrid, cells: &[f32]) -> Vec3 {
+        let speed = desired.length();
+        if speed < 1e-4 {
+            return desired;
+        }
+        let local = rotation.inverse() * desired / speed;
+        let want = Vec2::new(local.x, local.z);
+        let mut push = Vec2::ZERO;
+        let mut nearest_ahead = f32::INFINITY;
+        for row in 0..grid.cells {
+            for col in 0..grid.cells {
+                if cells[row * grid.cells + col] <= 0.0 {
+                    continue;
+                }
+                let c = grid.cell_center(row, col);
+                let d = c.length();
+                if d < 1e-3 || d > self.avoid_range_m {
+                    continue;
+                }
+                let ahead = (c.dot(want) / d).max(0.0);
+                if ahead > 0.5 {
+                    nearest_ahead = nearest_ahead.min(d);
+                }
+                let w = (1.0 - d / self.avoid_range_m).powi(2) * (0.25 + ahead);
+                push -= c / d * w;
+            }
+        }
+        let dir = (want + push * self.avoid_gain).normalize_or(want);
+        let speed = if nearest_ahead < 1.5 {
+            speed.min(self.walk_speed)
+        } else {
+            speed
+        };
+        rotation * Vec3::new(dir.x, 0.0, dir.y) * speed
     }
 
     /// The velocity wanted at world position `at` on the way to `goal` (horizontal).

@@ -1,0 +1,293 @@
+//! Moving boxes on the ground plane: geometry, motion, collision, the character's sensor grid
+//! and the connectivity check that keeps start and goal from being walled off.
+//!
+//! Everything is 2-D on the ground: a point `(x, z)` is a [`Vec2`] with `x` in `.x` and `z` in `.y`.
+
+use glam::Vec2;
+
+/// An oriented rectangle moving at constant velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MovingBox {
+    pub center: Vec2,
+    /// Unit vector along the box's length.
+    pub axis: Vec2,
+    /// Half the length (along `axis`) and half the width.
+    pub half_extents: Vec2,
+    pub velocity: Vec2,
+}
+
+impl MovingBox {
+    /// `p` in the box's own frame (x along the length).
+    #[inline]
+    fn local(&self, p: Vec2) -> Vec2 {
+        let d = p - self.center;
+        Vec2::new(d.dot(self.axis), d.perp_dot(self.axis))
+    }
+
+    /// Whether the point lies inside the box.
+    #[inline]
+    pub fn contains(&self, p: Vec2) -> bool {
+        let l = self.local(p);
+        l.x.abs() <= self.half_extents.x && l.y.abs() <= self.half_extents.y
+    }
+
+    /// Distance from `p` to the box (0 inside).
+    #[inline]
+    pub fn distance(&self, p: Vec2) -> f32 {
+        let l = self.local(p).abs() - self.half_extents;
+        l.max(Vec2::ZERO).length()
+    }
+
+    /// Whether a circle touches the box.
+    #[inline]
+    pub fn touches_circle(&self, center: Vec2, radius: f32) -> bool {
+        self.distance(center) < radius
+    }
+
+    /// Radius of the circle around the center that holds the whole box.
+    #[inline]
+    pub fn bounding_radius(&self) -> f32 {
+        self.half_extents.length()
+    }
+
+    /// Moves for `dt` seconds, bouncing off the walls of the square `[-half_area, half_area]^2`
+    /// (around `origin`) when the center crosses them.
+    pub fn advance(&mut self, dt: f32, origin: Vec2, half_area: f32) {
+        self.center += self.velocity * dt;
+        let rel = self.center - origin;
+        if rel.x.abs() > half_area {
+            self.velocity.x = -self.velocity.x.abs() * rel.x.signum();
+            self.center.x = origin.x + half_area * rel.x.signum();
+        }
+        if rel.y.abs() > half_area {
+            self.velocity.y = -self.velocity.y.abs() * rel.y.signum();
+            self.center.y = origin.y + half_area * rel.y.signum();
+        }
+    }
+}
+
+/// The character's view of the boxes: `cells x cells` occupancy over a square of `size` metres
+/// centred on the character, in its frame (rows run forward along +z, columns along +x).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorGrid {
+    pub cells: usize,
+    pub size: f32,
+}
+
+impl SensorGrid {
+    /// Centre of cell `(row, col)` in the character frame.
+    #[inline]
+    pub fn cell_center(&self, row: usize, col: usize) -> Vec2 {
+        let cell = self.size / self.cells as f32;
+        Vec2::new(
+            (col as f32 + 0.5) * cell - self.size / 2.0,
+            (row as f32 + 0.5) * cell - self.size / 2.0,
+        )
+    }
+
+    /// Writes 1 for cells whose centre lies inside a box, else 0, for a character at
+    /// `position` whose facing turns +z into `forward` (unit, world).
+    pub fn rasterize(&self, boxes: &[MovingBox], position: Vec2, forward: Vec2, out: &mut [f32]) {
+        out[..self.cells * self.cells].fill(0.0);
+        // Character frame: +z = forward, +x = left of forward (x = z rotated by -90 degrees).
+        let left = Vec2::new(forward.y, -forward.x);
+        let reach = self.size * std::f32::consts::FRAC_1_SQRT_2;
+        for b in boxes {
+            if b.center.distance(position) > reach + b.bounding_radius() {
+                continue;
+            }
+            for row in 0..self.cells {
+                for col in 0..self.cells {
+                    let c = self.cell_center(row, col);
+                    let world = position + left * c.x + forward * c.y;
+                    if b.contains(world) {
+                        out[row * self.cells + col] = 1.0;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Whether `goal` can be reached from `start` by a circle of `radius` among the (frozen)
+/// boxes, on a grid of `cell` metres over the square `[-half_area, half_area]^2` around
+/// `origin`: a breadth-first search over cells whose centre is at least `radius` from every box.
+pub fn reachable(
+    boxes: &[MovingBox],
+    origin: Vec2,
+    half_area: f32,
+    cell: f32,
+    radius: f32,
+    start: Vec2,
+    goal: Vec2,
+) -> bool {
+    let n = ((2.0 * half_area) / cell).ceil() as usize;
+    let index = |p: Vec2| -> Option<usize> {
+        let q = (p - origin + Vec2::splat(half_area)) / cell;
+        (q.x >= 0.0 && q.y >= 0.0 && (q.x as usize) < n && (q.y as usize) < n)
+            .then(|| q.y as usize * n + q.x as usize)
+    };
+    let center = |i: usize| {
+        origin - Vec2::splat(half_area)
+            + Vec2::new((i % n) as f32 + 0.5, (i / n) as f32 + 0.5) * cell
+    };
+    let mut blocked = vec![false; n * n];
+    for b in boxes {
+        // Only cells near the box can be blocked by it.
+        let r = b.bounding_radius() + radius + cell;
+        let lo =
+            ((b.center - origin + Vec2::splat(half_area) - Vec2::splat(r)) / cell).max(Vec2::ZERO);
+        let hi = ((b.center - origin + Vec2::splat(half_area) + Vec2::splat(r)) / cell)
+            .min(Vec2::splat(n as f32 - 1.0));
+        for y in lo.y as usize..=hi.y.max(0.0) as usize {
+            for x in lo.x as usize..=hi.x.max(0.0) as usize {
+                let i = y * n + x;
+                if !blocked[i] && b.distance(center(i)) < radius {
+                    blocked[i] = true;
+                }
+            }
+        }
+    }
+    let (Some(s), Some(g)) = (index(start), index(goal)) else {
+        return false;
+    };
+    if blocked[s] || blocked[g] {
+        return false;
+    }
+    let mut seen = vec![false; n * n];
+    let mut queue = std::collections::VecDeque::from([s]);
+    seen[s] = true;
+    while let Some(i) = queue.pop_front() {
+        if i == g {
+            return true;
+        }
+        let (x, y) = (i % n, i / n);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < n).then(|| i + 1),
+            (y > 0).then(|| i - n),
+            (y + 1 < n).then(|| i + n),
+        ];
+        for j in neighbours.into_iter().flatten() {
+            if !seen[j] && !blocked[j] {
+                seen[j] = true;
+                queue.push_back(j);
+            }
+        }
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit_box(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
+        MovingBox {
+            center,
+            axis: Vec2::from_angle(angle),
+            half_extents: Vec2::new(length / 2.0, width / 2.0),
+            velocity: Vec2::ZERO,
+        }
+    }
+
+    #[test]
+    fn circle_box_collision_matches_hand_computed_cases() {
+        // A 4 x 1 box along x at the origin.
+        let b = unit_box(Vec2::ZERO, 0.0, 4.0, 1.0);
+        assert!(b.touches_circle(Vec2::new(0.0, 0.7), 0.3)); // 0.2 from the long side
+        assert!(!b.touches_circle(Vec2::new(0.0, 0.85), 0.3)); // 0.35 away
+        assert!(b.touches_circle(Vec2::new(2.2, 0.0), 0.3)); // 0.2 from the end
+                                                             // Corner (2, 0.5): a point at (2.2, 0.7) is 0.283 from it.
+        assert!(b.touches_circle(Vec2::new(2.2, 0.7), 0.3));
+        assert!(!b.touches_circle(Vec2::new(2.2, 0.7), 0.28));
+        // Rotated 90 degrees: the long side now runs along z.
+        let r = unit_box(Vec2::ZERO, std::f32::consts::FRAC_PI_2, 4.0, 1.0);
+        assert!(r.touches_circle(Vec2::new(0.0, 2.2), 0.3));
+        assert!(!r.touches_circle(Vec2::new(2.2, 0.0), 0.3));
+        assert!((r.distance(Vec2::new(1.5, 0.0)) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn boxes_bounce_at_the_area_edge() {
+        let mut b = unit_box(Vec2::new(19.9, 0.0), 0.0, 2.0, 1.0);
+        b.velocity = Vec2::new(0.4, -0.3);
+        b.advance(1.0, Vec2::ZERO, 20.0);
+        assert_eq!(b.center.x, 20.0);
+        assert!((b.velocity - Vec2::new(-0.4, -0.3)).length() < 1e-6);
+        b.advance(1.0, Vec2::ZERO, 20.0);
+        assert!((b.center - Vec2::new(19.6, -0.6)).length() < 1e-5);
+        // The far wall too.
+        let mut c = unit_box(Vec2::new(0.0, -19.95), 0.0, 2.0, 1.0);
+        c.velocity = Vec2::new(0.0, -0.5);
+        c.advance(0.2, Vec2::ZERO, 20.0);
+        assert!(c.velocity.y > 0.0 && c.center.y == -20.0);
+    }
+
+    #[test]
+    fn the_sensor_grid_sees_in_the_character_frame() {
+        let grid = SensorGrid {
+            cells: 16,
+            size: 6.0,
+        };
+        // A wall 2 m in front of a character facing +x (world), across its path.
+        let wall = unit_box(Vec2::new(2.0, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
+        let mut cells = vec![0.0; 256];
+        grid.rasterize(&[wall], Vec2::ZERO, Vec2::X, &mut cells);
+        // Cells are 0.375 m: only row 13 (centre 2.0625 m ahead) lies within the wall's
+        // [1.75, 2.25] m, across every column.
+        for row in 0..16 {
+            let z = (row as f32 + 0.5) * 0.375 - 3.0;
+            let expected = if (1.75..=2.25).contains(&z) { 1.0 } else { 0.0 };
+            for col in 0..16 {
+                assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
+            }
+        }
+        // A box on the character's left (+x in its frame) when facing +z in the world:
+        // left of +z is +x in the world.
+        let side = unit_box(Vec2::new(2.0, 0.0), 0.0, 1.0, 1.0);
+        grid.rasterize(&[side], Vec2::ZERO, Vec2::Y, &mut cells);
+        let occupied: Vec<(usize, usize)> = (0..256)
+            .filter(|&i| cells[i] > 0.0)
+            .map(|i| (i / 16, i % 16))
+            .collect();
+        assert!(!occupied.is_empty());
+        assert!(
+            occupied
+                .iter()
+                .all(|&(row, col)| col >= 12 && (6..=9).contains(&row)),
+            "{occupied:?}"
+        );
+    }
+
+    #[test]
+    fn an_enclosed_goal_is_unreachable() {
+        let goal = Vec2::new(5.0, 5.0);
+        // Four walls around the goal.
+        let walls = [
+            unit_box(Vec2::new(5.0, 7.0), 0.0, 5.0, 0.4),
+            unit_box(Vec2::new(5.0, 3.0), 0.0, 5.0, 0.4),
+            unit_box(Vec2::new(3.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+            unit_box(Vec2::new(7.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+        ];
+        assert!(!reachable(
+            &walls,
+            Vec2::ZERO,
+            20.0,
+            0.5,
+            0.3,
+            Vec2::ZERO,
+            goal
+        ));
+        // Three walls leave a way in.
+        assert!(reachable(
+            &walls[..3],
+            Vec2::ZERO,
+            20.0,
+            0.5,
+            0.3,
+            Vec2::ZERO,
+            goal
+        ));
+    }
+}

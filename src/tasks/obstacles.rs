@@ -1,0 +1,206 @@
+//! The obstacle task: the goal task among moving boxes, seen through a sensor grid.
+//!
+//! Observation: the `sensor_channels x cells x cells` occupancy grid (current, then the
+//! previous step's), then the goal task's 17 numbers. A collision of the character's circle
+//! (`character_radius_m` around the root) with a box ends the episode with a large penalty
+//! (see [`GoalEnv::judge`]).
+
+use crate::motion::database::Database;
+use crate::motion::features::TRAJECTORY_DIM;
+use crate::motion::search::KdSearch;
+use crate::motion::settings::MotionConfig;
+use crate::rl::env::{Env, ObservationSpec, Step};
+use crate::tasks::boxes::{reachable, MovingBox, SensorGrid};
+use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use crate::tasks::TaskConfig;
+use glam::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// Cell size (m) of the connectivity check's grid.
+const PATH_CELL_M: f32 = 0.5;
+
+/// Ground-plane point of a world position.
+#[inline]
+pub fn ground(p: Vec3) -> Vec2 {
+    Vec2::new(p.x, p.z)
+}
+
+pub struct ObstacleEnv {
+    pub inner: GoalEnv,
+    pub boxes: Vec<MovingBox>,
+    /// The start of the episode: the centre of the boxes' area.
+    pub origin: Vec2,
+    pub grid: SensorGrid,
+    current: Vec<f32>,
+    previous: Vec<f32>,
+    /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
+    pub layouts: u64,
+    pub layouts_resampled: u64,
+}
+
+impl ObstacleEnv {
+    pub fn new(
+        db: Arc<Database>,
+        search: Arc<KdSearch>,
+        motion: &MotionConfig,
+        config: &TaskConfig,
+    ) -> Self {
+        let cells = config.sensor_cells;
+        Self {
+            inner: GoalEnv::new(db, search, motion, config),
+            boxes: Vec::with_capacity(config.obstacle_count),
+            origin: Vec2::ZERO,
+            grid: SensorGrid {
+                cells,
+                size: config.sensor_size_m,
+            },
+            current: vec![0.0; cells * cells],
+            previous: vec![0.0; cells * cells],
+            layouts: 0,
+            layouts_resampled: 0,
+        }
+    }
+
+    fn config(&self) -> &TaskConfig {
+        &self.inner.config
+    }
+
+    /// One random box clear of the start and the goal.
+    fn sample_box(&self, rng: &mut impl Rng) -> MovingBox {
+        let c = self.config();
+        let half = c.area_size / 2.0;
+        let goal = ground(self.inner.goal);
+        loop {
+            let b = MovingBox {
+                center: self.origin
+                    + Vec2::new(rng.random_range(-half..half), rng.random_range(-half..half)),
+                axis: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::PI)),
+                half_extents: Vec2::new(
+                    rng.random_range(0.5f32.min(c.obstacle_max_length)..=c.obstacle_max_length)
+                        / 2.0,
+                    rng.random_range(c.obstacle_width[0]..=c.obstacle_width[1]) / 2.0,
+                ),
+                velocity: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::TAU))
+                    * rng.random_range(0.0..=1.0f32)
+                    * c.obstacle_max_speed,
+            };
+            let clear = c.clearance_m + c.character_radius_m;
+            if b.distance(self.origin) >= clear && b.distance(goal) >= clear {
+                return b;
+            }
+        }
+    }
+
+    /// Draws box layouts until the goal can be reached from the start.
+    fn sample_layout(&mut self, rng: &mut impl Rng) {
+        let half = self.config().area_size / 2.0;
+        let radius = self.config().character_radius_m;
+        loop {
+            self.layouts += 1;
+            self.boxes.clear();
+            for _ in 0..self.config().obstacle_count {
+                let b = self.sample_box(rng);
+                self.boxes.push(b);
+            }
+            if reachable(
+                &self.boxes,
+                self.origin,
+                half,
+                PATH_CELL_M,
+                radius,
+                self.origin,
+                ground(self.inner.goal),
+            ) {
+                return;
+            }
+            self.layouts_resampled += 1;
+        }
+    }
+
+    fn sense(&mut self) {
+        let m = &self.inner.matcher;
+        let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
+        self.grid.rasterize(
+            &self.boxes,
+            ground(m.root_position),
+            forward,
+            &mut self.current,
+        );
+    }
+
+    /// The current occupancy grid (row-major, rows forward).
+    pub fn sensor(&self) -> &[f32] {
+        &self.current
+    }
+
+    fn observe(&self, obs: &mut [f32]) {
+        let n = self.current.len();
+        obs[..n].copy_from_slice(&self.current);
+        let mut at = n;
+        if self.config().sensor_channels == 2 {
+            obs[n..2 * n].copy_from_slice(&self.previous);
+            at = 2 * n;
+        }
+        self.inner.observe(&mut obs[at..at + OBSERVATION_SIZE]);
+    }
+
+    /// Starts an episode: the goal task's start and goal, then boxes around them.
+    pub fn reset_episode(&mut self, rng: &mut impl Rng) {
+        self.inner.reset_episode(rng);
+        self.origin = ground(self.inner.matcher.root_position);
+        self.sample_layout(rng);
+        self.sense();
+        self.previous.copy_from_slice(&self.current);
+    }
+
+    /// Whether the character's circle touches a box now.
+    pub fn collides(&self) -> bool {
+        let p = ground(self.inner.matcher.root_position);
+        let r = self.config().character_radius_m;
+        self.boxes.iter().any(|b| b.touches_circle(p, r))
+    }
+}
+
+impl Env for ObstacleEnv {
+    fn observation_spec(&self) -> ObservationSpec {
+        let c = self.config();
+        ObservationSpec {
+            state: OBSERVATION_SIZE,
+            grid: Some([c.sensor_channels, c.sensor_cells, c.sensor_cells]),
+        }
+    }
+
+    fn action_size(&self) -> usize {
+        TRAJECTORY_DIM
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.reset_episode(&mut rng);
+        self.observe(obs);
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let dt = 1.0 / self.inner.matcher.db.fps;
+        let half = self.config().area_size / 2.0;
+        let radius = self.config().character_radius_m;
+        let origin = self.origin;
+        let boxes = &mut self.boxes;
+        let mut collision = false;
+        // Boxes move and collisions are checked every frame, not only every step.
+        self.inner.play_with(action, |event| {
+            let p = ground(event.root_position);
+            for b in boxes.iter_mut() {
+                b.advance(dt, origin, half);
+                collision |= b.touches_circle(p, radius);
+            }
+        });
+        std::mem::swap(&mut self.previous, &mut self.current);
+        self.sense();
+        let step = self.inner.judge(self.inner.distance_to_goal(), collision);
+        self.observe(obs);
+        step
+    }
+}

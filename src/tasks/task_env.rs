@@ -1,0 +1,89 @@
+//! Either task behind one type, for commands that take the task from the config.
+
+use crate::motion::database::Database;
+use crate::motion::search::KdSearch;
+use crate::motion::settings::MotionConfig;
+use crate::rl::env::{Env, ObservationSpec, Step};
+use crate::tasks::goal::GoalEnv;
+use crate::tasks::obstacles::ObstacleEnv;
+use crate::tasks::scripted::ScriptedConfig;
+use crate::tasks::{TaskConfig, TaskKind};
+use glam::Vec3;
+use std::sync::Arc;
+
+pub enum TaskEnv {
+    Goal(GoalEnv),
+    Obstacles(ObstacleEnv),
+}
+
+impl TaskEnv {
+    /// The env for `config.kind` (which must be a motion task).
+    pub fn new(
+        db: Arc<Database>,
+        search: Arc<KdSearch>,
+        motion: &MotionConfig,
+        config: &TaskConfig,
+    ) -> Self {
+        match config.kind {
+            TaskKind::Obstacles => TaskEnv::Obstacles(ObstacleEnv::new(db, search, motion, config)),
+            _ => TaskEnv::Goal(GoalEnv::new(db, search, motion, config)),
+        }
+    }
+
+    /// The goal task underneath (the character, its goal, its pose output).
+    pub fn goal_env(&self) -> &GoalEnv {
+        match self {
+            TaskEnv::Goal(e) => e,
+            TaskEnv::Obstacles(e) => &e.inner,
+        }
+    }
+
+    pub fn goal_env_mut(&mut self) -> &mut GoalEnv {
+        match self {
+            TaskEnv::Goal(e) => e,
+            TaskEnv::Obstacles(e) => &mut e.inner,
+        }
+    }
+
+    /// The scripted controller's wanted velocity: to the goal, around obstacles it sees.
+    pub fn scripted_velocity(&self, scripted: &ScriptedConfig) -> Vec3 {
+        let g = self.goal_env();
+        let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
+        match self {
+            TaskEnv::Goal(_) => v,
+            TaskEnv::Obstacles(e) => {
+                scripted.avoid(v, g.matcher.root_rotation, &e.grid, e.sensor())
+            }
+        }
+    }
+}
+
+impl Env for TaskEnv {
+    fn observation_spec(&self) -> ObservationSpec {
+        match self {
+            TaskEnv::Goal(e) => e.observation_spec(),
+            TaskEnv::Obstacles(e) => e.observation_spec(),
+        }
+    }
+
+    fn action_size(&self) -> usize {
+        match self {
+            TaskEnv::Goal(e) => e.action_size(),
+            TaskEnv::Obstacles(e) => e.action_size(),
+        }
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        match self {
+            TaskEnv::Goal(e) => e.reset(seed, obs),
+            TaskEnv::Obstacles(e) => e.reset(seed, obs),
+        }
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        match self {
+            TaskEnv::Goal(e) => e.step(action, obs),
+            TaskEnv::Obstacles(e) => e.step(action, obs),
+        }
+    }
+}

@@ -31,7 +31,6 @@ pub fn two_bone(
 
     let ac_ab_0 = angle_between(c - a, b - a);
     let ba_bc_0 = angle_between(a - b, c - b);
-    let ac_at_0 = angle_between(c - a, target - a);
 
     let ac_ab_1 = ((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat))
         .clamp(-1.0, 1.0)
@@ -46,18 +45,17 @@ pub fn two_bone(
         axis0 = a_world * Vec3::X;
     }
     let axis0 = axis0.normalize();
-    let axis1 = (c - a).cross(target - a);
+    // First bend hip and knee so the chain is as long as the target is far...
     let r0 = Quat::from_axis_angle(a_world.inverse() * axis0, ac_ab_1 - ac_ab_0);
     let r1 = Quat::from_axis_angle(b_world.inverse() * axis0, ba_bc_1 - ba_bc_0);
-    let r2 = if axis1.length_squared() > 1e-12 {
-        Quat::from_axis_angle(a_world.inverse() * axis1.normalize(), ac_at_0)
-    } else {
-        Quat::IDENTITY
-    };
-    (
-        (a_local * (r0 * r2)).normalize(),
-        (b_local * r1).normalize(),
-    )
+    let a_bent = a_world * r0;
+    let b_bent = a_bent * b_local * r1;
+    let b1 = a + a_bent * (a_world.inverse() * (b - a));
+    let c1 = b1 + b_bent * (b_world.inverse() * (c - b));
+    // ...then swing the whole chain about the hip so the ankle points at the target.
+    let swing = Quat::from_rotation_arc((c1 - a).normalize(), (target - a).normalize());
+    let r2 = a_bent.inverse() * swing * a_bent;
+    ((a_local * r0 * r2).normalize(), (b_local * r1).normalize())
 }
 
 #[cfg(test)]

@@ -12,8 +12,12 @@ pub mod settings;
 pub mod skeleton;
 pub mod sliding;
 pub mod spring;
+pub mod synth;
 
-/// The built-in synthetic clips.
+/// The built-in synthetic clips, as database sources.
 pub fn synth_clips() -> Vec<database::SourceClip> {
-    Vec::new()
+    synth::generate()
+        .into_iter()
+        .map(|c| database::SourceClip { name: c.name, bvh: c.bvh })
+        .collect()
 }

@@ -18,6 +18,9 @@ pub mod synth;
 pub fn synth_clips() -> Vec<database::SourceClip> {
     synth::generate()
         .into_iter()
-        .map(|c| database::SourceClip { name: c.name, bvh: c.bvh })
+        .map(|c| database::SourceClip {
+            name: c.name,
+            bvh: c.bvh,
+        })
         .collect()
 }

@@ -32,6 +32,7 @@ pub struct PoseTracker {
     halflife: f32,
     foot_lock: bool,
     unlock_radius: f32,
+    contact_height: f32,
     locks: [FootLock; 2],
     /// Up-leg, knee, foot joints of each leg, and the joints below each foot.
     legs: [[usize; 3]; 2],
@@ -86,6 +87,7 @@ impl PoseTracker {
             halflife: config.blend_halflife_s,
             foot_lock: config.foot_lock,
             unlock_radius: config.foot_unlock_radius_m,
+            contact_height: config.contact_height_m,
             locks: [FootLock::default(); 2],
             legs,
             below_feet,
@@ -199,8 +201,12 @@ impl PoseTracker {
         let animated = self.world_positions[foot];
         let lock = &mut self.locks[side];
         let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+        // A lock holds until the foot has lifted (not merely when the frame shown says so:
+        // after a jump that frame may have the foot in the air while the blended foot is
+        // still down), or until the leg would have to stretch too far.
+        let lifted = !contact && animated.y - self.db.foot_ground[side] >= self.contact_height;
         if lock.locked
-            && (!contact || horizontal(lock.position - animated).length() > self.unlock_radius)
+            && (lifted || horizontal(lock.position - animated).length() > self.unlock_radius)
         {
             // Let go without a pop: the lock's offset decays from here.
             lock.locked = false;

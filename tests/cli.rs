@@ -97,3 +97,80 @@ fn bench_search_finds_no_mismatch() {
     assert_eq!(v["mismatches"], 0);
     assert_eq!(v["queries"], 200);
 }
+
+#[test]
+fn synth_writes_bvh_that_loads_back_here_and_in_an_independent_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("synth");
+    let (code, _, err) = mmrl(&["synth", "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (_, built_in, _) = mmrl(&["db", "--json"]);
+    let (code, loaded, err) = mmrl(&[
+        "db",
+        "--json",
+        "--set",
+        &format!("motion.bvh_dir={}", out.display()),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let a: serde_json::Value = serde_json::from_str(&built_in).unwrap();
+    let b: serde_json::Value = serde_json::from_str(&loaded).unwrap();
+    assert_eq!(a["source"], "synthetic");
+    assert_eq!(b["source"], "bvh");
+    for key in ["frames", "clips", "joints", "searchable_frames"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+
+    // The same files through the `bvh` package and a forward kinematics of its own.
+    let have_reader = Command::new("python3")
+        .args(["-c", "import bvh"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !have_reader {
+        println!("skipping the independent reader: python3 with the `bvh` package not found (pip install bvh==0.3)");
+        return;
+    }
+    let mut files = Vec::new();
+    let mut paths: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    paths.sort();
+    for path in paths.iter().step_by(3) {
+        let bvh = mmrl::motion::bvh::Bvh::load(path).unwrap();
+        let frames = bvh.frame_count();
+        let mut positions = serde_json::Map::new();
+        for f in [0, frames / 2, frames - 1] {
+            let p: Vec<[f32; 3]> = bvh
+                .world_positions(f)
+                .iter()
+                .map(|v| v.to_array())
+                .collect();
+            positions.insert(f.to_string(), serde_json::to_value(p).unwrap());
+        }
+        files.push(serde_json::json!({
+            "path": path,
+            "frames": frames,
+            "frame_time": bvh.frame_time,
+            "joints": bvh.joints.iter().map(|j| j.name.clone()).collect::<Vec<_>>(),
+            "positions": positions,
+        }));
+    }
+    let expected = dir.path().join("expected.json");
+    std::fs::write(&expected, serde_json::json!({ "files": files }).to_string()).unwrap();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_bvh.py");
+    let check = Command::new("python3")
+        .arg(script)
+        .arg(&expected)
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&check.stdout);
+    println!("{report}{}", String::from_utf8_lossy(&check.stderr));
+    assert!(
+        check.status.success(),
+        "independent reader disagrees:\n{report}"
+    );
+    assert_eq!(
+        report.lines().filter(|l| l.ends_with(": ok")).count(),
+        files.len()
+    );
+}

@@ -8,6 +8,7 @@ use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::scripted::trajectory_towards;
+use mmrl::tasks::task_env::TaskEnv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -118,18 +119,16 @@ struct EnvBench {
 pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
     let exp = load_experiment(config)?;
     let (db, search) = load_database(&exp)?;
-    let mut env = GoalEnv::new(db, search, &exp.motion, &exp.task);
-    let mut obs = [0f32; OBSERVATION_SIZE];
+    let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
+    let mut obs = vec![0f32; env.observation_spec().size()];
     let mut traj = [0f32; TRAJECTORY_DIM];
     let (mut steps, mut episodes) = (0u64, 0u64);
     env.reset(episode_seed(exp.experiment.seed, 0), &mut obs);
     let start = Instant::now();
     while start.elapsed().as_secs_f32() < seconds {
         for _ in 0..256 {
-            let v = exp
-                .scripted
-                .desired_velocity(env.matcher.root_position, env.goal);
-            trajectory_towards(&env.matcher, v, &exp.scripted, &mut traj);
+            let v = env.scripted_velocity(&exp.scripted);
+            trajectory_towards(&env.goal_env().matcher, v, &exp.scripted, &mut traj);
             steps += 1;
             if env.step(&traj, &mut obs).done != Done::No {
                 episodes += 1;
@@ -147,7 +146,7 @@ pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
             episodes,
             seconds: elapsed,
             steps_per_s: steps as f64 / elapsed,
-            frames_per_step: env.matcher.step_frames,
+            frames_per_step: env.goal_env().matcher.step_frames,
         },
         json,
     );

@@ -127,7 +127,7 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Goal-task steps per second with the scripted controller, one thread.
+    /// Task steps per second with the scripted controller, one thread, search included.
     Env {
         #[command(flatten)]
         config: ConfigArgs,

@@ -25,10 +25,6 @@ pub struct ScriptedConfig {
     /// Half-lives (s) of the velocity and facing springs.
     pub velocity_halflife: f32,
     pub rotation_halflife: f32,
-    /// Obstacle avoidance: how hard occupied sensor cells push the wanted direction away, and
-    /// from how far (m) they start to.
-    pub avoid_gain: f32,
-    pub avoid_range_m: f32,
 }
 
 impl Default for ScriptedConfig {
@@ -40,8 +36,6 @@ impl Default for ScriptedConfig {
             slow_distance: 1.0,
             velocity_halflife: 0.27,
             rotation_halflife: 0.27,
-            avoid_gain: 2.0,
-            avoid_range_m: 2.5,
         }
     }
 }
@@ -55,53 +49,136 @@ impl ScriptedConfig {
             ("slow_distance", self.slow_distance),
             ("velocity_halflife", self.velocity_halflife),
             ("rotation_halflife", self.rotation_halflife),
-            ("avoid_range_m", self.avoid_range_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
         }
-        if !(self.avoid_gain.is_finite() && self.avoid_gain >= 0.0) {
-            return Err(format!(
-                "scripted.avoid_gain must be >= 0, got {}",
-                self.avoid_gain
-            ));
-        }
         Ok(())
     }
 
-    /// Turns the wanted world velocity away from occupied cells of the sensor grid (a
-    /// potential field: each cell within `avoid_range_m` pushes away from itself, harder when
-    /// near and ahead), and slows down to a walk when something is close ahead.
-    pub fn avoid(&self, desired: Vec3, rotation: Quat, grid: &SensorGrid, cells: &[f32]) -> Vec3 {
+    /// Re-plans the way to the goal on the sensor grid every step, as a game's local
+    /// navigation would: a shortest path (8-connected, cells next to an occupied cell avoided)
+    /// from the character's cell to the goal's cell, or (goal outside the grid) to the border
+    /// cell that is cheapest counting the straight-line rest of the way to the goal; the
+    /// character then heads for the path's cell ~1 m ahead,
+    /// and walks when something is close ahead. Sees the goal through `goal_local` (character
+    /// frame, x left, z forward).
+    pub fn avoid(
+        &self,
+        desired: Vec3,
+        rotation: Quat,
+        grid: &SensorGrid,
+        cells: &[f32],
+        goal_local: Vec2,
+    ) -> Vec3 {
         let speed = desired.length();
         if speed < 1e-4 {
             return desired;
         }
-        let local = rotation.inverse() * desired / speed;
-        let want = Vec2::new(local.x, local.z);
-        let mut push = Vec2::ZERO;
-        let mut nearest_ahead = f32::INFINITY;
-        for row in 0..grid.cells {
-            for col in 0..grid.cells {
-                if cells[row * grid.cells + col] <= 0.0 {
+        let n = grid.cells;
+        let cell = grid.size / n as f32;
+        // Cells touching an occupied cell are out too: the character is ~one cell wide.
+        let blocked: Vec<bool> = (0..n * n)
+            .map(|i| {
+                let (r, c) = ((i / n) as isize, (i % n) as isize);
+                (-1..=1).any(|dr| {
+                    (-1..=1).any(|dc| {
+                        let (rr, cc) = (r + dr, c + dc);
+                        rr >= 0
+                            && cc >= 0
+                            && rr < n as isize
+                            && cc < n as isize
+                            && cells[rr as usize * n + cc as usize] > 0.0
+                    })
+                })
+            })
+            .collect();
+        let start = (n / 2) * n + n / 2;
+        // Dijkstra from the character's cell (it may itself be "blocked": leave it anyway).
+        let mut dist = vec![f32::INFINITY; n * n];
+        let mut parent = vec![usize::MAX; n * n];
+        let mut done = vec![false; n * n];
+        dist[start] = 0.0;
+        loop {
+            let Some(i) = (0..n * n)
+                .filter(|&i| !done[i] && dist[i].is_finite())
+                .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+            else {
+                break;
+            };
+            done[i] = true;
+            let (r, c) = ((i / n) as isize, (i % n) as isize);
+            for (dr, dc) in [
+                (-1, 0),
+                (1, 0),
+                (0, -1),
+                (0, 1),
+                (-1, -1),
+                (-1, 1),
+                (1, -1),
+                (1, 1),
+            ] {
+                let (rr, cc) = (r + dr, c + dc);
+                if rr < 0 || cc < 0 || rr >= n as isize || cc >= n as isize {
                     continue;
                 }
-                let c = grid.cell_center(row, col);
-                let d = c.length();
-                if d < 1e-3 || d > self.avoid_range_m {
+                let j = rr as usize * n + cc as usize;
+                if blocked[j] || done[j] {
                     continue;
                 }
-                let ahead = (c.dot(want) / d).max(0.0);
-                if ahead > 0.5 {
-                    nearest_ahead = nearest_ahead.min(d);
+                let d = dist[i]
+                    + cell
+                        * if dr != 0 && dc != 0 {
+                            std::f32::consts::SQRT_2
+                        } else {
+                            1.0
+                        };
+                if d < dist[j] {
+                    dist[j] = d;
+                    parent[j] = i;
                 }
-                let w = (1.0 - d / self.avoid_range_m).powi(2) * (0.25 + ahead);
-                push -= c / d * w;
             }
         }
-        let dir = (want + push * self.avoid_gain).normalize_or(want);
-        let speed = if nearest_ahead < 1.5 {
+        // Where the path must lead: the goal's cell when the grid holds the goal, else out of
+        // the grid, through the border cell that leaves the least straight-line way on.
+        let center = |i: usize| grid.cell_center(i / n, i % n);
+        let half = grid.size / 2.0;
+        let goal_cell = (goal_local.x.abs() < half && goal_local.y.abs() < half).then(|| {
+            let q = (goal_local + Vec2::splat(half)) / cell;
+            (q.y as usize).min(n - 1) * n + (q.x as usize).min(n - 1)
+        });
+        let exit = |i: usize| {
+            let (r, c) = (i / n, i % n);
+            match goal_cell {
+                Some(g) => i == g,
+                None => r == 0 || c == 0 || r == n - 1 || c == n - 1,
+            }
+        };
+        let any_exit = (0..n * n).any(|i| exit(i) && dist[i].is_finite());
+        let best = (0..n * n)
+            .filter(|&i| dist[i].is_finite() && (exit(i) || !any_exit))
+            .min_by(|&a, &b| {
+                (dist[a] + center(a).distance(goal_local))
+                    .total_cmp(&(dist[b] + center(b).distance(goal_local)))
+            })
+            .unwrap_or(start);
+        // Walk back to the path's cell about 1 m from the character.
+        let mut aim = best;
+        while parent[aim] != usize::MAX && dist[aim] > 1.0 {
+            aim = parent[aim];
+        }
+        let dir = if aim == start {
+            goal_local
+        } else {
+            center(aim)
+        };
+        let dir = dir.normalize_or(Vec2::Y);
+        let close_ahead = (0..n * n).any(|i| {
+            let c = center(i);
+            cells[i] > 0.0 && c.length() < 1.5 && c.dot(dir) > 0.5 * c.length()
+        });
+        let speed = if close_ahead || aim != best {
             speed.min(self.walk_speed)
         } else {
             speed

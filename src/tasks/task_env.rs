@@ -52,7 +52,14 @@ impl TaskEnv {
         match self {
             TaskEnv::Goal(_) => v,
             TaskEnv::Obstacles(e) => {
-                scripted.avoid(v, g.matcher.root_rotation, &e.grid, e.sensor())
+                let [x, z] = g.goal_in_root_frame();
+                scripted.avoid(
+                    v,
+                    g.matcher.root_rotation,
+                    &e.grid,
+                    e.sensor(),
+                    glam::Vec2::new(x, z),
+                )
             }
         }
     }

@@ -352,3 +352,34 @@ fn leg_bones_keep_their_lengths() {
         }
     }
 }
+
+fn segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f32 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    (a + ab * t - p).length()
+}
+
+/// A foot (ankle, toe, midfoot) never comes within 4 cm of the other leg's shin or foot.
+#[test]
+fn legs_do_not_pass_through_each_other() {
+    let mut least = f32::MAX;
+    for (c, w) in clips().iter().zip(all_world()) {
+        let b = &c.bvh;
+        let leg = |side: &str| ["Leg", "Foot", "Toe"].map(|n| joint(b, &format!("{side}{n}")));
+        let (l, r) = (leg("Left"), leg("Right"));
+        for p in w {
+            for (me, other) in [(l, r), (r, l)] {
+                for q in [p[me[1]], p[me[2]], 0.5 * (p[me[1]] + p[me[2]])] {
+                    let d = segment_distance(q, p[other[0]], p[other[1]]).min(segment_distance(
+                        q,
+                        p[other[1]],
+                        p[other[2]],
+                    ));
+                    least = least.min(d);
+                    assert!(d > 0.04, "{}: feet {d} m apart", c.name);
+                }
+            }
+        }
+    }
+    println!("closest foot to the other leg: {:.1} cm", 100.0 * least);
+}

@@ -23,6 +23,9 @@ const GAMMA: f32 = 0.6;
 const SHARPNESS: f32 = 0.7;
 /// The least swing height, for small adjusting steps.
 const MIN_CLEARANCE: f32 = 0.06;
+/// The least horizontal distance of a swinging ankle from the planted one: in turns the
+/// straight way to the next plant can pass through the other leg, so the swing bows out.
+const PASSING_GAP: f32 = 0.14;
 
 /// Where a foot is and how it is turned at one moment.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -101,10 +104,34 @@ fn travel(x: f32) -> f32 {
     1.0 - (1.0 - x).powf(1.5) * (1.0 + 1.5 * x)
 }
 
-/// The swing of a foot from contact `from` to `to` at time `t`; `dt` is the frame time.
+/// Sideways offset bowing a swing from `a` to `b` (horizontal) around the planted ankle
+/// `p`, at most, where it passes closest, what it lacks of `PASSING_GAP`; zero at both ends.
+fn bow(a: Vec3, b: Vec3, p: Vec3, u: f32) -> Vec3 {
+    let ab = b - a;
+    let along = if ab.length_squared() > 1e-8 {
+        ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+    } else {
+        0.5
+    };
+    let away = a + ab * along - p;
+    let lack = PASSING_GAP - away.length();
+    if lack <= 0.0 {
+        return Vec3::ZERO;
+    }
+    // Straight through the planted ankle: go round on the swinging foot's own side.
+    let side = away
+        .try_normalize()
+        .unwrap_or(Vec3::new(ab.z, 0.0, -ab.x).normalize_or_zero());
+    side * lack * (PI * u).sin() / (PI * along).sin().max(0.5)
+}
+
+/// The swing of a foot from contact `from` to `to` at time `t`, passing the other foot
+/// planted at `other`; `dt` is the frame time.
+#[allow(clippy::too_many_arguments)]
 fn swing(
     from: &Contact,
     to: &Contact,
+    other: Vec3,
     t: f32,
     dt: f32,
     clearance: f32,
@@ -130,7 +157,8 @@ fn swing(
     let begin = if lift0 >= CLEAR { 0.0 } else { rise };
     let u = travel((s - begin) / (fall - begin));
     let h = lift0 * (1.0 - smoothstep(0.0, 0.5, s)) + height * hump(s);
-    let ground = start.with_y(0.0).lerp(to.ankle.with_y(0.0), u);
+    let (a, b) = (start.with_y(0.0), to.ankle.with_y(0.0));
+    let ground = a.lerp(b, u) + bow(a, b, other.with_y(0.0), u);
     FootPose {
         ankle: ground + Vec3::Y * (to.ankle.y + h),
         yaw: from.yaw + wrap_angle(to.yaw - from.yaw) * u,
@@ -141,8 +169,13 @@ fn swing(
     }
 }
 
-/// Pose of one foot at every trajectory sample.
-pub fn track(contacts: &[Contact], traj: &Trajectory, gait: &Gait) -> Vec<FootPose> {
+/// Pose of one foot at every trajectory sample, given its contacts and the other foot's.
+pub fn track(
+    contacts: &[Contact],
+    other: &[Contact],
+    traj: &Trajectory,
+    gait: &Gait,
+) -> Vec<FootPose> {
     let mut c = 0;
     (0..traj.len())
         .map(|i| {
@@ -154,9 +187,21 @@ pub fn track(contacts: &[Contact], traj: &Trajectory, gait: &Gait) -> Vec<FootPo
             if t < now.off || c + 1 == contacts.len() {
                 return stance(now, t);
             }
+            let next = &contacts[c + 1];
             let g = gait.at(traj, now.off);
             let dorsiflex = 0.2 - 0.15 * g.run;
-            swing(now, &contacts[c + 1], t, traj.dt, g.clearance, dorsiflex)
+            // The other foot as it stands while this one passes it.
+            let passing = 0.5 * (now.off + next.on);
+            let k = other.partition_point(|o| o.on <= passing).max(1) - 1;
+            swing(
+                now,
+                next,
+                other[k].ankle,
+                t,
+                traj.dt,
+                g.clearance,
+                dorsiflex,
+            )
         })
         .collect()
 }

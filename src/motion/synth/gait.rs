@@ -72,7 +72,7 @@ pub fn params(v: f32, turn: f32) -> GaitParams {
         activity,
         width: lerp(0.09, w(0.075, 0.05), activity),
         bias: w(0.4, 0.3),
-        clearance: w(0.09 + 0.02 * v, 0.1 + 0.06 * v),
+        clearance: w(0.06 + 0.02 * v, 0.1 + 0.06 * v),
         roll: w(0.4 + 0.2 * v, 0.9),
         roll_frac: w(0.45, 0.5),
         crouch: activity * w(0.005 + 0.01 * v, 0.05 + 0.02 * (v - 2.5)),

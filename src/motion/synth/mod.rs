@@ -49,35 +49,65 @@ pub struct SynthClip {
 
 /// The whole database, about 14 minutes at 30 fps. Deterministic: same output every call.
 pub fn generate() -> Vec<SynthClip> {
-    clips::all().iter().map(make).collect()
+    clips::all()
+        .iter()
+        .map(|spec| SynthClip {
+            name: spec.name.clone(),
+            bvh: encode::to_bvh(&animate(spec).0, 1.0 / FPS),
+        })
+        .collect()
 }
 
-fn make(spec: &clips::ClipSpec) -> SynthClip {
+/// A clip's frames, and where its feet were meant to be in each.
+fn animate(spec: &clips::ClipSpec) -> (Vec<pose::Pose>, Vec<[foot::FootPose; 2]>) {
     let dt = 1.0 / FPS;
     let frames = (control::duration(&spec.segments) * FPS).round() as usize;
     let run_up = (RUN_UP_SECONDS * FPS) as usize;
-    let mut traj = Trajectory::integrate(
-        &spec.segments,
-        -RUN_UP_SECONDS,
-        run_up + frames + run_up,
-        dt,
-    );
+    let count = run_up + frames + run_up;
+    let mut traj = Trajectory::integrate(&spec.segments, -RUN_UP_SECONDS, count, dt);
     traj.recentre(run_up);
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let gait = gait::Gait::new(&traj, rng.random());
-    let feet = [0, 1].map(|side| foot::track(&footsteps::plan(&traj, &gait, side), &traj, &gait));
-    let seconds = traj.len() as f32 * dt;
+    let contacts = [0, 1].map(|side| footsteps::plan(&traj, &gait, side));
+    let feet = [0, 1].map(|side| foot::track(&contacts[side], &contacts[1 - side], &traj, &gait));
+    let seconds = count as f32 * dt;
     let idle = pelvis::Idle {
         shift: Noise::new(&mut rng, traj.start, seconds, 2.5),
         look: Noise::new(&mut rng, traj.start, seconds, 3.0),
         lean: Noise::new(&mut rng, traj.start, seconds, 4.0),
     };
     let pelvis = pelvis::track(&traj, &gait, &idle, &feet);
-    let poses: Vec<pose::Pose> = (run_up..run_up + frames)
-        .map(|i| pose::pose(&traj, &gait, &idle, i, &pelvis[i], [feet[0][i], feet[1][i]]))
-        .collect();
-    SynthClip {
-        name: spec.name.clone(),
-        bvh: encode::to_bvh(&poses, dt),
+    let clip = run_up..run_up + frames;
+    clip.map(|i| {
+        let f = [feet[0][i], feet[1][i]];
+        (pose::pose(&traj, &gait, &idle, i, &pelvis[i], f), f)
+    })
+    .unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skeleton::{FOOT, TOE};
+
+    /// Through the whole pipeline and the BVH encoding, forward kinematics puts the ankles
+    /// and toes where the foot planner meant them.
+    #[test]
+    fn encoded_clips_put_the_feet_where_planned() {
+        for spec in clips::all().iter().step_by(3) {
+            let (poses, planned) = animate(spec);
+            let bvh = encode::to_bvh(&poses, 1.0 / FPS);
+            for (f, feet) in planned.iter().enumerate() {
+                let world = bvh.world_positions(f);
+                for side in 0..2 {
+                    let foot = feet[side];
+                    let toe = foot.ankle + foot.rotation() * bvh.joints[TOE[side]].offset;
+                    let err = (world[FOOT[side]] - foot.ankle)
+                        .length()
+                        .max((world[TOE[side]] - toe).length());
+                    assert!(err < 1e-3, "{} frame {f} side {side}: {err} m", spec.name);
+                }
+            }
+        }
     }
 }

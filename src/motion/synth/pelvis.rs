@@ -15,16 +15,16 @@ use super::trajectory::Trajectory;
 use glam::{Quat, Vec3};
 use std::f32::consts::PI;
 
-/// Hips height the gait asks for when standing; the reach cap brings it a little lower, to
-/// knees just off straight.
-const STAND_HEIGHT: f32 = 0.985;
+/// Hips height the gait asks for when standing: above the reach cap, so standing (and the
+/// walking stance leg at mid-stance) keeps its knee just off straight.
+const STAND_HEIGHT: f32 = 1.0;
 /// Farthest hip-ankle distance allowed.
 const REACH: f32 = 0.999 * (THIGH + SHIN);
 /// The cap is anticipated over this many frames either side, so the pelvis eases down
 /// before a leg would be stretched rather than dropping when it is.
 const CAP_FRAMES: usize = 3;
 /// Rounding where the nominal height meets the cap (m).
-const CAP_SMOOTHING: f32 = 0.03;
+const CAP_SMOOTHING: f32 = 0.02;
 
 /// Slow random motions of a standing character.
 pub struct Idle {
@@ -83,7 +83,7 @@ pub fn track(
             let across = (ground + hip - a).with_y(0.0).length().min(REACH);
             a.y + (REACH * REACH - across * across).sqrt() - hip.y
         };
-        cap.push(smin(limit(0), limit(1), 0.02));
+        cap.push(smin(limit(0), limit(1), 0.01));
         nominal.push(STAND_HEIGHT - g.crouch + g.bob * (2.0 * mid).cos());
         pelvis.push(Pelvis {
             position: ground,

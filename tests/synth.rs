@@ -108,7 +108,7 @@ fn at_least_ten_minutes_of_30_fps_clips() {
         let s = seconds(c);
         println!("{:<20} {:6.1} s", c.name, s);
         assert!((c.bvh.frame_time - 1.0 / 30.0).abs() < 1e-6);
-        assert!((3.0..=90.0).contains(&s), "{}: {s} s", c.name);
+        assert!((3.0..=60.01).contains(&s), "{}: {s} s", c.name);
         total += s;
     }
     println!("total: {total:.1} s ({:.1} min)", total / 60.0);
@@ -169,10 +169,12 @@ fn skeleton_names_channels_and_sizes() {
 }
 
 #[test]
-fn clips_start_near_the_origin() {
+fn clips_start_at_the_origin_facing_z() {
     for (c, w) in clips().iter().zip(all_world()) {
         let h = w[0][0].with_y(0.0).length();
         assert!(h < 0.1, "{}: hips start {h} m from the origin", c.name);
+        let facing = hips_heading(&c.bvh)[0];
+        assert!(facing.abs() < 0.2, "{}: starts facing {facing} rad", c.name);
     }
 }
 

@@ -44,12 +44,16 @@ pub fn all() -> Vec<ClipSpec> {
         }
     }
     clips.extend([
-        scripted("walk_arcs", 10, arcs(&[0.8, 1.4, 1.8], &[1.5, 3.0, 6.0])),
-        scripted("run_arcs", 11, arcs(&[2.6, 3.3, 4.0], &[3.0, 6.0, 12.0])),
-        scripted("walk_sharp_turns", 12, walk_sharp_turns()),
-        scripted("run_sharp_turns", 13, run_sharp_turns()),
-        scripted("starts_stops", 14, starts_stops()),
-        scripted("speed_changes", 15, speed_changes()),
+        scripted("walk_arcs_slow", 10, arcs(0.8, &[1.5, 3.0, 6.0])),
+        scripted("walk_arcs", 11, arcs(1.4, &[1.5, 3.0, 6.0])),
+        scripted("walk_arcs_fast", 12, arcs(1.8, &[1.5, 3.0, 6.0])),
+        scripted("run_arcs_slow", 13, arcs(2.6, &[3.0, 6.0, 12.0])),
+        scripted("run_arcs", 14, arcs(3.3, &[3.0, 6.0, 12.0])),
+        scripted("run_arcs_fast", 15, arcs(4.0, &[3.0, 6.0, 12.0])),
+        scripted("walk_sharp_turns", 16, walk_sharp_turns()),
+        scripted("run_sharp_turns", 17, run_sharp_turns()),
+        scripted("starts_stops", 18, starts_stops()),
+        scripted("speed_changes", 19, speed_changes()),
     ]);
     clips
 }
@@ -79,20 +83,18 @@ fn idle_turns() -> Vec<Segment> {
     s
 }
 
-/// Each speed, each radius, left then right, with straight stretches between.
-fn arcs(speeds: &[f32], radii: &[f32]) -> Vec<Segment> {
-    let mut s = Vec::new();
-    for &v in speeds {
-        s.push(seg(2.0, v, 0.0));
-        for &r in radii {
-            let turn = (v / r).min(max_turn(v));
-            s.extend([
-                seg(3.0, v, turn),
-                seg(1.0, v, 0.0),
-                seg(3.0, v, -turn),
-                seg(1.0, v, 0.0),
-            ]);
-        }
+/// At speed `v`, arcs of each radius (m; none tighter than `max_turn` allows), left then
+/// right, with straight stretches between.
+fn arcs(v: f32, radii: &[f32]) -> Vec<Segment> {
+    let mut s = vec![seg(2.0, v, 0.0)];
+    for &r in radii {
+        let turn = (v / r).min(max_turn(v));
+        s.extend([
+            seg(3.0, v, turn),
+            seg(1.0, v, 0.0),
+            seg(3.0, v, -turn),
+            seg(1.0, v, 0.0),
+        ]);
     }
     s
 }

@@ -53,9 +53,7 @@ impl Wander {
         let mut out = Vec::new();
         let mut total = 0.0;
         while total < self.seconds {
-            let seconds = rng
-                .random_range(1.0..4.0f32)
-                .min(self.seconds - total + 0.5);
+            let seconds = rng.random_range(1.0..4.0f32).min(self.seconds - total);
             let speed = if rng.random::<f32>() < self.stop_chance {
                 0.0
             } else {

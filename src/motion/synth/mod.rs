@@ -29,7 +29,7 @@ mod skeleton;
 mod trajectory;
 
 use crate::motion::bvh::Bvh;
-use noise::Noise;
+use noise::Idle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use trajectory::Trajectory;
@@ -39,8 +39,8 @@ pub const FPS: f32 = 30.0;
 /// Simulated before and after each clip and cut off, so that it starts and ends mid-motion.
 const RUN_UP_SECONDS: f32 = 3.0;
 
-/// One clip of the synthetic database: metres, Y up, the character facing +Z at the start
-/// and standing on the origin's ground.
+/// One clip of the synthetic database: metres, Y up, the character's left = +X; it starts
+/// over the origin facing +Z.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthClip {
     pub name: String,
@@ -70,12 +70,7 @@ fn animate(spec: &clips::ClipSpec) -> (Vec<pose::Pose>, Vec<[foot::FootPose; 2]>
     let gait = gait::Gait::new(&traj, rng.random());
     let contacts = [0, 1].map(|side| footsteps::plan(&traj, &gait, side));
     let feet = [0, 1].map(|side| foot::track(&contacts[side], &contacts[1 - side], &traj, &gait));
-    let seconds = count as f32 * dt;
-    let idle = pelvis::Idle {
-        shift: Noise::new(&mut rng, traj.start, seconds, 2.5),
-        look: Noise::new(&mut rng, traj.start, seconds, 3.0),
-        lean: Noise::new(&mut rng, traj.start, seconds, 4.0),
-    };
+    let idle = Idle::new(&mut rng, traj.start, count as f32 * dt);
     let pelvis = pelvis::track(&traj, &gait, &idle, &feet);
     let clip = run_up..run_up + frames;
     clip.map(|i| {

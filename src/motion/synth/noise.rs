@@ -1,4 +1,5 @@
-//! Smooth deterministic random curves: random knots joined by Catmull-Rom splines.
+//! Smooth deterministic random curves (random knots joined by Catmull-Rom splines), and the
+//! slow idle motions made of them.
 
 use rand::Rng;
 
@@ -36,5 +37,22 @@ impl Noise {
             + (p2 - p0) * f
             + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * f * f
             + (3.0 * p1 - p0 - 3.0 * p2 + p3) * f * f * f)
+    }
+}
+
+/// Slow random motions of a standing character: weight shift, looking around, swaying.
+pub struct Idle {
+    pub shift: Noise,
+    pub look: Noise,
+    pub lean: Noise,
+}
+
+impl Idle {
+    pub fn new(rng: &mut impl Rng, start: f32, seconds: f32) -> Self {
+        Self {
+            shift: Noise::new(rng, start, seconds, 2.5),
+            look: Noise::new(rng, start, seconds, 3.0),
+            lean: Noise::new(rng, start, seconds, 4.0),
+        }
     }
 }

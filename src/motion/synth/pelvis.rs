@@ -9,7 +9,7 @@
 use super::foot::FootPose;
 use super::gait::Gait;
 use super::math::{left, smin, yaw};
-use super::noise::Noise;
+use super::noise::Idle;
 use super::skeleton::{hip_offset, SHIN, THIGH};
 use super::trajectory::Trajectory;
 use glam::{Quat, Vec3};
@@ -25,13 +25,6 @@ const REACH: f32 = 0.999 * (THIGH + SHIN);
 const CAP_FRAMES: usize = 3;
 /// Rounding where the nominal height meets the cap (m).
 const CAP_SMOOTHING: f32 = 0.02;
-
-/// Slow random motions of a standing character.
-pub struct Idle {
-    pub shift: Noise,
-    pub look: Noise,
-    pub lean: Noise,
-}
 
 /// The pelvis at one frame, and the gait-driven angles the rest of the body follows.
 #[derive(Debug, Clone, Copy)]

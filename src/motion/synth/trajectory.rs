@@ -5,7 +5,7 @@
 //! of travel.
 
 use super::control::{self, Segment};
-use super::math::{forward, lerp, spring};
+use super::math::{forward, lerp, spring, yaw};
 use glam::Vec3;
 
 /// How fast speed and turn rate catch up with a new target (s to halve the gap).
@@ -87,11 +87,15 @@ impl Trajectory {
         )
     }
 
-    /// Moves the whole trajectory so that sample `i` is at the origin.
+    /// Moves and turns the whole trajectory so that sample `i` is at the origin facing +Z.
     pub fn recentre(&mut self, i: usize) {
-        let o = self.pos[i];
+        let (o, h) = (self.pos[i], self.heading[i]);
+        let turn = yaw(-h);
         for p in &mut self.pos {
-            *p -= o;
+            *p = turn * (*p - o);
+        }
+        for x in &mut self.heading {
+            *x -= h;
         }
     }
 }

@@ -48,7 +48,7 @@ pub fn plan(traj: &Trajectory, gait: &Gait, side: usize) -> Vec<Contact> {
         let i = traj.index(planted);
         // In a turn the body leans in (sideways acceleration over g): feet land towards the
         // outside of the curve.
-        let outward = (-0.45 * traj.speed[i] * traj.turn[i] / 9.81).clamp(-0.12, 0.12);
+        let outward = (-0.3 * traj.speed[i] * traj.turn[i] / 9.81).clamp(-0.08, 0.08);
         let lateral = SIDE_SIGN[side] * p.width + outward;
         let ankle = root + left(heading) * lateral + Vec3::Y * ANKLE_HEIGHT;
         let yaw = heading + SIDE_SIGN[side] * TOE_OUT;

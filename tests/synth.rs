@@ -108,7 +108,7 @@ fn at_least_ten_minutes_of_30_fps_clips() {
         let s = seconds(c);
         println!("{:<20} {:6.1} s", c.name, s);
         assert!((c.bvh.frame_time - 1.0 / 30.0).abs() < 1e-6);
-        assert!((3.0..=90.0).contains(&s), "{}: {s} s", c.name);
+        assert!((3.0..=60.01).contains(&s), "{}: {s} s", c.name);
         total += s;
     }
     println!("total: {total:.1} s ({:.1} min)", total / 60.0);
@@ -169,10 +169,12 @@ fn skeleton_names_channels_and_sizes() {
 }
 
 #[test]
-fn clips_start_near_the_origin() {
+fn clips_start_at_the_origin_facing_z() {
     for (c, w) in clips().iter().zip(all_world()) {
         let h = w[0][0].with_y(0.0).length();
         assert!(h < 0.1, "{}: hips start {h} m from the origin", c.name);
+        let facing = hips_heading(&c.bvh)[0];
+        assert!(facing.abs() < 0.2, "{}: starts facing {facing} rad", c.name);
     }
 }
 
@@ -351,4 +353,35 @@ fn leg_bones_keep_their_lengths() {
             }
         }
     }
+}
+
+fn segment_distance(p: Vec3, a: Vec3, b: Vec3) -> f32 {
+    let ab = b - a;
+    let t = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    (a + ab * t - p).length()
+}
+
+/// A foot (ankle, toe, midfoot) never comes within 4 cm of the other leg's shin or foot.
+#[test]
+fn legs_do_not_pass_through_each_other() {
+    let mut least = f32::MAX;
+    for (c, w) in clips().iter().zip(all_world()) {
+        let b = &c.bvh;
+        let leg = |side: &str| ["Leg", "Foot", "Toe"].map(|n| joint(b, &format!("{side}{n}")));
+        let (l, r) = (leg("Left"), leg("Right"));
+        for p in w {
+            for (me, other) in [(l, r), (r, l)] {
+                for q in [p[me[1]], p[me[2]], 0.5 * (p[me[1]] + p[me[2]])] {
+                    let d = segment_distance(q, p[other[0]], p[other[1]]).min(segment_distance(
+                        q,
+                        p[other[1]],
+                        p[other[2]],
+                    ));
+                    least = least.min(d);
+                    assert!(d > 0.04, "{}: feet {d} m apart", c.name);
+                }
+            }
+        }
+    }
+    println!("closest foot to the other leg: {:.1} cm", 100.0 * least);
 }

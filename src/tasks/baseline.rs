@@ -1,7 +1,6 @@
 //! Runs the scripted controller on the goal task: the game-style rival of the learned policy.
 
 use crate::motion::database::Database;
-use crate::motion::features::TRAJECTORY_DIM;
 use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
@@ -60,8 +59,44 @@ pub fn episode_seed(seed: u64, i: usize) -> u64 {
         .wrapping_add(i as u64 + 1)
 }
 
-/// Runs `episodes` episodes of the configured task with the scripted controller, full poses
-/// tracked.
+/// Runs `episodes` episodes of the configured task, full poses tracked, with actions from
+/// `act(env, observation, action)`: the scripted controller here, a trained policy in `eval`.
+#[allow(clippy::too_many_arguments)]
+pub fn run_episodes(
+    db: Arc<Database>,
+    search: Arc<KdSearch>,
+    motion: &MotionConfig,
+    task: &TaskConfig,
+    episodes: usize,
+    seed: u64,
+    mut act: impl FnMut(&TaskEnv, &[f32], &mut [f32]),
+) -> EpisodeSummary {
+    let raw = db.raw_foot_sliding_cm_per_s;
+    let mut env = TaskEnv::new(db, search, motion, task);
+    env.goal_env_mut().track_poses();
+    let mut obs = vec![0f32; env.observation_spec().size()];
+    let mut action = vec![0f32; env.action_size()];
+    let mut infos = Vec::with_capacity(episodes);
+    for i in 0..episodes {
+        env.reset(episode_seed(seed, i), &mut obs);
+        loop {
+            act(&env, &obs, &mut action);
+            let step = env.step(&action, &mut obs);
+            if step.done != Done::No {
+                infos.push(step.episode.expect("a finished episode reports itself"));
+                break;
+            }
+        }
+    }
+    let sliding = env.goal_env().output.as_ref().map_or(0.0, |o| o.sliding.cm_per_s());
+    let mut summary = EpisodeSummary::new(&infos, sliding, raw);
+    if let TaskEnv::Obstacles(e) = &env {
+        summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
+    }
+    summary
+}
+
+/// The scripted controller on the configured task.
 pub fn run_baseline(
     db: Arc<Database>,
     search: Arc<KdSearch>,
@@ -71,32 +106,8 @@ pub fn run_baseline(
     episodes: usize,
     seed: u64,
 ) -> EpisodeSummary {
-    let raw = db.raw_foot_sliding_cm_per_s;
-    let mut env = TaskEnv::new(db, search, motion, task);
-    env.goal_env_mut().track_poses();
-    let mut obs = vec![0f32; env.observation_spec().size()];
-    let mut action = [0f32; TRAJECTORY_DIM];
-    let mut infos = Vec::with_capacity(episodes);
-    for i in 0..episodes {
-        env.reset(episode_seed(seed, i), &mut obs);
-        loop {
-            let v = env.scripted_velocity(scripted);
-            trajectory_towards(&env.goal_env().matcher, v, scripted, &mut action);
-            let step = env.step(&action, &mut obs);
-            if step.done != Done::No {
-                infos.push(step.episode.expect("a finished episode reports itself"));
-                break;
-            }
-        }
-    }
-    let sliding = env
-        .goal_env()
-        .output
-        .as_ref()
-        .map_or(0.0, |o| o.sliding.cm_per_s());
-    let mut summary = EpisodeSummary::new(&infos, sliding, raw);
-    if let TaskEnv::Obstacles(e) = &env {
-        summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
-    }
-    summary
+    run_episodes(db, search, motion, task, episodes, seed, |env, _, action| {
+        let v = env.scripted_velocity(scripted);
+        trajectory_towards(&env.goal_env().matcher, v, scripted, action);
+    })
 }

@@ -1,3 +1,33 @@
 //! Reinforcement learning: environment boundary, networks, PPO, checkpoints.
+//!
+//! - [`env`]: the [`Env`](env::Env) trait tasks implement.
+//! - [`config`]: `[policy]`, `[ppo]`, `[checkpoint]` sections.
+//! - [`networks`]: Gaussian policy, value net, conv encoder ([`init`], [`activation`]).
+//! - [`normalizer`]: running observation / reward statistics.
+//! - [`ppo`]: the algorithm, top to bottom.
+//! - [`train`]: the run driver (progress, metrics.csv, checkpoints, resume).
+//! - [`checkpoint`]: saving, loading ([`load_policy`]) and [`inspect`].
+//! - [`point_mass`]: a tiny built-in env for tests.
+//! - [`bench`]: update throughput.
+//! - [`backend`]: the device choice.
 
+pub mod activation;
+pub mod backend;
+pub mod bench;
+pub mod checkpoint;
+pub mod config;
 pub mod env;
+pub mod error;
+pub mod init;
+pub mod networks;
+pub mod normalizer;
+pub mod point_mass;
+pub mod ppo;
+pub mod train;
+
+pub use bench::{bench_ppo, BenchPpoOptions, BenchPpoReport};
+pub use checkpoint::{inspect, load_policy, InspectReport, LoadedPolicy};
+pub use config::{Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig};
+pub use error::RlError;
+pub use point_mass::{PointMass, PointMassConfig};
+pub use train::{train, TrainSetup, TrainSummary};

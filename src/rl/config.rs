@@ -1,0 +1,255 @@
+//! Configuration of the policy network, the PPO algorithm and checkpointing.
+//!
+//! Each struct is one section of the experiment file (`[policy]`, `[ppo]`, `[checkpoint]`).
+//! Every field has a default (`#[serde(default)]`), unknown keys are rejected, and
+//! `validate` reports the first bad value with its full key.
+
+use serde::{Deserialize, Serialize};
+
+/// Hidden-layer nonlinearity of the MLP trunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    #[default]
+    Tanh,
+    Relu,
+}
+
+/// The conv encoder used when the observation carries a grid (see
+/// [`ObservationSpec`](super::env::ObservationSpec)): two strided convolutions with ReLU, a
+/// ReLU dense layer, then concatenation with the state vector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EncoderConfig {
+    pub conv1_filters: usize,
+    pub conv1_kernel: usize,
+    pub conv1_stride: usize,
+    pub conv2_filters: usize,
+    pub conv2_kernel: usize,
+    pub conv2_stride: usize,
+    /// Width of the dense layer after the flattened conv features.
+    pub dense: usize,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        Self {
+            conv1_filters: 16,
+            conv1_kernel: 4,
+            conv1_stride: 2,
+            conv2_filters: 16,
+            conv2_kernel: 3,
+            conv2_stride: 2,
+            dense: 32,
+        }
+    }
+}
+
+/// `[policy]`: the Gaussian policy and the value network (same trunk shape, separate weights).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicyConfig {
+    /// Widths of the hidden layers of both MLPs.
+    pub hidden_sizes: Vec<usize>,
+    pub activation: Activation,
+    /// Initial value of the state-independent log standard deviation of every action dimension.
+    pub init_log_std: f32,
+    /// Encoder for grid observations (ignored when the observation has no grid).
+    pub encoder: EncoderConfig,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self {
+            hidden_sizes: vec![32, 32],
+            activation: Activation::Tanh,
+            init_log_std: -0.5,
+            encoder: EncoderConfig::default(),
+        }
+    }
+}
+
+/// `[ppo]`: the algorithm (names follow CleanRL's `ppo_continuous_action.py`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Environment steps to train for (summed over all envs). Training runs
+    /// `total_steps / (num_envs * rollout_steps)` updates.
+    pub total_steps: u64,
+    pub num_envs: usize,
+    /// Steps per env in each rollout; a batch is `num_envs * rollout_steps` samples.
+    pub rollout_steps: usize,
+    /// Passes over the batch per update.
+    pub epochs: usize,
+    /// Samples per gradient step. The batch is shuffled each epoch and cut into
+    /// `batch / minibatch_size` minibatches; a remainder is left out of that epoch.
+    pub minibatch_size: usize,
+    pub gamma: f64,
+    pub gae_lambda: f64,
+    pub clip_coef: f64,
+    /// Clip the value loss around the rollout's value predictions like the policy ratio.
+    pub clip_vloss: bool,
+    pub ent_coef: f64,
+    pub vf_coef: f64,
+    pub learning_rate: f64,
+    /// Decay the learning rate linearly to zero over the run.
+    pub anneal_lr: bool,
+    /// Global L2 norm the gradient of all parameters is clipped to.
+    pub max_grad_norm: f64,
+    /// Normalize the state part of observations by running mean/std (clipped to ±10).
+    pub normalize_obs: bool,
+    /// Scale rewards by the running std of the discounted return (clipped to ±10).
+    pub normalize_reward: bool,
+    /// Worker threads for rollouts and gradient computation; 0 = all cores.
+    pub threads: usize,
+    /// Stop an update's epochs early when an epoch's mean approximate KL exceeds this.
+    pub target_kl: Option<f64>,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            total_steps: 2_000_000,
+            num_envs: 16,
+            rollout_steps: 128,
+            epochs: 10,
+            minibatch_size: 512,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            learning_rate: 3e-4,
+            anneal_lr: true,
+            max_grad_norm: 0.5,
+            normalize_obs: true,
+            normalize_reward: true,
+            threads: 0,
+            target_kl: None,
+        }
+    }
+}
+
+/// `[checkpoint]`: when to write checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CheckpointConfig {
+    /// Write a checkpoint every this many updates (0 = only at the end). One is always written
+    /// when training ends.
+    pub interval_updates: u64,
+}
+
+impl Default for CheckpointConfig {
+    fn default() -> Self {
+        Self {
+            interval_updates: 50,
+        }
+    }
+}
+
+fn check(ok: bool, msg: impl FnOnce() -> String) -> Result<(), String> {
+    if ok {
+        Ok(())
+    } else {
+        Err(msg())
+    }
+}
+
+fn positive_f64(key: &str, v: f64) -> Result<(), String> {
+    check(v.is_finite() && v > 0.0, || {
+        format!("{key} must be > 0, got {v}")
+    })
+}
+
+fn non_negative_f64(key: &str, v: f64) -> Result<(), String> {
+    check(v.is_finite() && v >= 0.0, || {
+        format!("{key} must be >= 0, got {v}")
+    })
+}
+
+fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
+    check(v >= min, || format!("{key} must be >= {min}, got {v}"))
+}
+
+impl EncoderConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        at_least("policy.encoder.conv1_filters", self.conv1_filters, 1)?;
+        at_least("policy.encoder.conv1_kernel", self.conv1_kernel, 1)?;
+        at_least("policy.encoder.conv1_stride", self.conv1_stride, 1)?;
+        at_least("policy.encoder.conv2_filters", self.conv2_filters, 1)?;
+        at_least("policy.encoder.conv2_kernel", self.conv2_kernel, 1)?;
+        at_least("policy.encoder.conv2_stride", self.conv2_stride, 1)?;
+        at_least("policy.encoder.dense", self.dense, 1)
+    }
+}
+
+impl PolicyConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        for (i, &h) in self.hidden_sizes.iter().enumerate() {
+            check(h >= 1, || {
+                format!("policy.hidden_sizes[{i}] must be >= 1, got {h}")
+            })?;
+        }
+        let s = self.init_log_std;
+        check(s.is_finite() && (-5.0..=2.0).contains(&s), || {
+            format!("policy.init_log_std must be in [-5, 2], got {s}")
+        })?;
+        self.encoder.validate()
+    }
+}
+
+impl PpoConfig {
+    /// Samples per update: `num_envs * rollout_steps`.
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.rollout_steps
+    }
+
+    /// Number of updates the run performs.
+    pub fn num_updates(&self) -> u64 {
+        self.total_steps / self.batch_size().max(1) as u64
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        at_least("ppo.num_envs", self.num_envs, 1)?;
+        at_least("ppo.rollout_steps", self.rollout_steps, 1)?;
+        at_least("ppo.epochs", self.epochs, 1)?;
+        at_least("ppo.minibatch_size", self.minibatch_size, 1)?;
+        let batch = self.batch_size();
+        check(self.minibatch_size <= batch, || {
+            format!(
+                "ppo.minibatch_size must be <= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
+                self.minibatch_size
+            )
+        })?;
+        check(self.total_steps >= batch as u64, || {
+            format!(
+                "ppo.total_steps must be >= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
+                self.total_steps
+            )
+        })?;
+        let g = self.gamma;
+        check(g > 0.0 && g <= 1.0, || {
+            format!("ppo.gamma must be in (0, 1], got {g}")
+        })?;
+        let l = self.gae_lambda;
+        check((0.0..=1.0).contains(&l), || {
+            format!("ppo.gae_lambda must be in [0, 1], got {l}")
+        })?;
+        positive_f64("ppo.clip_coef", self.clip_coef)?;
+        non_negative_f64("ppo.ent_coef", self.ent_coef)?;
+        non_negative_f64("ppo.vf_coef", self.vf_coef)?;
+        positive_f64("ppo.learning_rate", self.learning_rate)?;
+        positive_f64("ppo.max_grad_norm", self.max_grad_norm)?;
+        if let Some(kl) = self.target_kl {
+            positive_f64("ppo.target_kl", kl)?;
+        }
+        Ok(())
+    }
+}
+
+impl CheckpointConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        Ok(())
+    }
+}

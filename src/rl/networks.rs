@@ -1,0 +1,398 @@
+//! The actor-critic networks.
+//!
+//! - [`GaussianPolicy`]: MLP trunk -> action mean, plus a state-independent learned log-std.
+//! - [`ValueNet`]: an MLP of the same shape -> scalar value. No weights are shared with the
+//!   policy.
+//! - [`ConvEncoder`]: for observations that carry a grid (`[channels, h, w]` first, then the
+//!   state vector). Policy and value each own one, so the value loss never moves the policy's
+//!   features (as the separate MLPs of CleanRL's continuous PPO).
+//!
+//! All weights are orthogonally initialized (hidden gain sqrt 2, policy output 0.01, value
+//! output 1) with zero biases, from the run's seed. Parameter names in `model.bpk` are the
+//! field paths below, e.g. `policy.trunk.layers.0.weight`, `value.encoder.conv1.bias`.
+//! A [`Linear`] weight is stored `[inputs, outputs]`.
+
+use burn::module::Param;
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::activation::relu;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::activation;
+use super::config::{Activation, EncoderConfig, PolicyConfig};
+use super::env::ObservationSpec;
+use super::init::orthogonal;
+
+/// What a checkpoint's weights must match: written to `meta.json`, rebuilt by
+/// [`load_policy`](super::checkpoint::load_policy).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Architecture {
+    pub observation: ObservationSpec,
+    pub action_size: usize,
+    pub policy: PolicyConfig,
+}
+
+/// A linear layer with an orthogonal `[inputs, outputs]` weight times `gain` and a zero bias.
+fn linear(
+    inputs: usize,
+    outputs: usize,
+    gain: f64,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Linear {
+    let weight = orthogonal(inputs, outputs, gain, rng);
+    Linear {
+        weight: Param::from_data(TensorData::new(weight, [inputs, outputs]), device),
+        bias: Some(Param::from_data(
+            TensorData::new(vec![0.0f32; outputs], [outputs]),
+            device,
+        )),
+    }
+}
+
+/// Conv encoder: conv(k1, s1) -> ReLU -> conv(k2, s2) -> ReLU -> flatten -> dense -> ReLU.
+///
+/// The convolutions are "valid" (no padding) and are computed as im2col + matmul: one
+/// `select` gathers, for every conv2 output position and every conv2 tap, the conv1 input
+/// patch under it, so conv1 is a single `[B * taps, c*k1*k1] x [c*k1*k1, f1]` matmul whose
+/// result is already conv2's im2col matrix (conv1 outputs shared by overlapping conv2 windows
+/// are computed once per window: more flops, but no gather of a tracked tensor and no
+/// scatter in the backward pass; measured 1.4x faster than gathering conv1's output).
+///
+/// Weight layouts: `conv1.weight` is `[k1*k1*c, f1]` with rows ordered (ky, kx, channel);
+/// `conv2.weight` is `[k2*k2*f1, f2]`, rows (ky, kx, channel); `dense.weight` is
+/// `[o2h*o2w*f2, dense]`, rows (y, x, channel).
+#[derive(Module, Debug)]
+pub struct ConvEncoder {
+    pub conv1: Linear,
+    pub conv2: Linear,
+    pub dense: Linear,
+    /// `[channels, height, width]` of the grid part of the observation.
+    grid: [usize; 3],
+    /// `[kernel, stride]` of each convolution.
+    conv1_ks: [usize; 2],
+    conv2_ks: [usize; 2],
+}
+
+/// Output side of a valid convolution, or `None` if the kernel does not fit.
+fn conv_out(input: usize, kernel: usize, stride: usize) -> Option<usize> {
+    (input >= kernel).then(|| (input - kernel) / stride + 1)
+}
+
+impl ConvEncoder {
+    fn new(
+        grid: [usize; 3],
+        cfg: &EncoderConfig,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> Result<Self, String> {
+        let [c, h, w] = grid;
+        let small = || {
+            format!(
+                "policy.encoder: grid [{c}, {h}, {w}] is too small for conv1 kernel {} stride {} then conv2 kernel {} stride {}",
+                cfg.conv1_kernel, cfg.conv1_stride, cfg.conv2_kernel, cfg.conv2_stride
+            )
+        };
+        let o1h = conv_out(h, cfg.conv1_kernel, cfg.conv1_stride).ok_or_else(small)?;
+        let o1w = conv_out(w, cfg.conv1_kernel, cfg.conv1_stride).ok_or_else(small)?;
+        let o2h = conv_out(o1h, cfg.conv2_kernel, cfg.conv2_stride).ok_or_else(small)?;
+        let o2w = conv_out(o1w, cfg.conv2_kernel, cfg.conv2_stride).ok_or_else(small)?;
+        let gain = 2f64.sqrt();
+        let k1 = cfg.conv1_kernel * cfg.conv1_kernel * c;
+        let k2 = cfg.conv2_kernel * cfg.conv2_kernel * cfg.conv1_filters;
+        Ok(Self {
+            conv1: linear(k1, cfg.conv1_filters, gain, rng, device),
+            conv2: linear(k2, cfg.conv2_filters, gain, rng, device),
+            dense: linear(o2h * o2w * cfg.conv2_filters, cfg.dense, gain, rng, device),
+            grid,
+            conv1_ks: [cfg.conv1_kernel, cfg.conv1_stride],
+            conv2_ks: [cfg.conv2_kernel, cfg.conv2_stride],
+        })
+    }
+
+    fn grid_len(&self) -> usize {
+        self.grid.iter().product()
+    }
+
+    /// For each conv2 output position (y2, x2), each conv2 tap (ky2, kx2) and each conv1 tap
+    /// (ky1, kx1, channel): the index of the grid cell it reads, in the row-major
+    /// `[channels, h, w]` grid.
+    fn patch_indices(&self) -> (Vec<i64>, usize, usize) {
+        let [c, h, w] = self.grid;
+        let [k1, s1] = self.conv1_ks;
+        let [k2, s2] = self.conv2_ks;
+        let o1 = [(h - k1) / s1 + 1, (w - k1) / s1 + 1];
+        let o2 = [(o1[0] - k2) / s2 + 1, (o1[1] - k2) / s2 + 1];
+        let mut idx = Vec::with_capacity(o2[0] * o2[1] * k2 * k2 * k1 * k1 * c);
+        for y2 in 0..o2[0] {
+            for x2 in 0..o2[1] {
+                for ky2 in 0..k2 {
+                    for kx2 in 0..k2 {
+                        // The conv1 output position under this conv2 tap.
+                        let (y1, x1) = (y2 * s2 + ky2, x2 * s2 + kx2);
+                        for ky1 in 0..k1 {
+                            for kx1 in 0..k1 {
+                                for ch in 0..c {
+                                    let (y, x) = (y1 * s1 + ky1, x1 * s1 + kx1);
+                                    idx.push(((ch * h + y) * w + x) as i64);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (idx, o2[0] * o2[1], k2 * k2)
+    }
+
+    /// `obs`: `[batch, grid + state]` (only the grid part is read) -> `[batch, dense]`.
+    pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
+        let batch = obs.dims()[0];
+        let device = obs.device();
+        let (idx, positions, taps) = self.patch_indices();
+        let patch = self.conv1.weight.dims()[0];
+        let idx = Tensor::<1, Int>::from_data(TensorData::new(idx.clone(), [idx.len()]), &device);
+        let grid = obs.narrow(1, 0, self.grid_len());
+        let patches = grid
+            .select(1, idx)
+            .reshape([batch * positions * taps, patch]);
+        let h1 = relu(self.conv1.forward(patches));
+        let h1 = h1.reshape([batch * positions, taps * self.conv1.weight.dims()[1]]);
+        let h2 = relu(self.conv2.forward(h1));
+        let h2 = h2.reshape([batch, positions * self.conv2.weight.dims()[1]]);
+        relu(self.dense.forward(h2))
+    }
+}
+
+/// Hidden layers, each followed by the activation.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    pub layers: Vec<Linear>,
+    /// tanh (true) or ReLU (false).
+    tanh: bool,
+}
+
+impl Mlp {
+    fn new(
+        inputs: usize,
+        hidden: &[usize],
+        act: Activation,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> Self {
+        let mut layers = Vec::with_capacity(hidden.len());
+        let mut width = inputs;
+        for &h in hidden {
+            layers.push(linear(width, h, 2f64.sqrt(), rng, device));
+            width = h;
+        }
+        Self {
+            layers,
+            tanh: act == Activation::Tanh,
+        }
+    }
+
+    /// Width of the output (the input width if there are no hidden layers).
+    fn width(&self, inputs: usize) -> usize {
+        self.layers.last().map_or(inputs, |l| l.weight.dims()[1])
+    }
+
+    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+        for layer in &self.layers {
+            x = layer.forward(x);
+            x = if self.tanh {
+                activation::tanh(x)
+            } else {
+                relu(x)
+            };
+        }
+        x
+    }
+}
+
+/// The trunk input: encoder features concatenated with the state, or the observation itself.
+fn trunk_input(encoder: &Option<ConvEncoder>, obs: Tensor<2>) -> Tensor<2> {
+    match encoder {
+        None => obs,
+        Some(enc) => {
+            let [_, width] = obs.dims();
+            let grid = enc.grid_len();
+            let state = obs.clone().narrow(1, grid, width - grid);
+            Tensor::cat(vec![enc.forward(obs), state], 1)
+        }
+    }
+}
+
+/// Builds the optional encoder and the trunk for one network.
+fn body(
+    spec: ObservationSpec,
+    cfg: &PolicyConfig,
+    rng: &mut ChaCha8Rng,
+    device: &Device,
+) -> Result<(Option<ConvEncoder>, Mlp, usize), String> {
+    let (encoder, inputs) = match spec.grid {
+        None => (None, spec.state),
+        Some(grid) => {
+            let enc = ConvEncoder::new(grid, &cfg.encoder, rng, device)?;
+            (Some(enc), cfg.encoder.dense + spec.state)
+        }
+    };
+    let trunk = Mlp::new(inputs, &cfg.hidden_sizes, cfg.activation, rng, device);
+    let width = trunk.width(inputs);
+    Ok((encoder, trunk, width))
+}
+
+/// Diagonal Gaussian policy: `a ~ N(mean(obs), exp(log_std)^2)`.
+#[derive(Module, Debug)]
+pub struct GaussianPolicy {
+    pub encoder: Option<ConvEncoder>,
+    pub trunk: Mlp,
+    pub mean: Linear,
+    pub log_std: Param<Tensor<1>>,
+}
+
+impl GaussianPolicy {
+    /// `[batch, obs]` (normalized) -> action mean `[batch, action]`.
+    pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.mean
+            .forward(self.trunk.forward(trunk_input(&self.encoder, obs)))
+    }
+
+    pub fn action_size(&self) -> usize {
+        self.log_std.dims()[0]
+    }
+}
+
+/// State-value function `V(obs)`.
+#[derive(Module, Debug)]
+pub struct ValueNet {
+    pub encoder: Option<ConvEncoder>,
+    pub trunk: Mlp,
+    pub out: Linear,
+}
+
+impl ValueNet {
+    /// `[batch, obs]` (normalized) -> `[batch]`.
+    pub fn forward(&self, obs: Tensor<2>) -> Tensor<1> {
+        let v = self
+            .out
+            .forward(self.trunk.forward(trunk_input(&self.encoder, obs)));
+        v.squeeze_dim(1)
+    }
+}
+
+/// The policy and the value function, trained together by one optimizer.
+#[derive(Module, Debug)]
+pub struct ActorCritic {
+    pub policy: GaussianPolicy,
+    pub value: ValueNet,
+}
+
+impl PolicyConfig {
+    /// Builds the actor-critic for an observation layout and action size, initialized from
+    /// `seed`. Fails (with the config key) if the grid is too small for the encoder.
+    pub fn init(
+        &self,
+        spec: ObservationSpec,
+        action_size: usize,
+        seed: u64,
+        device: &Device,
+    ) -> Result<ActorCritic, String> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let (encoder, trunk, width) = body(spec, self, &mut rng, device)?;
+        let mean = linear(width, action_size, 0.01, &mut rng, device);
+        let log_std = vec![self.init_log_std; action_size];
+        let policy = GaussianPolicy {
+            encoder,
+            trunk,
+            mean,
+            log_std: Param::from_data(TensorData::new(log_std, [action_size]), device),
+        };
+        let (encoder, trunk, width) = body(spec, self, &mut rng, device)?;
+        let value = ValueNet {
+            encoder,
+            trunk,
+            out: linear(width, 1, 1.0, &mut rng, device),
+        };
+        Ok(ActorCritic { policy, value })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::backend;
+
+    #[test]
+    fn conv_encoder_matches_a_direct_convolution() {
+        let device = backend::device();
+        let spec = ObservationSpec {
+            state: 3,
+            grid: Some([2, 16, 16]),
+        };
+        let cfg = PolicyConfig::default();
+        let net = cfg.init(spec, 2, 7, &device).unwrap();
+        let enc = net.policy.encoder.as_ref().unwrap();
+        let obs: Vec<f32> = (0..spec.size())
+            .map(|i| ((i * 37 % 101) as f32 / 50.0) - 1.0)
+            .collect();
+        let got = enc
+            .forward(Tensor::from_data(
+                TensorData::new(obs.clone(), [1, spec.size()]),
+                &device,
+            ))
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap();
+
+        // Direct (naive) evaluation of the same network.
+        let w = |l: &Linear| l.weight.val().into_data().try_into_vec::<f32>().unwrap();
+        let (w1, w2, w3) = (w(&enc.conv1), w(&enc.conv2), w(&enc.dense));
+        let grid = |c: usize, y: usize, x: usize| obs[(c * 16 + y) * 16 + x];
+        let mut h1 = vec![0f32; 7 * 7 * 16]; // [y, x, f]
+        for y in 0..7 {
+            for x in 0..7 {
+                for f in 0..16 {
+                    let mut s = 0.0;
+                    for ky in 0..4 {
+                        for kx in 0..4 {
+                            for c in 0..2 {
+                                s += grid(c, y * 2 + ky, x * 2 + kx)
+                                    * w1[((ky * 4 + kx) * 2 + c) * 16 + f];
+                            }
+                        }
+                    }
+                    h1[(y * 7 + x) * 16 + f] = s.max(0.0);
+                }
+            }
+        }
+        let mut h2 = vec![0f32; 3 * 3 * 16];
+        for y in 0..3 {
+            for x in 0..3 {
+                for f in 0..16 {
+                    let mut s = 0.0;
+                    for ky in 0..3 {
+                        for kx in 0..3 {
+                            for c in 0..16 {
+                                s += h1[((y * 2 + ky) * 7 + x * 2 + kx) * 16 + c]
+                                    * w2[((ky * 3 + kx) * 16 + c) * 16 + f];
+                            }
+                        }
+                    }
+                    h2[(y * 3 + x) * 16 + f] = s.max(0.0);
+                }
+            }
+        }
+        for j in 0..32 {
+            let s: f32 = (0..144).map(|i| h2[i] * w3[i * 32 + j]).sum();
+            assert!(
+                (got[j] - s.max(0.0)).abs() < 1e-4,
+                "feature {j}: {} vs {}",
+                got[j],
+                s.max(0.0)
+            );
+        }
+    }
+}

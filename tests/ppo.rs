@@ -1,0 +1,572 @@
+//! PPO end to end: learning, checkpoints, resume, determinism, validation, inspection, NaNs.
+
+use std::path::Path;
+use std::time::Instant;
+
+use mmrl::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
+use mmrl::rl::{
+    inspect, load_policy, train, CheckpointConfig, LoadedPolicy, PointMass, PointMassConfig,
+    PolicyConfig, PpoConfig, RlError, TrainSetup, TrainSummary,
+};
+use rand::{Rng, SeedableRng};
+
+struct Run {
+    policy: PolicyConfig,
+    ppo: PpoConfig,
+    checkpoint: CheckpointConfig,
+    seed: u64,
+}
+
+impl Run {
+    fn point_mass(updates: u64, threads: usize) -> Self {
+        let ppo = PpoConfig {
+            num_envs: 8,
+            rollout_steps: 128,
+            minibatch_size: 256,
+            epochs: 10,
+            total_steps: updates * 8 * 128,
+            learning_rate: 1e-3,
+            threads,
+            ..PpoConfig::default()
+        };
+        Run {
+            policy: PolicyConfig::default(),
+            ppo,
+            checkpoint: CheckpointConfig {
+                interval_updates: 0,
+            },
+            seed: 7,
+        }
+    }
+
+    fn train<E: Env>(
+        &self,
+        dir: &Path,
+        resume: bool,
+        make_env: &(dyn Fn(usize) -> E + Sync),
+    ) -> Result<TrainSummary, RlError> {
+        let setup = TrainSetup {
+            policy: &self.policy,
+            ppo: &self.ppo,
+            checkpoint: &self.checkpoint,
+            seed: self.seed,
+            out_dir: dir,
+            resume,
+            experiment: "test",
+            task: "point_mass",
+            resolved_config: "[ppo]\nseed = 7\n",
+            progress: false,
+        };
+        train(&setup, make_env)
+    }
+}
+
+fn point_mass(_: usize) -> PointMass {
+    PointMass::new()
+}
+
+/// Mean return and success rate over 200 fixed episodes.
+fn evaluate(mut act: impl FnMut(&[f32], &mut [f32])) -> (f64, f64) {
+    let mut env = PointMass::new();
+    let mut obs = vec![0.0; 4];
+    let mut action = vec![0.0; 2];
+    let (mut total, mut successes) = (0.0, 0);
+    for episode in 0..200 {
+        env.reset(1_000_000 + episode, &mut obs);
+        loop {
+            act(&obs, &mut action);
+            let step = env.step(&action, &mut obs);
+            if let Some(info) = step.episode {
+                total += info.episode_return as f64;
+                successes += info.success as usize;
+                break;
+            }
+        }
+    }
+    (total / 200.0, successes as f64 / 200.0)
+}
+
+/// The metrics.csv rows without the wall-time columns (`wall_time_s`, `steps_per_s`).
+fn metrics_without_time(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let skip: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| **h == "wall_time_s" || **h == "steps_per_s")
+        .map(|(i, _)| i)
+        .collect();
+    text.lines()
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| !skip.contains(i))
+                .map(|(_, v)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn ppo_learns_the_point_mass() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = Run::point_mass(60, 0);
+    let start = Instant::now();
+    let mut summary = run.train(dir.path(), false, &point_mass).unwrap();
+    let seconds = start.elapsed().as_secs_f64();
+
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (random_return, random_success) =
+        evaluate(|_, a| a.iter_mut().for_each(|v| *v = rng.random_range(-1.0..1.0)));
+    let (trained_return, trained_success) = evaluate(|o, a| summary.policy.act(o, a));
+    println!(
+        "point mass: {} steps in {seconds:.1} s; random return {random_return:.3} (success {random_success:.2}), \
+         trained {trained_return:.3} (success {trained_success:.2})",
+        summary.steps
+    );
+    assert!(trained_success >= 0.9, "success rate {trained_success}");
+    assert!(
+        trained_return > random_return + 3.0,
+        "trained {trained_return} vs random {random_return}"
+    );
+    assert!(
+        trained_return > 0.3 * random_return,
+        "trained {trained_return} vs random {random_return}"
+    );
+}
+
+#[test]
+fn loaded_checkpoint_acts_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut summary = Run::point_mass(3, 2)
+        .train(dir.path(), false, &point_mass)
+        .unwrap();
+    // From the run folder (latest checkpoint) and from the checkpoint folder itself.
+    let mut from_run = load_policy(dir.path()).unwrap();
+    let mut from_ckpt = load_policy(&summary.checkpoint).unwrap();
+    // (Floats in meta.json may differ in the last ulp: serde_json parses without `float_roundtrip`.)
+    let (m, n) = (&from_run.meta, &summary.policy.meta);
+    assert_eq!(
+        (m.updates, m.steps, &m.architecture, &m.resume),
+        (n.updates, n.steps, &n.architecture, &n.resume)
+    );
+    assert_eq!(from_run.config_toml, "[ppo]\nseed = 7\n");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..50 {
+        let obs: Vec<f32> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let (mut a, mut b, mut c) = ([0f32; 2], [0f32; 2], [0f32; 2]);
+        summary.policy.act(&obs, &mut a);
+        from_run.act(&obs, &mut b);
+        from_ckpt.act(&obs, &mut c);
+        assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
+        assert_eq!(a.map(f32::to_bits), c.map(f32::to_bits));
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn resume_continues_and_reproduces_the_uninterrupted_run() {
+    let root = tempfile::tempdir().unwrap();
+    let (full, resumed) = (root.path().join("full"), root.path().join("resumed"));
+    let mut run = Run::point_mass(6, 2);
+    run.checkpoint.interval_updates = 2;
+    let mut a = run.train(&full, false, &point_mass).unwrap();
+    assert_eq!(a.updates, 6);
+    let ckpts = full.join("checkpoints");
+    for name in ["update_000002", "update_000004", "update_000006"] {
+        assert!(ckpts.join(name).join("model.bpk").is_file(), "{name}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(ckpts.join("latest.txt"))
+            .unwrap()
+            .trim(),
+        "update_000006"
+    );
+
+    // "Interrupt" after the checkpoint of update 4: the run folder as it was then, except that
+    // metrics.csv already has the rows of updates 5 and 6 (they must be dropped on resume).
+    copy_dir(&full, &resumed);
+    std::fs::remove_dir_all(resumed.join("checkpoints/update_000006")).unwrap();
+    std::fs::write(resumed.join("checkpoints/latest.txt"), "update_000004\n").unwrap();
+    assert_eq!(load_policy(&resumed).unwrap().meta.updates, 4);
+
+    let mut b = run.train(&resumed, true, &point_mass).unwrap();
+    assert_eq!((b.updates, b.steps), (6, 6 * 1024));
+    assert!(
+        b.wall_time_s
+            >= load_policy(&resumed.join("checkpoints/update_000004"))
+                .unwrap()
+                .meta
+                .wall_time_s
+    );
+    let rows = metrics_without_time(&resumed);
+    assert_eq!(rows.len(), 1 + 6, "header + one row per update");
+    assert_eq!(
+        rows,
+        metrics_without_time(&full),
+        "resumed metrics equal the uninterrupted run's"
+    );
+    let mut obs = [0.3f32, -0.2, 0.1, 0.05];
+    let (mut x, mut y) = ([0f32; 2], [0f32; 2]);
+    a.policy.act(&obs, &mut x);
+    b.policy.act(&obs, &mut y);
+    assert_eq!(x, y, "same final weights");
+    obs[0] = 1.5;
+    a.policy.act(&obs, &mut x);
+    load_policy(&resumed).unwrap().act(&obs, &mut y);
+    assert_eq!(x, y);
+    assert!(inspect(&resumed).is_ok());
+
+    // A fresh (non-resume) run refuses to overwrite an existing run.
+    assert!(matches!(
+        run.train(&resumed, false, &point_mass),
+        Err(RlError::Io { .. })
+    ));
+}
+
+#[test]
+fn same_seed_and_threads_give_identical_metrics() {
+    let root = tempfile::tempdir().unwrap();
+    let run = Run::point_mass(3, 2);
+    run.train(&root.path().join("a"), false, &point_mass)
+        .unwrap();
+    run.train(&root.path().join("b"), false, &point_mass)
+        .unwrap();
+    let (a, b) = (
+        metrics_without_time(&root.path().join("a")),
+        metrics_without_time(&root.path().join("b")),
+    );
+    assert_eq!(a.len(), 4);
+    assert_eq!(a, b);
+    let mut other = Run::point_mass(3, 2);
+    other.seed = 8;
+    other
+        .train(&root.path().join("c"), false, &point_mass)
+        .unwrap();
+    assert_ne!(
+        a,
+        metrics_without_time(&root.path().join("c")),
+        "a different seed differs"
+    );
+}
+
+#[test]
+fn config_validation_names_keys() {
+    let ppo = PpoConfig {
+        gamma: 1.5,
+        ..PpoConfig::default()
+    };
+    assert_eq!(
+        ppo.validate().unwrap_err(),
+        "ppo.gamma must be in (0, 1], got 1.5"
+    );
+    let ppo = PpoConfig {
+        minibatch_size: 5000,
+        ..PpoConfig::default()
+    };
+    assert!(ppo
+        .validate()
+        .unwrap_err()
+        .starts_with("ppo.minibatch_size must be <="));
+    let ppo = PpoConfig {
+        learning_rate: -1.0,
+        ..PpoConfig::default()
+    };
+    assert_eq!(
+        ppo.validate().unwrap_err(),
+        "ppo.learning_rate must be > 0, got -1"
+    );
+    let ppo = PpoConfig {
+        target_kl: Some(0.0),
+        ..PpoConfig::default()
+    };
+    assert!(ppo.validate().unwrap_err().starts_with("ppo.target_kl"));
+    let policy = PolicyConfig {
+        hidden_sizes: vec![32, 0],
+        ..PolicyConfig::default()
+    };
+    assert_eq!(
+        policy.validate().unwrap_err(),
+        "policy.hidden_sizes[1] must be >= 1, got 0"
+    );
+    let mut policy = PolicyConfig::default();
+    policy.encoder.conv2_stride = 0;
+    assert_eq!(
+        policy.validate().unwrap_err(),
+        "policy.encoder.conv2_stride must be >= 1, got 0"
+    );
+    assert!(PpoConfig::default().validate().is_ok());
+    assert!(PolicyConfig::default().validate().is_ok());
+    assert!(CheckpointConfig::default().validate().is_ok());
+
+    // Sections parse with defaults and reject unknown keys.
+    let ppo: PpoConfig = toml::from_str("gamma = 0.95\nthreads = 1").unwrap();
+    assert_eq!(
+        (ppo.gamma, ppo.threads, ppo.num_envs),
+        (0.95, 1, PpoConfig::default().num_envs)
+    );
+    let err = toml::from_str::<PpoConfig>("gama = 0.95")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("gama"), "{err}");
+    let policy: PolicyConfig =
+        toml::from_str("hidden_sizes = [64]\nactivation = \"relu\"\n[encoder]\ndense = 8").unwrap();
+    assert_eq!((policy.hidden_sizes, policy.encoder.dense), (vec![64], 8));
+
+    // train() reports the key too, before touching the folder.
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Run::point_mass(1, 1);
+    run.ppo.gae_lambda = 2.0;
+    let err = run
+        .train(&dir.path().join("x"), false, &point_mass)
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "invalid config: ppo.gae_lambda must be in [0, 1], got 2"
+    );
+    assert!(!dir.path().join("x").exists());
+}
+
+/// 17-d observation, 12-d action (the goal task's sizes); optionally emits a NaN observation.
+struct TestEnv {
+    steps: u32,
+    total_steps: u32,
+    nan_at: Option<u32>,
+}
+
+impl Env for TestEnv {
+    fn observation_spec(&self) -> ObservationSpec {
+        ObservationSpec {
+            state: 17,
+            grid: None,
+        }
+    }
+    fn action_size(&self) -> usize {
+        12
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.steps = 0;
+        obs.iter_mut()
+            .enumerate()
+            .for_each(|(i, o)| *o = ((seed % 97) as f32 + i as f32) * 0.01);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        self.steps += 1;
+        self.total_steps += 1;
+        obs[0] = action[0];
+        if Some(self.total_steps) == self.nan_at {
+            obs[3] = f32::NAN;
+        }
+        let done = if self.steps >= 10 {
+            Done::Truncated
+        } else {
+            Done::No
+        };
+        let episode = (done != Done::No).then(|| EpisodeInfo {
+            steps: 10,
+            timeout: true,
+            ..Default::default()
+        });
+        Step {
+            reward: -action[1].abs(),
+            done,
+            episode,
+        }
+    }
+}
+
+fn small_run() -> Run {
+    let ppo = PpoConfig {
+        num_envs: 2,
+        rollout_steps: 8,
+        minibatch_size: 16,
+        epochs: 2,
+        total_steps: 16,
+        threads: 1,
+        ..PpoConfig::default()
+    };
+    Run {
+        policy: PolicyConfig::default(),
+        ppo,
+        checkpoint: CheckpointConfig {
+            interval_updates: 1,
+        },
+        seed: 1,
+    }
+}
+
+#[test]
+fn inspect_lists_layers_with_parameter_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    small_run()
+        .train(dir.path(), false, &|_| TestEnv {
+            steps: 0,
+            total_steps: 0,
+            nan_at: None,
+        })
+        .unwrap();
+    let report = inspect(dir.path()).unwrap();
+    let count = |name: &str| {
+        report
+            .layers
+            .iter()
+            .find(|l| l.name == name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .params
+    };
+    assert_eq!(count("policy.trunk.layers.0"), 17 * 32 + 32);
+    assert_eq!(count("policy.trunk.layers.1"), 32 * 32 + 32);
+    assert_eq!(count("policy.mean"), 32 * 12 + 12);
+    assert_eq!(count("policy.log_std"), 12);
+    let policy: usize = report
+        .layers
+        .iter()
+        .filter(|l| l.name.starts_with("policy."))
+        .map(|l| l.params)
+        .sum();
+    assert_eq!(policy, 17 * 32 + 32 + 32 * 32 + 32 + 32 * 12 + 12 + 12);
+    let value = 17 * 32 + 32 + 32 * 32 + 32 + 32 + 1;
+    assert_eq!(report.total_params, policy + value);
+    assert_eq!(
+        (report.experiment.as_str(), report.steps, report.updates),
+        ("test", 16, 1)
+    );
+    assert_eq!(report.normalizer.dims, 17);
+    let text = report.to_string();
+    assert!(
+        text.contains("policy.trunk.layers.0") && text.contains("[17, 32]"),
+        "{text}"
+    );
+    serde_json::to_string(&report).unwrap();
+
+    // Not a checkpoint: a clear one-line error naming the folder.
+    let empty = tempfile::tempdir().unwrap();
+    let err = inspect(empty.path()).unwrap_err();
+    assert!(matches!(err, RlError::NotACheckpoint { .. }));
+    let msg = err.to_string();
+    assert!(
+        msg.contains(&empty.path().display().to_string()) && !msg.contains('\n'),
+        "{msg}"
+    );
+    assert!(load_policy(empty.path()).is_err());
+
+    // Weights that do not match meta.json's architecture: the error names model.bpk.
+    let ckpt = dir.path().join("checkpoints/update_000001");
+    let meta = std::fs::read_to_string(ckpt.join("meta.json")).unwrap();
+    let meta = meta.replacen(
+        "\"hidden_sizes\": [\n        32,",
+        "\"hidden_sizes\": [\n        64,",
+        1,
+    );
+    std::fs::write(ckpt.join("meta.json"), meta).unwrap();
+    let msg = load_policy(dir.path()).unwrap_err().to_string();
+    assert!(
+        msg.contains("model.bpk") && msg.contains("do not match") && !msg.contains('\n'),
+        "{msg}"
+    );
+    assert!(inspect(dir.path()).is_err());
+}
+
+#[test]
+fn nan_observation_stops_training_and_keeps_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = small_run();
+    run.ppo.total_steps = 16 * 4;
+    // Env 1 emits NaN on its 20th step: during the third update (8 steps per env per update).
+    let err = run
+        .train(dir.path(), false, &|i| TestEnv {
+            steps: 0,
+            total_steps: 0,
+            nan_at: (i == 1).then_some(20),
+        })
+        .unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, RlError::NonFinite { update: 3, .. }), "{msg}");
+    assert!(
+        msg.contains("observation of env 1") && msg.contains("last good checkpoint kept"),
+        "{msg}"
+    );
+    let mut policy: LoadedPolicy = load_policy(dir.path()).unwrap();
+    assert_eq!(policy.meta.updates, 2);
+    let mut action = [0f32; 12];
+    policy.act(&[0.1; 17], &mut action);
+    assert!(action.iter().all(|a| a.is_finite()));
+    let rows = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 1 + 2);
+}
+
+#[test]
+fn conv_policy_trains_on_grid_observations() {
+    let dir = tempfile::tempdir().unwrap();
+    let ppo = PpoConfig {
+        num_envs: 4,
+        rollout_steps: 32,
+        minibatch_size: 64,
+        epochs: 2,
+        total_steps: 256,
+        threads: 2,
+        ..PpoConfig::default()
+    };
+    let run = Run {
+        policy: PolicyConfig::default(),
+        ppo,
+        checkpoint: CheckpointConfig::default(),
+        seed: 3,
+    };
+    let make = |_| {
+        PointMass::with_config(PointMassConfig {
+            grid: true,
+            ..PointMassConfig::default()
+        })
+    };
+    let mut summary = run.train(dir.path(), false, &make).unwrap();
+    assert_eq!(summary.updates, 2);
+    let report = inspect(dir.path()).unwrap();
+    let count = |name: &str| {
+        report
+            .layers
+            .iter()
+            .find(|l| l.name == name)
+            .unwrap()
+            .params
+    };
+    assert_eq!(count("policy.encoder.conv1"), 4 * 4 * 16 + 16);
+    assert_eq!(count("policy.encoder.conv2"), 3 * 3 * 16 * 16 + 16);
+    assert_eq!(count("policy.encoder.dense"), 3 * 3 * 16 * 32 + 32);
+    assert_eq!(count("policy.trunk.layers.0"), (32 + 4) * 32 + 32);
+    let mut loaded = load_policy(dir.path()).unwrap();
+    let mut obs = vec![0f32; 256 + 4];
+    obs[37] = 1.0;
+    obs[256] = 0.5;
+    let (mut a, mut b) = ([0f32; 2], [0f32; 2]);
+    summary.policy.act(&obs, &mut a);
+    loaded.act(&obs, &mut b);
+    assert_eq!(a, b);
+}
+
+/// `cargo test --release --test ppo bench_update_throughput -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn bench_update_throughput() {
+    let opts = mmrl::rl::BenchPpoOptions {
+        minibatch_sizes: vec![256, 512, 1024, 4096],
+        iterations: 20,
+        threads: 0,
+    };
+    let report = mmrl::rl::bench_ppo(&opts);
+    println!("{report}");
+    println!("{}", serde_json::to_string(&report).unwrap());
+}

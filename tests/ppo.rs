@@ -138,6 +138,8 @@ fn ppo_learns_the_point_mass() {
 
 #[test]
 fn loaded_checkpoint_acts_bit_identically() {
+    fn send<T: Send>() {}
+    send::<LoadedPolicy>();
     let dir = tempfile::tempdir().unwrap();
     let mut summary = Run::point_mass(3, 2)
         .train(dir.path(), false, &point_mass)
@@ -562,7 +564,9 @@ fn conv_policy_trains_on_grid_observations() {
 #[ignore]
 fn bench_update_throughput() {
     let opts = mmrl::rl::BenchPpoOptions {
-        minibatch_sizes: vec![256, 512, 1024, 4096],
+        minibatch_sizes: std::env::var("BENCH_MB").map_or(vec![256, 512, 1024, 4096], |v| {
+            v.split(',').map(|s| s.parse().unwrap()).collect()
+        }),
         iterations: 20,
         threads: 0,
     };

@@ -6,7 +6,10 @@
 //!    steps the envs. Observations are normalized with the statistics frozen at the start of
 //!    the rollout; the statistics are updated after it with every raw observation seen.
 //!    Episode seeds come from `(run seed, env index, episode number)`, action noise from one
-//!    RNG per env, so results do not depend on scheduling.
+//!    RNG per env, so results do not depend on scheduling. (Measured against the alternative,
+//!    one forward for all envs then parallel env steps behind two barriers per step, see
+//!    [`bench`](super::bench): equal on one thread, and per-worker inference is faster on two,
+//!    e.g. 34k vs 30k env steps/s with 50 us env steps, 0.78M vs 0.29M with free ones.)
 //! 2. **Rewards**: scaled by the running std of the discounted return (updated with this
 //!    rollout's returns first), clipped to ±10. A step that hit the time limit
 //!    (`Done::Truncated`) gets `gamma * V(final obs)` added: the episode is cut, not over.
@@ -630,15 +633,19 @@ impl ModuleVisitor for ScaleGradients<'_> {
     }
 }
 
-/// How a minibatch is cut into chunks: conv nets in chunks of <= 256 rows (measured: larger
-/// chunks fall out of cache and run 1.4x slower per sample), MLPs in as few chunks as keep all
-/// threads busy (each chunk has a fixed overhead).
+/// How a minibatch is cut into chunks. Conv nets: chunks of <= 256 rows (measured: larger
+/// chunks fall out of cache and run 1.4x slower per sample). MLPs: one chunk up to 4096 rows
+/// (each chunk has a fixed overhead). Chunks are spread over the threads only when each gets
+/// enough rows to pay for the thread (measured: >= 128 rows for the conv net, >= 2048 for the
+/// 2x32 MLP, below which two threads were slower than one).
 pub fn chunk_ranges(rows: usize, has_encoder: bool, threads: usize) -> Vec<Range<usize>> {
-    let max_rows = if has_encoder { 256 } else { 4096 };
-    let chunks = rows
-        .div_ceil(max_rows)
-        .max(threads.min(rows.div_ceil(64)))
-        .max(1);
+    let (max_rows, min_rows_per_thread) = if has_encoder {
+        (256, 128)
+    } else {
+        (4096, 2048)
+    };
+    let parallel = threads.min(rows / min_rows_per_thread);
+    let chunks = rows.div_ceil(max_rows).max(parallel).max(1);
     (0..chunks)
         .map(|c| rows * c / chunks..rows * (c + 1) / chunks)
         .collect()

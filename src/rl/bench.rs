@@ -383,7 +383,7 @@ pub fn bench_ppo(opts: &BenchPpoOptions) -> BenchPpoReport {
                         3e-4,
                         threads,
                     )
-                    .expect("finite synthetic update");
+                    .unwrap_or_else(|(_, what)| panic!("non-finite {what} in the benchmark"));
                     model = next;
                 }
                 // Make sure the last step has been applied before stopping the clock.

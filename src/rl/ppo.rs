@@ -652,8 +652,10 @@ pub fn chunk_ranges(rows: usize, has_encoder: bool, threads: usize) -> Vec<Range
 }
 
 /// One gradient step on a minibatch: chunked (parallel) gradients, their sum, global-norm
-/// clipping to `max_grad_norm`, an Adam step. Returns the updated model and the stats (the
-/// gradient norm before clipping in the second value).
+/// clipping to `max_grad_norm`, an Adam step. Returns the updated model, the loss stats and
+/// the gradient norm before clipping; on a non-finite loss or gradient, the untouched model
+/// and what was non-finite.
+#[allow(clippy::result_large_err)]
 pub fn minibatch_step(
     model: ActorCritic,
     optim: &mut ModuleOptimizer,
@@ -662,7 +664,7 @@ pub fn minibatch_step(
     max_grad_norm: f64,
     lr: f64,
     threads: usize,
-) -> Result<(ActorCritic, LossStats, f64), String> {
+) -> Result<(ActorCritic, LossStats, f64), (ActorCritic, String)> {
     let device = backend::train_device();
     let chunks = chunk_ranges(mb.len(), model.policy.encoder.is_some(), threads);
     let workers = threads.min(chunks.len()).max(1);
@@ -706,7 +708,7 @@ pub fn minibatch_step(
         parts.push(g);
     }
     if !stats.loss.is_finite() {
-        return Err(format!("loss ({})", stats.loss));
+        return Err((model, format!("loss ({})", stats.loss)));
     }
     let mut sum = SumGradients {
         parts: &mut parts,
@@ -716,7 +718,7 @@ pub fn minibatch_step(
     model.visit(&mut sum);
     let (mut grads, norm) = (sum.sum, sum.squared_norm.sqrt());
     if !norm.is_finite() {
-        return Err(format!("gradient (norm {norm})"));
+        return Err((model, format!("gradient (norm {norm})")));
     }
     // torch.nn.utils.clip_grad_norm_: scale by max_norm / (norm + 1e-6) when that is < 1.
     let clip = max_grad_norm / (norm + 1e-6);
@@ -1048,7 +1050,7 @@ impl<E: Env> Ppo<E> {
                 self.minibatch
                     .gather(&self.rollout, &self.indices[m * mb_size..(m + 1) * mb_size]);
                 let step = minibatch_step(
-                    model.clone(),
+                    model,
                     &mut self.optim,
                     &self.minibatch,
                     coefs,
@@ -1058,7 +1060,7 @@ impl<E: Env> Ppo<E> {
                 );
                 let (next, stats, _norm) = match step {
                     Ok(v) => v,
-                    Err(what) => {
+                    Err((model, what)) => {
                         self.model = Some(model);
                         return Err(RlError::NonFinite {
                             what,

@@ -448,6 +448,7 @@ fn inspect_lists_layers_with_parameter_counts() {
     );
     assert_eq!(report.normalizer.dims, 17);
     let text = report.to_string();
+    println!("{text}");
     assert!(
         text.contains("policy.trunk.layers.0") && text.contains("[17, 32]"),
         "{text}"

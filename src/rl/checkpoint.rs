@@ -486,15 +486,18 @@ fn range(v: impl Iterator<Item = f64>) -> Option<Range> {
     })
 }
 
-/// Describes a checkpoint (or a run's latest): progress, layers read from `model.bpk`,
-/// normalizer statistics. Fails if the weights do not match `meta.json`.
+/// Describes a checkpoint (or a run's latest): progress, layers of `model.bpk` (names and
+/// shapes read from the file, listed in network order), normalizer statistics. Fails if the weights do not match `meta.json`.
 pub fn inspect(dir: &Path) -> Result<InspectReport, RlError> {
     let ckpt = resolve(dir)?;
     let meta = read_meta(&ckpt)?;
-    // Validates names and shapes against the architecture (the weights are small).
-    load_model(&ckpt, &meta.architecture, &backend::device())?;
+    // Checks the file's tensor names and shapes against the architecture (so they can be
+    // listed in the network's own order), and that the weights load.
+    let model = load_model(&ckpt, &meta.architecture, &backend::device())?;
+    let mut in_order = ParamShapes::default();
+    model.visit(&mut in_order);
     let mut layers: Vec<LayerInfo> = Vec::new();
-    for (name, shape) in file_shapes(&ckpt.join(MODEL_FILE))? {
+    for (name, shape) in in_order.out {
         let (layer, tensor) = match name.rsplit_once('.') {
             Some((l, t @ ("weight" | "bias"))) => (l.to_string(), t.to_string()),
             _ => (name.clone(), String::new()),

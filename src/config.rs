@@ -2,12 +2,13 @@
 //!
 //! ```
 //! use mmrl::config::Experiment;
-//! let exp = Experiment::from_toml_str("[task]\nmax_steps = 50\n", "inline", &["task.goal_range_m=5".into()]).unwrap();
+//! let exp = Experiment::from_toml_str("[task]\nmax_steps = 50\n", "inline", &["ppo.num_envs=4".into()]).unwrap();
 //! assert_eq!(exp.task.max_steps, 50);
-//! assert_eq!(exp.task.goal_range_m, 5.0);
+//! assert_eq!(exp.ppo.num_envs, 4);
 //! ```
 
 use crate::motion::settings::MotionConfig;
+use crate::rl::config::{CheckpointConfig, PolicyConfig, PpoConfig};
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::TaskConfig;
 use serde::{Deserialize, Serialize};
@@ -38,6 +39,9 @@ pub struct Experiment {
     pub motion: MotionConfig,
     pub task: TaskConfig,
     pub scripted: ScriptedConfig,
+    pub policy: PolicyConfig,
+    pub ppo: PpoConfig,
+    pub checkpoint: CheckpointConfig,
 }
 
 /// Parses one `KEY=VALUE` override into `table`. The value is read as a TOML value, and as a
@@ -122,6 +126,9 @@ impl Experiment {
         self.motion.validate()?;
         self.task.validate()?;
         self.scripted.validate()?;
+        self.policy.validate()?;
+        self.ppo.validate()?;
+        self.checkpoint.validate()?;
         Ok(())
     }
 

@@ -3,11 +3,12 @@
 mod cli;
 
 use clap::Parser;
-use cli::{BenchCommand, Cli, CliError, CliResult, Command};
+use cli::{BenchCommand, Cli, CliResult, Command};
 
 fn run(cli: Cli) -> CliResult {
     match cli.command {
-        None | Some(Command::Train(_)) => Err(CliError::runtime("training is not built yet")),
+        None => cli::train::train(&cli.train),
+        Some(Command::Train(args)) => cli::train::train(&args),
         Some(Command::Baseline {
             config,
             episodes,
@@ -26,8 +27,22 @@ fn run(cli: Cli) -> CliResult {
                 seconds,
                 json,
             } => cli::bench::env(&config, seconds, json),
+            BenchCommand::Ppo { json } => cli::train::bench_ppo(json),
+            BenchCommand::Train {
+                config,
+                steps,
+                json,
+            } => cli::train::bench_train(&config, steps, json),
         },
         Some(Command::Synth { out }) => cli::commands::synth(&out),
+        Some(Command::Inspect { dir, json }) => cli::train::inspect(&dir, json),
+        Some(Command::Eval {
+            checkpoint,
+            episodes,
+            seed,
+            overrides,
+            json,
+        }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, json),
     }
 }
 

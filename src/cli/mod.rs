@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod commands;
+pub mod train;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -114,6 +115,27 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Describe a checkpoint: experiment, training, layers, normalizer.
+    Inspect {
+        /// A run folder (its latest checkpoint) or a checkpoint folder.
+        dir: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Evaluate a checkpoint's deterministic policy (mean action) on its task.
+    Eval {
+        #[arg(long, value_name = "DIR")]
+        checkpoint: PathBuf,
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+        #[arg(long, default_value_t = 1000)]
+        seed: u64,
+        /// Override a key of the checkpoint's config (e.g. `task.obstacle_max_speed=1.0`).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -124,6 +146,20 @@ pub enum BenchCommand {
         config: ConfigArgs,
         #[arg(long, default_value_t = 2000)]
         queries: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// PPO minibatch update throughput (MLP and conv nets, one thread and all).
+    Ppo {
+        #[arg(long)]
+        json: bool,
+    },
+    /// End-to-end training throughput (rollouts + updates) on a short run.
+    Train {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 100_000)]
+        steps: u64,
         #[arg(long)]
         json: bool,
     },

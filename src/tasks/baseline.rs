@@ -88,7 +88,11 @@ pub fn run_episodes(
             }
         }
     }
-    let sliding = env.goal_env().output.as_ref().map_or(0.0, |o| o.sliding.cm_per_s());
+    let sliding = env
+        .goal_env()
+        .output
+        .as_ref()
+        .map_or(0.0, |o| o.sliding.cm_per_s());
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
     if let TaskEnv::Obstacles(e) = &env {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
@@ -106,8 +110,16 @@ pub fn run_baseline(
     episodes: usize,
     seed: u64,
 ) -> EpisodeSummary {
-    run_episodes(db, search, motion, task, episodes, seed, |env, _, action| {
-        let v = env.scripted_velocity(scripted);
-        trajectory_towards(&env.goal_env().matcher, v, scripted, action);
-    })
+    run_episodes(
+        db,
+        search,
+        motion,
+        task,
+        episodes,
+        seed,
+        |env, _, action| {
+            let v = env.scripted_velocity(scripted);
+            trajectory_towards(&env.goal_env().matcher, v, scripted, action);
+        },
+    )
 }

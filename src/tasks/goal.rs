@@ -2,7 +2,8 @@
 //!
 //! Observation (17): the 15 normalized current-pose features, then the goal's (x, z) in the
 //! character's root frame (m). Action (12): the trajectory part of the motion-matching query,
-//! in normalized feature units. Reward: `-reward_distance_scale * distance` every step.
+//! in normalized feature units. Reward: `-reward_distance_scale * distance` every step, plus
+//! `reward_progress_scale * (how much closer the step came)` (potential-based shaping).
 //! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
 //! after `max_steps`.
 
@@ -35,6 +36,8 @@ pub struct GoalEnv {
     pub goal: Vec3,
     pub steps: u32,
     episode_return: f32,
+    /// Distance to the goal after the previous step, for the progress reward.
+    last_distance: f32,
     /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
     pub output: Option<PoseOutput>,
     motion: MotionConfig,
@@ -53,6 +56,7 @@ impl GoalEnv {
             goal: Vec3::ZERO,
             steps: 0,
             episode_return: 0.0,
+            last_distance: 0.0,
             output: None,
             motion: motion.clone(),
         }
@@ -111,6 +115,7 @@ impl GoalEnv {
     pub fn begin_episode(&mut self) {
         self.steps = 0;
         self.episode_return = 0.0;
+        self.last_distance = self.distance_to_goal();
         if let Some(out) = &mut self.output {
             out.pose.reset(&FrameEvent {
                 frame: self.matcher.frame,
@@ -150,7 +155,9 @@ impl GoalEnv {
     /// ending an episode early never pays more than waiting does.
     pub fn judge(&mut self, distance: f32, collision: bool) -> Step {
         let scale = self.config.reward_distance_scale;
-        let mut reward = -scale * distance;
+        let progress = self.last_distance - distance;
+        self.last_distance = distance;
+        let mut reward = -scale * distance + self.config.reward_progress_scale * progress;
         if collision {
             let remaining = self.config.max_steps.saturating_sub(self.steps) as f32;
             reward -= scale * (remaining * distance + self.config.goal_range_m);

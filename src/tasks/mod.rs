@@ -30,8 +30,12 @@ pub struct TaskConfig {
     pub goal_min_distance_m: f32,
     pub success_radius_m: f32,
     pub max_steps: u32,
-    /// Reward per step is `-reward_distance_scale * distance_to_goal_m`.
+    /// Reward per step is `-reward_distance_scale * distance_to_goal_m`...
     pub reward_distance_scale: f32,
+    /// ...plus `reward_progress_scale * (distance before - distance after)` (m): potential-based
+    /// shaping (Ng et al. 1999), which leaves the best policy unchanged but tells the policy at
+    /// once whether a step went the right way. 0 turns it off.
+    pub reward_progress_scale: f32,
     // The obstacle task's keys (ignored by the goal task).
     pub obstacle_count: usize,
     /// Boxes move at a random velocity below this (m/s).
@@ -62,6 +66,7 @@ impl Default for TaskConfig {
             success_radius_m: 0.5,
             max_steps: 1000,
             reward_distance_scale: 0.1,
+            reward_progress_scale: 1.0,
             obstacle_count: 200,
             obstacle_max_speed: 0.5,
             obstacle_max_length: 10.0,
@@ -86,6 +91,12 @@ impl TaskConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("task.{key} must be > 0, got {v}"));
             }
+        }
+        if !(self.reward_progress_scale.is_finite() && self.reward_progress_scale >= 0.0) {
+            return Err(format!(
+                "task.reward_progress_scale must be >= 0, got {}",
+                self.reward_progress_scale
+            ));
         }
         if !(self.goal_min_distance_m >= 0.0 && self.goal_min_distance_m < self.goal_range_m) {
             return Err(format!(

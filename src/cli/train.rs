@@ -1,0 +1,218 @@
+//! The learning commands: train, eval, inspect, and the training benchmarks.
+
+use crate::cli::commands::{load_database, load_experiment, print_report};
+use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
+use mmrl::config::Experiment;
+use mmrl::rl::env::{Done, Env, EpisodeInfo};
+use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
+use mmrl::tasks::baseline::{episode_seed, run_episodes, EpisodeSummary};
+use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::TaskKind;
+use std::path::{Path, PathBuf};
+
+impl From<RlError> for CliError {
+    fn from(e: RlError) -> Self {
+        match e {
+            RlError::Config(_) | RlError::NotACheckpoint { .. } | RlError::Checkpoint { .. } => {
+                CliError::input(e.to_string())
+            }
+            _ => CliError::runtime(e.to_string()),
+        }
+    }
+}
+
+fn task_name(kind: TaskKind) -> &'static str {
+    match kind {
+        TaskKind::Goal => "goal",
+        TaskKind::Obstacles => "obstacles",
+        TaskKind::PointMass => "point_mass",
+    }
+}
+
+/// Trains `exp` into `out_dir` on the env its task names.
+fn run_training(
+    exp: &Experiment,
+    out_dir: &Path,
+    resume: bool,
+    progress: bool,
+) -> Result<TrainSummary, CliError> {
+    let mut resolved = exp.clone();
+    // The checkpoint must find its data from wherever it is evaluated.
+    if let Some(dir) = &resolved.motion.bvh_dir {
+        resolved.motion.bvh_dir = Some(dir.canonicalize().unwrap_or_else(|_| dir.clone()));
+    }
+    let config_toml = resolved.to_toml();
+    let setup = TrainSetup {
+        policy: &exp.policy,
+        ppo: &exp.ppo,
+        checkpoint: &exp.checkpoint,
+        seed: exp.experiment.seed,
+        out_dir,
+        resume,
+        experiment: &exp.experiment.name,
+        task: task_name(exp.task.kind),
+        resolved_config: &config_toml,
+        progress,
+    };
+    let summary = match exp.task.kind {
+        TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
+        _ => {
+            let (db, search) = load_database(exp)?;
+            rl::train(&setup, &|_| {
+                TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
+            })?
+        }
+    };
+    Ok(summary)
+}
+
+pub fn train(args: &TrainArgs) -> CliResult {
+    if args.config.config.is_none() {
+        return Err(CliError::input(
+            "training needs --config FILE (e.g. configs/goal.toml)",
+        ));
+    }
+    let exp = load_experiment(&args.config)?;
+    let out_dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("checkpoints").join(&exp.experiment.name));
+    let summary = run_training(&exp, &out_dir, args.resume, !args.quiet)?;
+    let m = summary.last_metrics.as_ref();
+    eprintln!(
+        "trained {} steps in {} updates, {:.1} s; success rate {}, mean return {}; checkpoint {}",
+        summary.steps,
+        summary.updates,
+        summary.wall_time_s,
+        m.and_then(|m| m.success_rate)
+            .map_or("-".into(), |v| format!("{v:.3}")),
+        m.and_then(|m| m.mean_return)
+            .map_or("-".into(), |v| format!("{v:.2}")),
+        summary.checkpoint.display()
+    );
+    Ok(())
+}
+
+pub fn inspect(dir: &Path, json: bool) -> CliResult {
+    let report = rl::inspect(dir)?;
+    if json {
+        print_report(&report, true);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+/// Point-mass episodes with the policy (no motion, so no foot sliding).
+fn eval_point_mass(policy: &mut rl::LoadedPolicy, episodes: usize, seed: u64) -> EpisodeSummary {
+    let mut env = PointMass::new();
+    let mut obs = vec![0f32; env.observation_spec().size()];
+    let mut action = vec![0f32; env.action_size()];
+    let mut infos: Vec<EpisodeInfo> = Vec::with_capacity(episodes);
+    for i in 0..episodes {
+        env.reset(episode_seed(seed, i), &mut obs);
+        loop {
+            policy.act(&obs, &mut action);
+            let step = env.step(&action, &mut obs);
+            if step.done != Done::No {
+                infos.push(step.episode.expect("a finished episode reports itself"));
+                break;
+            }
+        }
+    }
+    EpisodeSummary::new(&infos, 0.0, 0.0)
+}
+
+pub fn eval(
+    checkpoint: &Path,
+    episodes: usize,
+    seed: u64,
+    overrides: &[String],
+    json: bool,
+) -> CliResult {
+    if episodes == 0 {
+        return Err(CliError::input("--episodes must be >= 1"));
+    }
+    let mut policy = rl::load_policy(checkpoint)?;
+    let origin = format!("{} (its config.toml)", checkpoint.display());
+    let exp = Experiment::from_toml_str(&policy.config_toml, &origin, overrides)?;
+    let summary = match exp.task.kind {
+        TaskKind::PointMass => eval_point_mass(&mut policy, episodes, seed),
+        _ => {
+            let (db, search) = load_database(&exp)?;
+            let size = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
+                .observation_spec()
+                .size();
+            if size != policy.observation_size() {
+                return Err(CliError::input(format!(
+                    "{}: the policy sees {} numbers but this task gives {size} (a --set changed the observation?)",
+                    checkpoint.display(),
+                    policy.observation_size()
+                )));
+            }
+            run_episodes(
+                db,
+                search,
+                &exp.motion,
+                &exp.task,
+                episodes,
+                seed,
+                |_, obs, action| policy.act(obs, action),
+            )
+        }
+    };
+    print_report(&summary, json);
+    Ok(())
+}
+
+pub fn bench_ppo(json: bool) -> CliResult {
+    let report = rl::bench_ppo(&BenchPpoOptions::default());
+    if json {
+        print_report(&report, true);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct TrainBench {
+    task: &'static str,
+    steps: u64,
+    updates: u64,
+    wall_time_s: f64,
+    /// Environment steps per second of training, rollouts and updates together.
+    steps_per_s: f64,
+    threads: usize,
+}
+
+pub fn bench_train(config: &ConfigArgs, steps: u64, json: bool) -> CliResult {
+    let mut exp = load_experiment(config)?;
+    exp.ppo.total_steps = steps;
+    exp.checkpoint.interval_updates = 0;
+    let dir = tempfile_dir()?;
+    let summary = run_training(&exp, &dir, false, false);
+    let _ = std::fs::remove_dir_all(&dir);
+    let summary = summary?;
+    print_report(
+        &TrainBench {
+            task: task_name(exp.task.kind),
+            steps: summary.steps,
+            updates: summary.updates,
+            wall_time_s: summary.wall_time_s,
+            steps_per_s: summary.steps as f64 / summary.wall_time_s.max(1e-9),
+            threads: rl::backend::resolve_threads(exp.ppo.threads),
+        },
+        json,
+    );
+    Ok(())
+}
+
+/// A fresh folder under the system temp dir for a throwaway run.
+fn tempfile_dir() -> Result<PathBuf, CliError> {
+    let dir = std::env::temp_dir().join(format!("mmrl-bench-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CliError::runtime(format!("{}: {e}", dir.display())))?;
+    Ok(dir)
+}

@@ -1,0 +1,180 @@
+//! Training from the command line: kill and resume, inspect, eval.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn mmrl(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn point_mass_config(dir: &Path, total_steps: u64) -> String {
+    let path = dir.join("pm.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[experiment]\nname = \"pm\"\nseed = 3\n[task]\nkind = \"point_mass\"\n\
+             [ppo]\ntotal_steps = {total_steps}\nnum_envs = 8\nrollout_steps = 64\nthreads = 1\n\
+             [checkpoint]\ninterval_updates = 1\n"
+        ),
+    )
+    .unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn metrics_updates(run: &Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_killed_training_resumes_from_its_last_checkpoint_with_intact_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    // A long run, killed once its first checkpoint is on disk.
+    let config = point_mass_config(dir.path(), 50_000_000);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args([
+            "--config",
+            &config,
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let latest = run.join("checkpoints/latest.txt");
+    let start = Instant::now();
+    while !latest.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint after 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+
+    // What the killed run left is a loadable checkpoint.
+    let (code, out, err) = mmrl(&["inspect", run.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let at_kill: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let updates_at_kill = at_kill["updates"].as_u64().unwrap();
+    assert!(updates_at_kill >= 1);
+
+    // Resume with a budget a few updates past the checkpoint.
+    let steps_per_update = 8 * 64;
+    let target = (updates_at_kill + 3) * steps_per_update;
+    let config = point_mass_config(dir.path(), target);
+    let (code, _, err) = mmrl(&[
+        "--config",
+        &config,
+        "--out",
+        run.to_str().unwrap(),
+        "--resume",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (_, out, _) = mmrl(&["inspect", run.to_str().unwrap(), "--json"]);
+    let done: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(done["updates"].as_u64().unwrap(), updates_at_kill + 3);
+    // One metrics row per update, none lost or doubled across the kill.
+    let rows = metrics_updates(&run);
+    assert_eq!(rows, (1..=updates_at_kill + 3).collect::<Vec<_>>());
+
+    // A fresh run refuses to overwrite it.
+    let (code, _, err) = mmrl(&[
+        "--config",
+        &config,
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_ne!(code, 0);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn inspect_lists_layers_and_rejects_other_folders() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let config = point_mass_config(dir.path(), 1024);
+    let (code, _, err) = mmrl(&[
+        "--config",
+        &config,
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, _) = mmrl(&["inspect", run.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("pm") && out.contains("policy.mean") && out.contains("total"),
+        "{out}"
+    );
+    let (code, out, _) = mmrl(&["inspect", run.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(v["layers"].as_array().is_some_and(|l| l.len() >= 6), "{v}");
+
+    let (code, _, err) = mmrl(&["inspect", dir.path().to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn the_goal_task_trains_briefly_and_evaluates() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("goal");
+    let manifest = env!("CARGO_MANIFEST_DIR");
+    let (code, _, err) = mmrl(&[
+        "--config",
+        &format!("{manifest}/configs/goal.toml"),
+        "--set",
+        "ppo.total_steps=4096",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = mmrl(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for key in [
+        "episodes",
+        "success_rate",
+        "collision_rate",
+        "timeout_rate",
+        "mean_time_to_success_s",
+        "mean_final_distance_m",
+        "mean_return",
+        "foot_sliding_cm_per_s",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing: {v}");
+    }
+    assert_eq!(v["episodes"], 3);
+}

@@ -22,10 +22,16 @@ use std::sync::Arc;
 
 pub const OBSERVATION_SIZE: usize = POSE_DIM + 2;
 
+/// Sees every played frame with the pose shown then (see [`PoseOutput::on_frame`]).
+pub type FrameHook = Box<dyn FnMut(&FrameEvent, &PoseTracker) + Send>;
+
 /// Full poses and foot sliding of the generated motion, when someone wants them.
 pub struct PoseOutput {
     pub pose: PoseTracker,
     pub sliding: SlidingMeter,
+    /// Called after every played frame (a recorder, a viewer): steps play several frames, and
+    /// `pose` alone only shows the last.
+    pub on_frame: Option<FrameHook>,
 }
 
 /// The goal task around one motion-matching character.
@@ -64,6 +70,7 @@ impl GoalEnv {
         self.output = Some(PoseOutput {
             sliding: SlidingMeter::new(db.foot_ground),
             pose: PoseTracker::new(db, &self.motion),
+            on_frame: None,
         });
     }
 
@@ -107,6 +114,14 @@ impl GoalEnv {
         self.begin_episode();
     }
 
+    /// Points the character at a new goal from wherever it is, without a reset: the episode
+    /// counters restart, the motion and the pose output carry on (a walk through several goals).
+    pub fn set_goal(&mut self, goal: Vec3) {
+        self.goal = goal;
+        self.steps = 0;
+        self.episode_return = 0.0;
+    }
+
     /// Resets the episode counters (and pose output) for the matcher's current state.
     pub fn begin_episode(&mut self) {
         self.steps = 0;
@@ -136,6 +151,9 @@ impl GoalEnv {
             if let Some(out) = output.as_mut() {
                 out.pose.update(event, dt);
                 out.sliding.add(out.pose.feet(), dt);
+                if let Some(hook) = &mut out.on_frame {
+                    hook(event, &out.pose);
+                }
             }
             on_frame(event);
         });

@@ -4,6 +4,7 @@ pub mod baseline;
 pub mod boxes;
 pub mod goal;
 pub mod obstacles;
+pub mod recording;
 pub mod scripted;
 pub mod task_env;
 

@@ -6,6 +6,7 @@
 //! - [`tasks`]: the goal and obstacle tasks and the scripted (gamepad-like) controller,
 //!   built on `motion`, exposed to learning through [`rl::env::Env`].
 //! - [`rl`]: networks, PPO, rollouts, checkpoints. Uses tasks only through the `Env` trait.
+//! - [`output`]: files that show a recorded rollout (BVH, JSON, an HTML viewer, PNG plots).
 //! - [`config`] and the `mmrl` binary wire them together.
 
 // Index loops read like the math they implement (matrices, per-joint arrays).
@@ -13,5 +14,6 @@
 
 pub mod config;
 pub mod motion;
+pub mod output;
 pub mod rl;
 pub mod tasks;

@@ -28,6 +28,8 @@ fn run(cli: Cli) -> CliResult {
             } => cli::bench::env(&config, seconds, json),
         },
         Some(Command::Synth { out }) => cli::commands::synth(&out),
+        Some(Command::Play(args)) => cli::play::play(&args),
+        Some(Command::Plot { dir }) => cli::play::plot(&dir),
     }
 }
 

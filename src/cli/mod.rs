@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod commands;
+pub mod play;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -114,6 +115,10 @@ pub enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Play the task with a controller and write .bvh, .json, .html or .png files of it.
+    Play(play::PlayArgs),
+    /// Plot a run's learning curve: DIR/metrics.csv into DIR/learning_curve.png.
+    Plot { dir: PathBuf },
 }
 
 #[derive(Subcommand, Debug)]

@@ -1,0 +1,106 @@
+//! `mmrl play`: roll out a controller on the task and write what happened; `mmrl plot`: the
+//! learning curve of a training run.
+
+use crate::cli::commands::{load_database, load_experiment};
+use crate::cli::{CliError, CliResult, ConfigArgs};
+use clap::{ArgGroup, Args};
+use mmrl::output::{self, png::plot_learning_curve};
+use mmrl::tasks::recording::{
+    parse_goals, record, scripted_controller, End, GoalPlan, RecordOptions,
+};
+use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::TaskKind;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+#[command(group(ArgGroup::new("controller").required(true).args(["scripted", "checkpoint"])))]
+pub struct PlayArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Steer with the scripted (gamepad-like) controller.
+    #[arg(long)]
+    pub scripted: bool,
+    /// Steer with the policy of this run folder.
+    #[arg(long, value_name = "DIR")]
+    pub checkpoint: Option<PathBuf>,
+    /// Where to write: .bvh (motion), .json (everything recorded), .html (3-D viewer) or
+    /// .png (top-down plot); repeat for several files of one rollout.
+    #[arg(long, value_name = "FILE", required = true)]
+    pub out: Vec<PathBuf>,
+    #[arg(long, default_value_t = 20.0)]
+    pub seconds: f32,
+    /// Draws the start, the boxes and the random goals [default: experiment.seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Goals in order, "x,z;x,z;..." in metres [default: random goals].
+    #[arg(long, value_name = "X,Z;...", allow_hyphen_values = true)]
+    pub goals: Option<String>,
+}
+
+pub fn play(args: &PlayArgs) -> CliResult {
+    let exp = load_experiment(&args.config)?;
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        return Err(CliError::input(format!(
+            "--seconds must be > 0, got {}",
+            args.seconds
+        )));
+    }
+    let goals = match &args.goals {
+        Some(text) => GoalPlan::Listed(
+            parse_goals(text).map_err(|e| CliError::input(format!("--goals: {e}")))?,
+        ),
+        None => GoalPlan::Random,
+    };
+    for out in &args.out {
+        output::check_output(out).map_err(|e| CliError::input(e.to_string()))?;
+    }
+    if exp.task.kind == TaskKind::PointMass {
+        return Err(CliError::input(
+            "task.kind = \"point_mass\" has no character to play; use \"goal\" or \"obstacles\"",
+        ));
+    }
+    if let Some(dir) = &args.checkpoint {
+        return Err(CliError::runtime(format!(
+            "--checkpoint {}: playing a trained policy is not available yet (use --scripted)",
+            dir.display()
+        )));
+    }
+    let (db, search) = load_database(&exp)?;
+    let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
+    let options = RecordOptions {
+        seconds: args.seconds,
+        seed: args.seed.unwrap_or(exp.experiment.seed),
+        goals,
+    };
+    let rec = record(&mut env, &options, scripted_controller(exp.scripted));
+    // Nothing is printed before every file is written: a failure is one line.
+    for out in &args.out {
+        output::write(&rec, out).map_err(|e| CliError::input(e.to_string()))?;
+    }
+    let reached = rec.goals.iter().filter(|g| g.reached).count();
+    eprintln!(
+        "played {:.1} s ({} frames): {reached} of {} goals reached{}",
+        rec.duration_s(),
+        rec.frames.len(),
+        rec.goals.len(),
+        if rec.end == End::Collision {
+            ", ended by a collision"
+        } else {
+            ""
+        }
+    );
+    for out in &args.out {
+        let size = std::fs::metadata(out).map_or(0, |m| m.len());
+        eprintln!("wrote {} ({} kB)", out.display(), size.div_ceil(1024));
+    }
+    Ok(())
+}
+
+/// Plots `DIR/metrics.csv` into `DIR/learning_curve.png`.
+pub fn plot(dir: &Path) -> CliResult {
+    let png = dir.join("learning_curve.png");
+    plot_learning_curve(&dir.join("metrics.csv"), &png)
+        .map_err(|e| CliError::input(e.to_string()))?;
+    eprintln!("wrote {}", png.display());
+    Ok(())
+}

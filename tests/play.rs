@@ -432,3 +432,43 @@ fn bad_arguments_are_one_line_errors() {
     assert!(err.contains("not available yet"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+#[test]
+fn a_policy_closure_sees_each_new_goal_in_its_observation() {
+    use mmrl::config::Experiment;
+    use mmrl::motion::{database::Database, search::KdSearch};
+    use mmrl::tasks::recording::{record, scripted_controller, GoalPlan, RecordOptions};
+    use mmrl::tasks::task_env::TaskEnv;
+    use std::sync::Arc;
+
+    for config in [GOAL, OBSTACLES] {
+        let exp = Experiment::load(Path::new(config), &[]).unwrap();
+        let db = Arc::new(Database::load(&exp.motion).unwrap());
+        let search = Arc::new(KdSearch::new(&db));
+        let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
+        let goals = vec![glam::Vec2::new(1.5, 1.0), glam::Vec2::new(-1.0, 2.5)];
+        let options = RecordOptions {
+            seconds: 6.0,
+            seed: 4,
+            goals: GoalPlan::Listed(goals.clone()),
+        };
+        let mut scripted = scripted_controller(exp.scripted);
+        let mut seen = Vec::new();
+        let rec = record(&mut env, &options, |env, obs, action| {
+            // Both tasks end the observation with the goal in the root frame.
+            let goal = env.goal_env().goal_in_root_frame();
+            assert_eq!(&obs[obs.len() - 2..], &goal[..], "{config}");
+            seen.push(env.goal_env().goal);
+            scripted(env, obs, action);
+        });
+        assert_eq!(rec.goals[0].position, glam::Vec3::new(1.5, 0.0, 1.0));
+        assert!(seen.len() >= rec.frames.len() / rec.step_frames);
+        // Boxes may stand in the way; on open ground the first goal is near enough.
+        assert!(rec.goals[0].reached || config == OBSTACLES, "{config}");
+        if rec.goals[0].reached {
+            assert!(seen.contains(&glam::Vec3::new(-1.0, 0.0, 2.5)), "{config}");
+        }
+        // The env is left without the recorder's hook.
+        assert!(env.goal_env().output.as_ref().unwrap().on_frame.is_none());
+    }
+}

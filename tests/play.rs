@@ -1,6 +1,8 @@
 //! `mmrl play` and `mmrl plot`: every output reloads and shows what was played; bad arguments
 //! are one-line errors.
 
+mod common;
+
 use mmrl::motion::bvh::Bvh;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -77,6 +79,21 @@ fn non_background(pixels: &[[u8; 3]]) -> (f64, usize) {
     (differing as f64 / pixels.len() as f64, counts.len())
 }
 
+/// The largest distance (m, per axis) between a joint placed by the BVH and the recording.
+fn worst_joint_error(bvh: &Bvh, rec: &Value) -> f32 {
+    let frames = rec["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), bvh.frame_count());
+    let mut worst = 0f32;
+    for (f, frame) in frames.iter().enumerate() {
+        let ours = bvh.world_positions(f);
+        for (j, p) in frame["positions"].as_array().unwrap().iter().enumerate() {
+            let [x, y, z] = vec3(p);
+            worst = worst.max((ours[j] - glam::Vec3::new(x, y, z)).abs().max_element());
+        }
+    }
+    worst
+}
+
 fn have_python_bvh() -> bool {
     Command::new("python3")
         .args(["-c", "import bvh"])
@@ -111,16 +128,7 @@ fn bvh_holds_the_played_motion_in_world_space() {
 
     // The BVH's own forward kinematics puts every joint where the recording shows it, so the
     // hips carry the world root motion and the locked feet are in the rotations.
-    let frames = rec["frames"].as_array().unwrap();
-    assert_eq!(frames.len(), bvh.frame_count());
-    let mut worst = 0f32;
-    for (f, frame) in frames.iter().enumerate() {
-        let ours = bvh.world_positions(f);
-        for (j, p) in frame["positions"].as_array().unwrap().iter().enumerate() {
-            let [x, y, z] = vec3(p);
-            worst = worst.max((ours[j] - glam::Vec3::new(x, y, z)).abs().max_element());
-        }
-    }
+    let worst = worst_joint_error(&bvh, &rec);
     assert!(
         worst < 1e-3,
         "BVH joints differ from the recording by {worst} m"
@@ -166,6 +174,37 @@ fn bvh_holds_the_played_motion_in_world_space() {
         "independent reader disagrees:\n{report}"
     );
     assert!(report.trim_end().ends_with(": ok"), "{report}");
+}
+
+#[test]
+fn bvh_of_a_skeleton_with_a_joint_above_the_hips() {
+    let Some(data) = common::bandai_dir() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let bvh_path = dir.path().join("bandai.bvh");
+    let json_path = dir.path().join("bandai.json");
+    let set = format!("motion.bvh_dir={}", data.display());
+    play(
+        GOAL,
+        &[&bvh_path, &json_path],
+        &["--seconds", "10", "--set", &set],
+    );
+    let bvh = Bvh::load(&bvh_path).unwrap();
+    let rec = read_json(&json_path);
+    let hips = rec["hips"].as_u64().unwrap() as usize;
+    assert!(hips > 0, "the Bandai hips have a joint_Root above them");
+    assert_eq!(
+        bvh.joints[hips].channels.len(),
+        6,
+        "the hips carry positions"
+    );
+    // Bandai joints have position channels of their own, a little off their rest offsets.
+    let worst = worst_joint_error(&bvh, &rec);
+    assert!(
+        worst < 3e-3,
+        "BVH joints differ from the recording by {worst} m"
+    );
 }
 
 #[test]

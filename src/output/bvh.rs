@@ -1,7 +1,7 @@
 //! The recorded motion as BVH, on the database's skeleton (metres) at its frame rate, with the
 //! root motion in world space.
 
-use crate::motion::bvh::{Bvh, BvhJoint};
+use crate::motion::bvh::{Bvh, BvhJoint, Channel};
 use crate::output::OutputError;
 use crate::tasks::recording::Recording;
 use glam::{Quat, Vec3};
@@ -10,9 +10,11 @@ use std::path::Path;
 /// The recording as BVH: every joint's local rotation from the world rotations shown (so the
 /// locked feet and their IK are in), and the hips at their world position.
 ///
-/// Joints above the hips are identities in the database (the hips are relative to the
-/// character's root), so they are written as identities and the root joint's position
-/// channel is set where it puts the hips. Other joints sit at their rest offsets.
+/// The database holds the hips relative to the character's root, and the joints above them
+/// (a `joint_Root` and the like) as identities. So when the hips are not the BVH root, the
+/// root joint follows the character's ground root without rotating, and the hips get
+/// position channels of their own (as in the source files of such skeletons); the other
+/// joints sit at their rest offsets.
 pub fn to_bvh(rec: &Recording) -> Result<Bvh, String> {
     let n = rec.joints.len();
     let roots = rec.parents.iter().filter(|p| p.is_none()).count();
@@ -21,13 +23,17 @@ pub fn to_bvh(rec: &Recording) -> Result<Bvh, String> {
             "cannot write BVH for a skeleton with {roots} roots (one is needed)"
         ));
     }
+    // The joints above the hips, and the rest offsets of those strictly between the root and
+    // the hips.
     let mut above_hips = vec![false; n];
-    let mut hips_from_root = Vec3::ZERO;
-    let mut j = rec.hips;
-    while let Some(p) = rec.parents[j] {
+    let mut between = Vec3::ZERO;
+    let mut root = rec.hips;
+    while let Some(p) = rec.parents[root] {
         above_hips[p] = true;
-        hips_from_root += rec.offsets[j];
-        j = p;
+        if root != rec.hips {
+            between += rec.offsets[root];
+        }
+        root = p;
     }
     let template: Vec<BvhJoint> = (0..n)
         .map(|j| BvhJoint {
@@ -38,11 +44,14 @@ pub fn to_bvh(rec: &Recording) -> Result<Bvh, String> {
             end_site: rec.end_sites[j],
         })
         .collect();
-    let mut root_positions = Vec::with_capacity(rec.frames.len());
-    let mut rotations = Vec::with_capacity(rec.frames.len() * n);
+    let frames = rec.frames.len();
+    let mut root_positions = Vec::with_capacity(frames);
+    let mut hips_positions = Vec::with_capacity(frames);
+    let mut rotations = Vec::with_capacity(frames * n);
     for frame in &rec.frames {
         let world = &frame.rotations;
-        root_positions.push(frame.positions[rec.hips] - hips_from_root);
+        root_positions.push(frame.positions[root]);
+        hips_positions.push(frame.positions[rec.hips] - frame.positions[root] - between);
         // The parent's rotation as the BVH has it: identity above the hips.
         let parent = |j: usize| match rec.parents[j] {
             Some(p) if !above_hips[p] => world[p],
@@ -56,12 +65,28 @@ pub fn to_bvh(rec: &Recording) -> Result<Bvh, String> {
             }
         }));
     }
-    Ok(Bvh::from_local_poses(
-        &template,
-        1.0 / rec.fps,
-        &root_positions,
-        &rotations,
-    ))
+    let mut bvh = Bvh::from_local_poses(&template, 1.0 / rec.fps, &root_positions, &rotations);
+    if root != rec.hips {
+        add_position_channels(&mut bvh, rec.hips, &hips_positions);
+    }
+    Ok(bvh)
+}
+
+/// Gives joint `j` position channels (before its rotations) holding `positions`, one a frame.
+fn add_position_channels(bvh: &mut Bvh, j: usize, positions: &[Vec3]) {
+    use Channel::*;
+    let before: usize = bvh.joints[..j].iter().map(|x| x.channels.len()).sum();
+    let stride = bvh.channel_count();
+    let mut motion = Vec::with_capacity(bvh.motion.len() + 3 * positions.len());
+    for (values, p) in bvh.motion.chunks_exact(stride).zip(positions) {
+        motion.extend_from_slice(&values[..before]);
+        motion.extend_from_slice(&p.to_array());
+        motion.extend_from_slice(&values[before..]);
+    }
+    bvh.motion = motion;
+    bvh.joints[j]
+        .channels
+        .splice(0..0, [Xposition, Yposition, Zposition]);
 }
 
 /// Writes the recording as a BVH file (atomically).

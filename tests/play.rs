@@ -333,6 +333,26 @@ fn html_runs_in_a_headless_browser_and_shows_the_scene() {
         drawn * 100.0
     );
     assert!(drawn > 0.05 && colours > 50, "the screenshot looks blank");
+
+    // The check itself catches a script error.
+    let broken = dir.path().join("broken.html");
+    std::fs::write(
+        &broken,
+        html.replacen("const N = ", "noSuchFunction();\nconst N = ", 1),
+    )
+    .unwrap();
+    let check = Command::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scripts/check_html.sh"
+    ))
+    .arg(&broken)
+    .arg(dir.path().join("broken.png"))
+    .env("CHROMIUM", &chromium)
+    .output()
+    .unwrap();
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(!check.status.success(), "{report}");
+    assert!(report.contains("noSuchFunction"), "{report}");
 }
 
 #[test]

@@ -43,6 +43,8 @@ fn run(cli: Cli) -> CliResult {
             overrides,
             json,
         }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, json),
+        Some(Command::Play(args)) => cli::play::play(&args),
+        Some(Command::Plot { dir }) => cli::play::plot(&dir),
     }
 }
 

@@ -177,4 +177,21 @@ fn the_goal_task_trains_briefly_and_evaluates() {
         assert!(v.get(key).is_some(), "{key} missing: {v}");
     }
     assert_eq!(v["episodes"], 3);
+
+    // The trained policy plays, and training left its learning curve.
+    assert!(run.join("learning_curve.png").is_file());
+    let out = dir.path().join("policy.json");
+    let (code, _, err) = mmrl(&[
+        "play",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--seconds",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(rec["frames"].as_array().map(|f| f.len()), Some(60));
 }

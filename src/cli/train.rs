@@ -78,9 +78,12 @@ pub fn train(args: &TrainArgs) -> CliResult {
         .clone()
         .unwrap_or_else(|| PathBuf::from("checkpoints").join(&exp.experiment.name));
     let summary = run_training(&exp, &out_dir, args.resume, !args.quiet)?;
+    let curve = summary.run_dir.join("learning_curve.png");
+    mmrl::output::png::plot_learning_curve(&summary.run_dir.join(rl::train::METRICS_FILE), &curve)
+        .map_err(|e| CliError::runtime(e.to_string()))?;
     let m = summary.last_metrics.as_ref();
     eprintln!(
-        "trained {} steps in {} updates, {:.1} s; success rate {}, mean return {}; checkpoint {}",
+        "trained {} steps in {} updates, {:.1} s; success rate {}, mean return {}; checkpoint {}; learning curve {}",
         summary.steps,
         summary.updates,
         summary.wall_time_s,
@@ -88,7 +91,8 @@ pub fn train(args: &TrainArgs) -> CliResult {
             .map_or("-".into(), |v| format!("{v:.3}")),
         m.and_then(|m| m.mean_return)
             .map_or("-".into(), |v| format!("{v:.2}")),
-        summary.checkpoint.display()
+        summary.checkpoint.display(),
+        curve.display()
     );
     Ok(())
 }

@@ -100,13 +100,10 @@ impl ScriptedConfig {
         let mut parent = vec![usize::MAX; n * n];
         let mut done = vec![false; n * n];
         dist[start] = 0.0;
-        loop {
-            let Some(i) = (0..n * n)
-                .filter(|&i| !done[i] && dist[i].is_finite())
-                .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
-            else {
-                break;
-            };
+        while let Some(i) = (0..n * n)
+            .filter(|&i| !done[i] && dist[i].is_finite())
+            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        {
             done[i] = true;
             let (r, c) = ((i / n) as isize, (i % n) as isize);
             for (dr, dc) in [

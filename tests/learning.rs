@@ -1,0 +1,92 @@
+//! Smoke tests that PPO makes progress on the motion tasks within a tiny budget (the full
+//! convergence runs are `scripts/convergence.sh`).
+
+use mmrl::config::Experiment;
+use mmrl::motion::database::Database;
+use mmrl::motion::search::KdSearch;
+use mmrl::rl::{self, TrainSetup};
+use mmrl::tasks::baseline::{run_episodes, EpisodeSummary};
+use mmrl::tasks::task_env::TaskEnv;
+use std::sync::Arc;
+
+/// Trains `exp` for its budget and evaluates the result and an untrained policy on the same
+/// episodes.
+fn train_and_compare(exp: &Experiment, episodes: usize) -> (EpisodeSummary, EpisodeSummary) {
+    let db = Arc::new(Database::load(&exp.motion).unwrap());
+    let search = Arc::new(KdSearch::new(&db));
+    let make = |_: usize| TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
+    let toml = exp.to_toml();
+    let run = |steps: u64| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut ppo = exp.ppo.clone();
+        ppo.total_steps = steps;
+        let setup = TrainSetup {
+            policy: &exp.policy,
+            ppo: &ppo,
+            checkpoint: &exp.checkpoint,
+            seed: exp.experiment.seed,
+            out_dir: dir.path(),
+            resume: false,
+            experiment: "smoke",
+            task: "smoke",
+            resolved_config: &toml,
+            progress: false,
+        };
+        let mut policy = rl::train(&setup, &make).unwrap().policy;
+        run_episodes(
+            db.clone(),
+            search.clone(),
+            &exp.motion,
+            &exp.task,
+            episodes,
+            99,
+            |_, obs, action| policy.act(obs, action),
+        )
+    };
+    let untrained = run((exp.ppo.num_envs * exp.ppo.rollout_steps) as u64);
+    let trained = run(exp.ppo.total_steps);
+    println!("untrained {untrained:?}\ntrained {trained:?}");
+    (untrained, trained)
+}
+
+#[test]
+fn ppo_learns_to_walk_to_nearby_goals() {
+    let exp = Experiment::from_toml_str(
+        "[task]\nkind = \"goal\"\ngoal_range_m = 4.0\nmax_steps = 60\n\
+         [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n",
+        "smoke",
+        &[],
+    )
+    .unwrap();
+    let (before, after) = train_and_compare(&exp, 40);
+    assert!(
+        after.success_rate >= before.success_rate + 0.3,
+        "{before:?}\n{after:?}"
+    );
+    assert!(
+        after.mean_final_distance_m < 0.6 * before.mean_final_distance_m,
+        "{before:?}\n{after:?}"
+    );
+}
+
+#[test]
+fn ppo_learns_to_reach_goals_among_boxes() {
+    let exp = Experiment::from_toml_str(
+        "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
+         [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n",
+        "smoke",
+        &[],
+    )
+    .unwrap();
+    let (before, after) = train_and_compare(&exp, 40);
+    // On this budget it learns to head for the goal (higher return, ends nearer), not yet to
+    // dodge: collisions are what the full runs are for.
+    assert!(
+        after.mean_return > 0.85 * before.mean_return,
+        "{before:?}\n{after:?}"
+    );
+    assert!(
+        after.mean_final_distance_m < 0.8 * before.mean_final_distance_m,
+        "{before:?}\n{after:?}"
+    );
+}

@@ -2,19 +2,9 @@
 
 mod common;
 
-use std::process::Command;
+use common::mmrl;
 
-fn mmrl(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use std::process::Command;
 
 #[test]
 fn a_malformed_bvh_in_the_data_folder_is_named_with_its_line() {

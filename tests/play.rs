@@ -3,6 +3,8 @@
 
 mod common;
 
+use common::mmrl;
+
 use mmrl::motion::bvh::Bvh;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -10,18 +12,6 @@ use std::process::Command;
 
 const GOAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/goal.toml");
 const OBSTACLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/obstacles.toml");
-
-fn mmrl(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 /// `mmrl play --scripted --config CONFIG --out OUT... EXTRA...`, which must succeed.
 fn play(config: &str, outs: &[&Path], extra: &[&str]) {

@@ -1,20 +1,11 @@
 //! Training from the command line: kill and resume, inspect, eval.
 
+mod common;
+
+use common::mmrl;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn mmrl(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args(args)
-        .output()
-        .expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn point_mass_config(dir: &Path, total_steps: u64) -> String {
     let path = dir.join("pm.toml");

@@ -4,6 +4,20 @@
 use glam::Vec3;
 use mmrl::motion::bvh::{Bvh, BvhJoint, Channel};
 use std::path::PathBuf;
+use std::process::Command;
+
+/// Runs the `mmrl` binary: exit code, stdout, stderr.
+pub fn mmrl(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args(args)
+        .output()
+        .expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
 
 /// The Bandai Namco dataset beside the repository, or `None` (with the reason printed) when a
 /// clone elsewhere does not have it.

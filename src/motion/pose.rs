@@ -24,6 +24,8 @@ struct FootLock {
     position: Vec3,
     offset: Vec3,
     offset_velocity: Vec3,
+    /// The blended foot's position last frame, to tell whether it is resting.
+    last_animated: Option<Vec3>,
 }
 
 /// Tracks the displayed pose frame by frame.
@@ -33,6 +35,7 @@ pub struct PoseTracker {
     foot_lock: bool,
     unlock_radius: f32,
     contact_height: f32,
+    contact_speed: f32,
     locks: [FootLock; 2],
     /// Up-leg, knee, foot joints of each leg, and the joints below each foot.
     legs: [[usize; 3]; 2],
@@ -88,6 +91,7 @@ impl PoseTracker {
             foot_lock: config.foot_lock,
             unlock_radius: config.foot_unlock_radius_m,
             contact_height: config.contact_height_m,
+            contact_speed: config.contact_speed_m_per_s,
             locks: [FootLock::default(); 2],
             legs,
             below_feet,
@@ -201,6 +205,15 @@ impl PoseTracker {
         let animated = self.world_positions[foot];
         let lock = &mut self.locks[side];
         let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+        // The foot shown is planted when the frame says so, or when the blended foot is down
+        // and slow anyway (right after a jump into a frame whose foot is already lifting).
+        let low = animated.y - self.db.foot_ground[side] < self.contact_height;
+        let slow = match (lock.last_animated, dt > 0.0) {
+            (Some(last), true) => horizontal(animated - last).length() / dt < self.contact_speed,
+            _ => false,
+        };
+        lock.last_animated = Some(animated);
+        let contact = contact || (low && slow);
         // A lock holds until the foot has lifted (not merely when the frame shown says so:
         // after a jump that frame may have the foot in the air while the blended foot is
         // still down), or until the leg would have to stretch too far.

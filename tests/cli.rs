@@ -128,15 +128,7 @@ fn synth_writes_bvh_that_loads_back_here_and_in_an_independent_reader() {
     for path in paths.iter().step_by(3) {
         let bvh = mmrl::motion::bvh::Bvh::load(path).unwrap();
         let frames = bvh.frame_count();
-        let mut positions = serde_json::Map::new();
-        for f in [0, frames / 2, frames - 1] {
-            let p: Vec<[f32; 3]> = bvh
-                .world_positions(f)
-                .iter()
-                .map(|v| v.to_array())
-                .collect();
-            positions.insert(f.to_string(), serde_json::to_value(p).unwrap());
-        }
+        let positions = common::positions_for_check(&bvh);
         files.push(serde_json::json!({
             "path": path,
             "frames": frames,

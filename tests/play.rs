@@ -134,15 +134,7 @@ fn bvh_holds_the_played_motion_in_world_space() {
         return;
     }
     let n = bvh.frame_count();
-    let mut positions = serde_json::Map::new();
-    for f in [0, n / 2, n - 1] {
-        let p: Vec<[f32; 3]> = bvh
-            .world_positions(f)
-            .iter()
-            .map(|v| v.to_array())
-            .collect();
-        positions.insert(f.to_string(), serde_json::to_value(p).unwrap());
-    }
+    let positions = common::positions_for_check(&bvh);
     let expected = dir.path().join("expected.json");
     let files = serde_json::json!({ "files": [{
         "path": bvh_path,

@@ -3,13 +3,14 @@
 
 use glam::{Quat, Vec3};
 use mmrl::motion::bvh::{quat_to_euler_degrees, Bvh, BvhJoint, Channel};
+use mmrl::motion::database::SourceClip;
 use mmrl::motion::sliding::{ground_level, SlidingMeter};
-use mmrl::motion::synth::{generate, SynthClip};
+use mmrl::motion::synth::generate;
 use std::sync::OnceLock;
 use std::time::Instant;
 
-fn clips() -> &'static [SynthClip] {
-    static CLIPS: OnceLock<Vec<SynthClip>> = OnceLock::new();
+fn clips() -> &'static [SourceClip] {
+    static CLIPS: OnceLock<Vec<SourceClip>> = OnceLock::new();
     CLIPS.get_or_init(generate)
 }
 
@@ -21,7 +22,7 @@ fn joint(bvh: &Bvh, name: &str) -> usize {
 }
 
 /// World positions of every frame of a clip.
-fn world(clip: &SynthClip) -> Vec<Vec<Vec3>> {
+fn world(clip: &SourceClip) -> Vec<Vec<Vec3>> {
     (0..clip.bvh.frame_count())
         .map(|f| clip.bvh.world_positions(f))
         .collect()
@@ -32,7 +33,7 @@ fn all_world() -> &'static [Vec<Vec<Vec3>>] {
     WORLD.get_or_init(|| clips().iter().map(world).collect())
 }
 
-fn seconds(clip: &SynthClip) -> f32 {
+fn seconds(clip: &SourceClip) -> f32 {
     clip.bvh.frame_count() as f32 * clip.bvh.frame_time
 }
 
@@ -54,7 +55,7 @@ fn ground() -> [f32; 2] {
 }
 
 /// Hips speed per frame: horizontal displacement over +-3 frames (0.2 s).
-fn hips_speed(clip: &SynthClip, world: &[Vec<Vec3>]) -> Vec<f32> {
+fn hips_speed(clip: &SourceClip, world: &[Vec<Vec3>]) -> Vec<f32> {
     let dt = clip.bvh.frame_time;
     let n = world.len();
     (0..n)

@@ -75,7 +75,7 @@ pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> 
 pub fn synth(out: &Path) -> CliResult {
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::input(format!("{}: cannot create: {e}", out.display())))?;
-    let clips = mmrl::motion::synth_clips();
+    let clips = mmrl::motion::synth::generate();
     for clip in &clips {
         let path = out.join(format!("{}.bvh", clip.name));
         clip.bvh

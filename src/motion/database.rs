@@ -16,7 +16,7 @@ use glam::{Mat3, Quat, Vec3};
 use std::path::{Path, PathBuf};
 
 /// A clip before it enters the database.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SourceClip {
     pub name: String,
     pub bvh: Bvh,
@@ -230,7 +230,7 @@ impl Database {
                 let clips = load_bvh_dir(dir)?;
                 Self::build(clips, Source::Bvh(dir.clone()), config)
             }
-            None => Self::build(crate::motion::synth_clips(), Source::Synthetic, config),
+            None => Self::build(crate::motion::synth::generate(), Source::Synthetic, config),
         }
     }
 

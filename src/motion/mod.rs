@@ -13,14 +13,3 @@ pub mod skeleton;
 pub mod sliding;
 pub mod spring;
 pub mod synth;
-
-/// The built-in synthetic clips, as database sources.
-pub fn synth_clips() -> Vec<database::SourceClip> {
-    synth::generate()
-        .into_iter()
-        .map(|c| database::SourceClip {
-            name: c.name,
-            bvh: c.bvh,
-        })
-        .collect()
-}

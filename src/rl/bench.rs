@@ -297,13 +297,7 @@ fn synthetic_minibatch(
         .into_data()
         .try_into_vec::<f32>()
         .expect("f32");
-    let log_std = valid
-        .policy
-        .log_std
-        .val()
-        .into_data()
-        .try_into_vec::<f32>()
-        .expect("f32");
+    let log_std = valid.policy.log_std_values();
     let (mut actions, mut logprobs) = (Vec::with_capacity(n * act), Vec::with_capacity(n));
     for i in 0..n {
         let mut lp = 0.0;

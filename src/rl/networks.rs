@@ -263,6 +263,15 @@ impl GaussianPolicy {
     pub fn action_size(&self) -> usize {
         self.log_std.dims()[0]
     }
+
+    /// The learned log standard deviations, one per action dimension.
+    pub fn log_std_values(&self) -> Vec<f32> {
+        self.log_std
+            .val()
+            .into_data()
+            .try_into_vec::<f32>()
+            .expect("f32")
+    }
 }
 
 /// State-value function `V(obs)`.

@@ -951,13 +951,7 @@ impl<E: Env> Ppo<E> {
     pub fn collect_rollout(&mut self) -> Result<Vec<EpisodeInfo>, RlError> {
         let update = self.updates + 1;
         let model = self.model().valid();
-        let log_std = model
-            .policy
-            .log_std
-            .val()
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32");
+        let log_std = model.policy.log_std_values();
         let ctx = RolloutCtx {
             model: &model,
             obs_norm: &self.obs_norm,

@@ -148,3 +148,19 @@ pub fn glider(speed: f32, yaw_rate_deg: f32, frames: usize, scale: f32) -> Bvh {
         motion,
     }
 }
+
+/// World positions of every joint at the first, middle and last frame, keyed by frame, as
+/// `scripts/check_bvh.py` expects them.
+pub fn positions_for_check(bvh: &Bvh) -> serde_json::Map<String, serde_json::Value> {
+    let n = bvh.frame_count();
+    let mut positions = serde_json::Map::new();
+    for f in [0, n / 2, n - 1] {
+        let p: Vec<[f32; 3]> = bvh
+            .world_positions(f)
+            .iter()
+            .map(|v| v.to_array())
+            .collect();
+        positions.insert(f.to_string(), serde_json::to_value(p).unwrap());
+    }
+    positions
+}

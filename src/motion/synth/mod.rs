@@ -28,7 +28,7 @@ mod pose;
 mod skeleton;
 mod trajectory;
 
-use crate::motion::bvh::Bvh;
+use crate::motion::database::SourceClip;
 use noise::Idle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -39,19 +39,13 @@ pub const FPS: f32 = 30.0;
 /// Simulated before and after each clip and cut off, so that it starts and ends mid-motion.
 const RUN_UP_SECONDS: f32 = 3.0;
 
-/// One clip of the synthetic database: metres, Y up, the character's left = +X; it starts
-/// over the origin facing +Z.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SynthClip {
-    pub name: String,
-    pub bvh: Bvh,
-}
-
-/// The whole database, about 14 minutes at 30 fps. Deterministic: same output every call.
-pub fn generate() -> Vec<SynthClip> {
+/// The whole database, about 14 minutes at 30 fps, as database clips: metres, Y up, the
+/// character's left = +X, each starting over the origin facing +Z. Deterministic: same output
+/// every call.
+pub fn generate() -> Vec<SourceClip> {
     clips::all()
         .iter()
-        .map(|spec| SynthClip {
+        .map(|spec| SourceClip {
             name: spec.name.clone(),
             bvh: encode::to_bvh(&animate(spec).0, 1.0 / FPS),
         })

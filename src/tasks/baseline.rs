@@ -18,6 +18,8 @@ pub struct EpisodeSummary {
     pub timeout_rate: f32,
     /// Mean over successful episodes.
     pub mean_time_to_success_s: f32,
+    /// Mean over episodes that ended in a collision (obstacle task).
+    pub mean_time_to_collision_s: f32,
     pub mean_final_distance_m: f32,
     pub mean_return: f32,
     /// Generated motion.
@@ -38,17 +40,24 @@ impl EpisodeSummary {
             success_rate: successes.len() as f32 / n,
             collision_rate: infos.iter().filter(|i| i.collision).count() as f32 / n,
             timeout_rate: infos.iter().filter(|i| i.timeout).count() as f32 / n,
-            mean_time_to_success_s: if successes.is_empty() {
-                f32::NAN
-            } else {
-                successes.iter().map(|i| i.time_s).sum::<f32>() / successes.len() as f32
-            },
+            mean_time_to_success_s: mean_time(successes.iter().copied()),
+            mean_time_to_collision_s: mean_time(infos.iter().filter(|i| i.collision)),
             mean_final_distance_m: infos.iter().map(|i| i.final_distance).sum::<f32>() / n,
             mean_return: infos.iter().map(|i| i.episode_return).sum::<f32>() / n,
             foot_sliding_cm_per_s: foot_sliding,
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
             layout_resample_rate: None,
         }
+    }
+}
+
+/// Mean episode time (s) of `infos`; NaN (null in JSON) when there are none.
+fn mean_time<'a>(infos: impl Iterator<Item = &'a EpisodeInfo>) -> f32 {
+    let (n, sum) = infos.fold((0usize, 0f32), |(n, s), i| (n + 1, s + i.time_s));
+    if n == 0 {
+        f32::NAN
+    } else {
+        sum / n as f32
     }
 }
 

@@ -44,6 +44,20 @@ impl MovingBox {
         self.distance(center) < radius
     }
 
+    /// Whether the box overlaps the square of half-side `half` centred at `center` with sides
+    /// along the unit vectors `u` and `v` (separating-axis test on the four edge directions).
+    #[inline]
+    pub fn overlaps_square(&self, center: Vec2, u: Vec2, v: Vec2, half: f32) -> bool {
+        let d = center - self.center;
+        let side = self.axis.perp();
+        [self.axis, side, u, v].iter().all(|&n| {
+            let box_extent = self.half_extents.x * self.axis.dot(n).abs()
+                + self.half_extents.y * side.dot(n).abs();
+            let square_extent = half * (u.dot(n).abs() + v.dot(n).abs());
+            d.dot(n).abs() < box_extent + square_extent
+        })
+    }
+
     /// Radius of the circle around the center that holds the whole box.
     #[inline]
     pub fn bounding_radius(&self) -> f32 {
@@ -85,14 +99,28 @@ impl SensorGrid {
         )
     }
 
-    /// Writes 1 for cells whose centre lies inside a box, else 0, for a character at
-    /// `position` whose facing turns +z into `forward` (unit, world).
-    pub fn rasterize(&self, boxes: &[MovingBox], position: Vec2, forward: Vec2, out: &mut [f32]) {
+    /// Writes 1 for cells that overlap a box, else 0, for a character at `position` whose
+    /// facing turns +z into `forward` (unit, world). Overlap, not "the cell's centre is inside",
+    /// so a wall thinner than a cell is never missed. The boxes are taken where their velocity
+    /// puts them `ahead_s` seconds from now (0: where they are; bounces are not foreseen).
+    pub fn rasterize(
+        &self,
+        boxes: &[MovingBox],
+        ahead_s: f32,
+        position: Vec2,
+        forward: Vec2,
+        out: &mut [f32],
+    ) {
         out[..self.cells * self.cells].fill(0.0);
         // Character frame: +z = forward, +x = left of forward (x = z rotated by -90 degrees).
         let left = Vec2::new(forward.y, -forward.x);
+        let half_cell = 0.5 * self.size / self.cells as f32;
         let reach = self.size * std::f32::consts::FRAC_1_SQRT_2;
         for b in boxes {
+            let b = MovingBox {
+                center: b.center + b.velocity * ahead_s,
+                ..*b
+            };
             if b.center.distance(position) > reach + b.bounding_radius() {
                 continue;
             }
@@ -100,7 +128,7 @@ impl SensorGrid {
                 for col in 0..self.cells {
                     let c = self.cell_center(row, col);
                     let world = position + left * c.x + forward * c.y;
-                    if b.contains(world) {
+                    if b.overlaps_square(world, left, forward, half_cell) {
                         out[row * self.cells + col] = 1.0;
                     }
                 }
@@ -230,34 +258,43 @@ mod tests {
             cells: 16,
             size: 6.0,
         };
-        // A wall 2 m in front of a character facing +x (world), across its path.
-        let wall = unit_box(Vec2::new(2.0, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
+        // A wall 2.1 m in front of a character facing +x (world), across its path, spanning
+        // [1.85, 2.35] m ahead. Rows are 0.375 m: row r covers [0.375 r - 3, 0.375 (r + 1) - 3],
+        // so rows 12 [1.5, 1.875], 13 [1.875, 2.25] and 14 [2.25, 2.625] overlap it, in every column.
+        let wall = unit_box(Vec2::new(2.1, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
+        // A 10 cm wall 1.05 m behind, [-1.1, -1.0]: inside row 5 [-1.125, -0.75] but clear of its
+        // centre (-0.9375), which a centre-sampling grid would miss.
+        let thin = unit_box(
+            Vec2::new(-1.05, 0.0),
+            std::f32::consts::FRAC_PI_2,
+            10.0,
+            0.1,
+        );
         let mut cells = vec![0.0; 256];
-        grid.rasterize(&[wall], Vec2::ZERO, Vec2::X, &mut cells);
-        // Cells are 0.375 m: only row 13 (centre 2.0625 m ahead) lies within the wall's
-        // [1.75, 2.25] m, across every column.
+        grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
         for row in 0..16 {
-            let z = (row as f32 + 0.5) * 0.375 - 3.0;
-            let expected = if (1.75..=2.25).contains(&z) { 1.0 } else { 0.0 };
+            let expected = if (12..=14).contains(&row) || row == 5 {
+                1.0
+            } else {
+                0.0
+            };
             for col in 0..16 {
                 assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
             }
         }
         // A box on the character's left (+x in its frame) when facing +z in the world:
-        // left of +z is +x in the world.
+        // left of +z is +x in the world. It spans x in [1.5, 2.5] (columns 12-14) and z in
+        // [-0.5, 0.5] (rows 6-9); column 11 only touches it.
         let side = unit_box(Vec2::new(2.0, 0.0), 0.0, 1.0, 1.0);
-        grid.rasterize(&[side], Vec2::ZERO, Vec2::Y, &mut cells);
+        grid.rasterize(&[side], 0.0, Vec2::ZERO, Vec2::Y, &mut cells);
         let occupied: Vec<(usize, usize)> = (0..256)
             .filter(|&i| cells[i] > 0.0)
             .map(|i| (i / 16, i % 16))
             .collect();
-        assert!(!occupied.is_empty());
-        assert!(
-            occupied
-                .iter()
-                .all(|&(row, col)| col >= 12 && (6..=9).contains(&row)),
-            "{occupied:?}"
-        );
+        let expected: Vec<(usize, usize)> = (6..=9)
+            .flat_map(|row| (12..=14).map(move |col| (row, col)))
+            .collect();
+        assert_eq!(occupied, expected);
     }
 
     #[test]

@@ -54,8 +54,13 @@ pub struct TaskConfig {
     /// Sensor grid: `sensor_cells` x `sensor_cells` over `sensor_size_m` around the character.
     pub sensor_cells: usize,
     pub sensor_size_m: f32,
-    /// 1: the current grid; 2: the current and the previous step's grid (shows motion).
+    /// 1: the current grid; 2: also a second grid that shows the boxes' motion (below).
     pub sensor_channels: usize,
+    /// The second channel shows the boxes where they will be this many seconds from now
+    /// (negative: where they were, i.e. a previous grid), in the character's current frame.
+    /// One 0.2 s step moves a box at most 0.1 m, under a third of a cell, so a previous-step
+    /// grid barely shows motion; a second ahead it is up to 0.5 m.
+    pub sensor_second_channel_s: f32,
 }
 
 impl Default for TaskConfig {
@@ -78,6 +83,7 @@ impl Default for TaskConfig {
             sensor_cells: 16,
             sensor_size_m: 6.0,
             sensor_channels: 2,
+            sensor_second_channel_s: 1.0,
         }
     }
 }
@@ -138,6 +144,12 @@ impl TaskConfig {
             return Err(format!(
                 "task.sensor_cells must be in 1..=64, got {}",
                 self.sensor_cells
+            ));
+        }
+        if !self.sensor_second_channel_s.is_finite() {
+            return Err(format!(
+                "task.sensor_second_channel_s must be a number of seconds, got {}",
+                self.sensor_second_channel_s
             ));
         }
         if !(1..=2).contains(&self.sensor_channels) {

@@ -1,7 +1,7 @@
 //! The obstacle task: the goal task among moving boxes, seen through a sensor grid.
 //!
-//! Observation: the `sensor_channels x cells x cells` occupancy grid (current, then the
-//! previous step's), then the goal task's 17 numbers. A collision of the character's circle
+//! Observation: the `sensor_channels x cells x cells` occupancy grid (now, then the boxes
+//! `sensor_second_channel_s` ahead), then the goal task's 17 numbers. A collision of the character's circle
 //! (`character_radius_m` around the root) with a box ends the episode with a large penalty
 //! (see [`GoalEnv::judge`]).
 
@@ -34,7 +34,8 @@ pub struct ObstacleEnv {
     pub origin: Vec2,
     pub grid: SensorGrid,
     current: Vec<f32>,
-    previous: Vec<f32>,
+    /// The second channel: the boxes `sensor_second_channel_s` from now.
+    second: Vec<f32>,
     /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
     pub layouts: u64,
     pub layouts_resampled: u64,
@@ -57,7 +58,7 @@ impl ObstacleEnv {
                 size: config.sensor_size_m,
             },
             current: vec![0.0; cells * cells],
-            previous: vec![0.0; cells * cells],
+            second: vec![0.0; cells * cells],
             layouts: 0,
             layouts_resampled: 0,
         }
@@ -122,12 +123,14 @@ impl ObstacleEnv {
     fn sense(&mut self) {
         let m = &self.inner.matcher;
         let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
-        self.grid.rasterize(
-            &self.boxes,
-            ground(m.root_position),
-            forward,
-            &mut self.current,
-        );
+        let at = ground(m.root_position);
+        self.grid
+            .rasterize(&self.boxes, 0.0, at, forward, &mut self.current);
+        if self.config().sensor_channels == 2 {
+            let ahead = self.config().sensor_second_channel_s;
+            self.grid
+                .rasterize(&self.boxes, ahead, at, forward, &mut self.second);
+        }
     }
 
     /// The current occupancy grid (row-major, rows forward).
@@ -135,12 +138,17 @@ impl ObstacleEnv {
         &self.current
     }
 
+    /// The second channel (boxes `sensor_second_channel_s` from now); all zero with one channel.
+    pub fn sensor_second(&self) -> &[f32] {
+        &self.second
+    }
+
     fn observe(&self, obs: &mut [f32]) {
         let n = self.current.len();
         obs[..n].copy_from_slice(&self.current);
         let mut at = n;
         if self.config().sensor_channels == 2 {
-            obs[n..2 * n].copy_from_slice(&self.previous);
+            obs[n..2 * n].copy_from_slice(&self.second);
             at = 2 * n;
         }
         self.inner.observe(&mut obs[at..at + OBSERVATION_SIZE]);
@@ -152,7 +160,6 @@ impl ObstacleEnv {
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
         self.sense();
-        self.previous.copy_from_slice(&self.current);
     }
 
     /// Whether the character's circle touches a box now.
@@ -197,7 +204,6 @@ impl Env for ObstacleEnv {
                 collision |= b.touches_circle(p, radius);
             }
         });
-        std::mem::swap(&mut self.previous, &mut self.current);
         self.sense();
         let step = self.inner.judge(self.inner.distance_to_goal(), collision);
         self.observe(obs);

@@ -63,13 +63,15 @@ impl ScriptedConfig {
     /// cell that is cheapest counting the straight-line rest of the way to the goal; the
     /// character then heads for the path's cell ~1 m ahead,
     /// and walks when something is close ahead. Sees the goal through `goal_local` (character
-    /// frame, x left, z forward).
+    /// frame, x left, z forward). Cells occupied in `cells` (now) or in `ahead` (where the boxes
+    /// are going; may be all zero) are avoided alike.
     pub fn avoid(
         &self,
         desired: Vec3,
         rotation: Quat,
         grid: &SensorGrid,
         cells: &[f32],
+        ahead: &[f32],
         goal_local: Vec2,
     ) -> Vec3 {
         let speed = desired.length();
@@ -78,6 +80,7 @@ impl ScriptedConfig {
         }
         let n = grid.cells;
         let cell = grid.size / n as f32;
+        let occupied = |i: usize| cells[i] > 0.0 || ahead.get(i).is_some_and(|&a| a > 0.0);
         // Cells touching an occupied cell are out too: the character is ~one cell wide.
         let blocked: Vec<bool> = (0..n * n)
             .map(|i| {
@@ -89,7 +92,7 @@ impl ScriptedConfig {
                             && cc >= 0
                             && rr < n as isize
                             && cc < n as isize
-                            && cells[rr as usize * n + cc as usize] > 0.0
+                            && occupied(rr as usize * n + cc as usize)
                     })
                 })
             })
@@ -173,7 +176,7 @@ impl ScriptedConfig {
         let dir = dir.normalize_or(Vec2::Y);
         let close_ahead = (0..n * n).any(|i| {
             let c = center(i);
-            cells[i] > 0.0 && c.length() < 1.5 && c.dot(dir) > 0.5 * c.length()
+            occupied(i) && c.length() < 1.5 && c.dot(dir) > 0.5 * c.length()
         });
         let speed = if close_ahead || aim != best {
             speed.min(self.walk_speed)

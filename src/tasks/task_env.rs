@@ -58,6 +58,7 @@ impl TaskEnv {
                     g.matcher.root_rotation,
                     &e.grid,
                     e.sensor(),
+                    e.sensor_second(),
                     glam::Vec2::new(x, z),
                 )
             }

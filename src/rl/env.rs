@@ -67,4 +67,7 @@ pub trait Env: Send {
     fn reset(&mut self, seed: u64, obs: &mut [f32]);
     /// Applies `action` (length `action_size`), writes the next observation.
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step;
+    /// How far training has come (0 at the start, 1 at the end), told before every rollout,
+    /// for envs with a curriculum. Envs that are never told (evaluation) run as configured.
+    fn set_training_progress(&mut self, _fraction: f32) {}
 }

@@ -962,6 +962,10 @@ impl<E: Env> Ppo<E> {
             seed: self.seed,
             device: backend::device(),
         };
+        let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
+        for slot in &mut self.slots {
+            slot.env.set_training_progress(progress);
+        }
         let envs = self.slots.len();
         let workers = self.threads.min(envs).max(1);
         let counts: Vec<usize> = (0..workers)

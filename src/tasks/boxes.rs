@@ -282,6 +282,15 @@ mod tests {
                 assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
             }
         }
+        // Looking 1 s ahead: a wall at 1.6 m moving away at 0.5 m/s shows where the first wall is.
+        let moving = MovingBox {
+            velocity: Vec2::new(0.5, 0.0),
+            ..unit_box(Vec2::new(1.6, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5)
+        };
+        let mut ahead = vec![0.0; 256];
+        grid.rasterize(&[moving], 1.0, Vec2::ZERO, Vec2::X, &mut ahead);
+        grid.rasterize(&[wall], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
+        assert_eq!(ahead, cells);
         // A box on the character's left (+x in its frame) when facing +z in the world:
         // left of +z is +x in the world. It spans x in [1.5, 2.5] (columns 12-14) and z in
         // [-0.5, 0.5] (rows 6-9); column 11 only touches it.

@@ -39,6 +39,9 @@ pub struct TaskConfig {
     pub reward_progress_scale: f32,
     // The obstacle task's keys (ignored by the goal task).
     pub obstacle_count: usize,
+    /// Training only: the number of boxes grows linearly from 0 to `obstacle_count` over this
+    /// fraction of training (0: always `obstacle_count`). Evaluation always uses the full count.
+    pub obstacle_curriculum: f32,
     /// Boxes move at a random velocity below this (m/s).
     pub obstacle_max_speed: f32,
     /// Box lengths are uniform in (0.5, this] m.
@@ -74,6 +77,7 @@ impl Default for TaskConfig {
             reward_distance_scale: 0.1,
             reward_progress_scale: 1.0,
             obstacle_count: 200,
+            obstacle_curriculum: 0.0,
             obstacle_max_speed: 0.5,
             obstacle_max_length: 10.0,
             obstacle_width: [0.2, 0.6],
@@ -120,6 +124,12 @@ impl TaskConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("task.{key} must be > 0, got {v}"));
             }
+        }
+        if !(0.0..=1.0).contains(&self.obstacle_curriculum) {
+            return Err(format!(
+                "task.obstacle_curriculum must be a fraction of training in [0, 1], got {}",
+                self.obstacle_curriculum
+            ));
         }
         if !(self.obstacle_max_speed.is_finite() && self.obstacle_max_speed >= 0.0) {
             return Err(format!(

@@ -39,6 +39,8 @@ pub struct ObstacleEnv {
     /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
     pub layouts: u64,
     pub layouts_resampled: u64,
+    /// Boxes in the next layouts: `obstacle_count`, or fewer early in a training curriculum.
+    pub box_count: usize,
 }
 
 impl ObstacleEnv {
@@ -61,6 +63,7 @@ impl ObstacleEnv {
             second: vec![0.0; cells * cells],
             layouts: 0,
             layouts_resampled: 0,
+            box_count: config.obstacle_count,
         }
     }
 
@@ -101,7 +104,7 @@ impl ObstacleEnv {
         loop {
             self.layouts += 1;
             self.boxes.clear();
-            for _ in 0..self.config().obstacle_count {
+            for _ in 0..self.box_count {
                 let b = self.sample_box(rng);
                 self.boxes.push(b);
             }
@@ -187,6 +190,16 @@ impl Env for ObstacleEnv {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         self.reset_episode(&mut rng);
         self.observe(obs);
+    }
+
+    fn set_training_progress(&mut self, fraction: f32) {
+        let c = self.config();
+        let ramp = if c.obstacle_curriculum > 0.0 {
+            (fraction / c.obstacle_curriculum).min(1.0)
+        } else {
+            1.0
+        };
+        self.box_count = (c.obstacle_count as f32 * ramp).round() as usize;
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {

@@ -94,4 +94,10 @@ impl Env for TaskEnv {
             TaskEnv::Obstacles(e) => e.step(action, obs),
         }
     }
+
+    fn set_training_progress(&mut self, fraction: f32) {
+        if let TaskEnv::Obstacles(e) = self {
+            e.set_training_progress(fraction);
+        }
+    }
 }

@@ -1,0 +1,105 @@
+//! The obstacle task's episodes: layouts that leave the goal reachable, the training
+//! curriculum over the number of boxes, and a collision penalty that never makes ending early pay.
+
+use mmrl::motion::database::Database;
+use mmrl::motion::search::KdSearch;
+use mmrl::motion::settings::MotionConfig;
+use mmrl::rl::env::{Done, Env};
+use mmrl::tasks::boxes::reachable;
+use mmrl::tasks::obstacles::{ground, ObstacleEnv};
+use mmrl::tasks::{TaskConfig, TaskKind};
+use std::sync::Arc;
+
+fn obstacle_env(task: TaskConfig) -> ObstacleEnv {
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).expect("the synthetic database builds"));
+    let search = Arc::new(KdSearch::new(&db));
+    ObstacleEnv::new(db, search, &motion, &task)
+}
+
+fn default_obstacles() -> TaskConfig {
+    TaskConfig {
+        kind: TaskKind::Obstacles,
+        ..TaskConfig::default()
+    }
+}
+
+#[test]
+fn layouts_leave_start_and_goal_free_and_connected() {
+    let task = default_obstacles();
+    let mut env = obstacle_env(task.clone());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    let half = task.area_size / 2.0;
+    let clear = task.clearance_m + task.character_radius_m;
+    for seed in 0..30 {
+        env.reset(seed, &mut obs);
+        let goal = ground(env.inner.goal);
+        assert_eq!(env.boxes.len(), task.obstacle_count);
+        for b in &env.boxes {
+            assert!(
+                b.distance(env.origin) >= clear,
+                "seed {seed}: a box on the start"
+            );
+            assert!(b.distance(goal) >= clear, "seed {seed}: a box on the goal");
+            let rel = b.center - env.origin;
+            assert!(rel.x.abs() <= half && rel.y.abs() <= half);
+        }
+        // An independent check at a finer grid than the sampler's 0.5 m cells.
+        assert!(
+            reachable(
+                &env.boxes,
+                env.origin,
+                half,
+                0.25,
+                task.character_radius_m,
+                env.origin,
+                goal
+            ),
+            "seed {seed}: the goal is walled off"
+        );
+    }
+    // At the default density many layouts wall the goal off and are drawn again.
+    assert!(env.layouts_resampled > 0);
+    assert_eq!(env.layouts - env.layouts_resampled, 30);
+}
+
+#[test]
+fn the_curriculum_grows_the_box_count_during_training_only() {
+    let task = TaskConfig {
+        obstacle_curriculum: 0.5,
+        ..default_obstacles()
+    };
+    let mut env = obstacle_env(task);
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    // Never told about training (evaluation): the full count.
+    env.reset(1, &mut obs);
+    assert_eq!(env.boxes.len(), 200);
+    for (progress, boxes) in [(0.0, 0), (0.25, 100), (0.5, 200), (0.9, 200)] {
+        env.set_training_progress(progress);
+        env.reset(2, &mut obs);
+        assert_eq!(env.boxes.len(), boxes, "progress {progress}");
+    }
+}
+
+#[test]
+fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
+    let task = default_obstacles();
+    let mut env = obstacle_env(task.clone());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    env.reset(3, &mut obs);
+    for (steps, distance) in [(1, 12.0), (100, 5.0), (999, 0.6)] {
+        env.inner.steps = steps;
+        // Same distance as before the step: no progress term.
+        env.inner.judge(distance, false);
+        let hit = env.inner.judge(distance, true);
+        assert_eq!(hit.done, Done::Terminated);
+        assert!(hit.episode.is_some_and(|e| e.collision && !e.success));
+        let remaining = (task.max_steps - steps) as f32;
+        let standing_still = -task.reward_distance_scale * distance * (1.0 + remaining);
+        assert!(
+            hit.reward < standing_still,
+            "steps {steps}, {distance} m: collision {} vs waiting {standing_still}",
+            hit.reward
+        );
+    }
+}

@@ -169,16 +169,18 @@ impl GoalEnv {
     /// character hit something.
     ///
     /// A collision ends the episode with a penalty of what standing still at this distance
-    /// would have cost until the time limit, plus `reward_distance_scale * goal_range_m`: so
-    /// ending an episode early never pays more than waiting does.
+    /// would cost for a whole episode (`max_steps`), plus `reward_distance_scale *
+    /// goal_range_m`: more than waiting out the rest of any episode would, so ending an episode
+    /// early never pays. It depends on the distance (which the policy sees) and not on the
+    /// step count (which it does not), so the value function can predict it.
     pub fn judge(&mut self, distance: f32, collision: bool) -> Step {
         let scale = self.config.reward_distance_scale;
         let progress = self.last_distance - distance;
         self.last_distance = distance;
         let mut reward = -scale * distance + self.config.reward_progress_scale * progress;
         if collision {
-            let remaining = self.config.max_steps.saturating_sub(self.steps) as f32;
-            reward -= scale * (remaining * distance + self.config.goal_range_m);
+            let episode = self.config.max_steps as f32;
+            reward -= scale * (episode * distance + self.config.goal_range_m);
         }
         self.episode_return += reward;
         let success = !collision && distance < self.config.success_radius_m;

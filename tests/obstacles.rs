@@ -90,8 +90,8 @@ fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
     for (steps, distance) in [(1, 12.0), (100, 5.0), (999, 0.6)] {
         env.inner.steps = steps;
         // Same distance as before the step: no progress term.
-        env.inner.judge(distance, false);
-        let hit = env.inner.judge(distance, true);
+        env.inner.judge(distance, distance, false);
+        let hit = env.inner.judge(distance, distance, true);
         assert_eq!(hit.done, Done::Terminated);
         assert!(hit.episode.is_some_and(|e| e.collision && !e.success));
         let remaining = (task.max_steps - steps) as f32;

@@ -3,6 +3,7 @@
 //!
 //! Everything is 2-D on the ground: a point `(x, z)` is a [`Vec2`] with `x` in `.x` and `z` in `.y`.
 
+use crate::tasks::path_field::PathField;
 use glam::Vec2;
 
 /// An oriented rectangle moving at constant velocity.
@@ -139,7 +140,8 @@ impl SensorGrid {
 
 /// Whether `goal` can be reached from `start` by a circle of `radius` among the (frozen)
 /// boxes, on a grid of `cell` metres over the square `[-half_area, half_area]^2` around
-/// `origin`: a breadth-first search over cells whose centre is at least `radius` from every box.
+/// `origin`: both cells free (centre at least `radius` from every box) and joined by a path
+/// of free cells (see [`PathField`]).
 pub fn reachable(
     boxes: &[MovingBox],
     origin: Vec2,
@@ -149,61 +151,12 @@ pub fn reachable(
     start: Vec2,
     goal: Vec2,
 ) -> bool {
-    let n = ((2.0 * half_area) / cell).ceil() as usize;
-    let index = |p: Vec2| -> Option<usize> {
-        let q = (p - origin + Vec2::splat(half_area)) / cell;
-        (q.x >= 0.0 && q.y >= 0.0 && (q.x as usize) < n && (q.y as usize) < n)
-            .then(|| q.y as usize * n + q.x as usize)
-    };
-    let center = |i: usize| {
-        origin - Vec2::splat(half_area)
-            + Vec2::new((i % n) as f32 + 0.5, (i / n) as f32 + 0.5) * cell
-    };
-    let mut blocked = vec![false; n * n];
-    for b in boxes {
-        // Only cells near the box can be blocked by it.
-        let r = b.bounding_radius() + radius + cell;
-        let lo =
-            ((b.center - origin + Vec2::splat(half_area) - Vec2::splat(r)) / cell).max(Vec2::ZERO);
-        let hi = ((b.center - origin + Vec2::splat(half_area) + Vec2::splat(r)) / cell)
-            .min(Vec2::splat(n as f32 - 1.0));
-        for y in lo.y as usize..=hi.y.max(0.0) as usize {
-            for x in lo.x as usize..=hi.x.max(0.0) as usize {
-                let i = y * n + x;
-                if !blocked[i] && b.distance(center(i)) < radius {
-                    blocked[i] = true;
-                }
-            }
-        }
-    }
-    let (Some(s), Some(g)) = (index(start), index(goal)) else {
+    let mut field = PathField::new(origin, half_area, cell);
+    field.compute(boxes, radius, goal, None);
+    let (Some(s), Some(g)) = (field.index(start), field.index(goal)) else {
         return false;
     };
-    if blocked[s] || blocked[g] {
-        return false;
-    }
-    let mut seen = vec![false; n * n];
-    let mut queue = std::collections::VecDeque::from([s]);
-    seen[s] = true;
-    while let Some(i) = queue.pop_front() {
-        if i == g {
-            return true;
-        }
-        let (x, y) = (i % n, i / n);
-        let neighbours = [
-            (x > 0).then(|| i - 1),
-            (x + 1 < n).then(|| i + 1),
-            (y > 0).then(|| i - n),
-            (y + 1 < n).then(|| i + n),
-        ];
-        for j in neighbours.into_iter().flatten() {
-            if !seen[j] && !blocked[j] {
-                seen[j] = true;
-                queue.push_back(j);
-            }
-        }
-    }
-    false
+    !field.blocked(s) && !field.blocked(g) && field.cell_distance(s).is_finite()
 }
 
 #[cfg(test)]

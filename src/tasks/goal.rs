@@ -42,7 +42,8 @@ pub struct GoalEnv {
     pub goal: Vec3,
     pub steps: u32,
     episode_return: f32,
-    /// Distance to the goal after the previous step, for the progress reward.
+    /// Distance to the goal after the previous step, for the progress reward (see
+    /// [`GoalEnv::judge`]).
     last_distance: f32,
     /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
     pub output: Option<PoseOutput>,
@@ -126,6 +127,16 @@ impl GoalEnv {
         self.episode_return = 0.0;
     }
 
+    /// Measures progress from `distance` on (a task whose progress is not a straight line).
+    pub fn restart_progress(&mut self, distance: f32) {
+        self.last_distance = distance;
+    }
+
+    /// The distance the last step's progress was measured to.
+    pub fn progress_distance(&self) -> f32 {
+        self.last_distance
+    }
+
     /// Resets the episode counters (and pose output) for the matcher's current state.
     pub fn begin_episode(&mut self) {
         self.steps = 0;
@@ -173,10 +184,13 @@ impl GoalEnv {
     /// goal_range_m`: more than waiting out the rest of any episode would, so ending an episode
     /// early never pays. It depends on the distance (which the policy sees) and not on the
     /// step count (which it does not), so the value function can predict it.
-    pub fn judge(&mut self, distance: f32, collision: bool) -> Step {
+    ///
+    /// Progress is measured in `progress_distance`: the straight-line `distance` in the goal
+    /// task, the path around the boxes in the obstacle task.
+    pub fn judge(&mut self, distance: f32, progress_distance: f32, collision: bool) -> Step {
         let scale = self.config.reward_distance_scale;
-        let progress = self.last_distance - distance;
-        self.last_distance = distance;
+        let progress = self.last_distance - progress_distance;
+        self.last_distance = progress_distance;
         let mut reward = -scale * distance + self.config.reward_progress_scale * progress;
         if collision {
             let episode = self.config.max_steps as f32;
@@ -228,7 +242,8 @@ impl Env for GoalEnv {
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
         self.play(action);
-        let step = self.judge(self.distance_to_goal(), false);
+        let distance = self.distance_to_goal();
+        let step = self.judge(distance, distance, false);
         self.observe(obs);
         step
     }

@@ -4,6 +4,7 @@ pub mod baseline;
 pub mod boxes;
 pub mod goal;
 pub mod obstacles;
+pub mod path_field;
 pub mod recording;
 pub mod scripted;
 pub mod task_env;
@@ -54,6 +55,10 @@ pub struct TaskConfig {
     pub character_radius_m: f32,
     /// Boxes start at least this far (m) from the start and the goal.
     pub clearance_m: f32,
+    /// Obstacle task: measure the progress reward along the shortest path around the boxes
+    /// (recomputed every step on a 0.5 m grid) instead of in a straight line, so going around
+    /// a wall is not punished.
+    pub path_progress: bool,
     /// Sensor grid: `sensor_cells` x `sensor_cells` over `sensor_size_m` around the character.
     pub sensor_cells: usize,
     pub sensor_size_m: f32,
@@ -84,6 +89,7 @@ impl Default for TaskConfig {
             area_size: 40.0,
             character_radius_m: 0.3,
             clearance_m: 1.0,
+            path_progress: true,
             sensor_cells: 16,
             sensor_size_m: 6.0,
             sensor_channels: 2,

@@ -12,14 +12,18 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{reachable, MovingBox, SensorGrid};
 use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use crate::tasks::path_field::PathField;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
-/// Cell size (m) of the connectivity check's grid.
+/// Cell size (m) of the connectivity check's and the path distances' grid.
 const PATH_CELL_M: f32 = 0.5;
+/// The path distances see the boxes as they were up to this many steps ago (boxes move at most
+/// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
+const PATH_REFRESH_STEPS: u32 = 5;
 
 /// Ground-plane point of a world position.
 #[inline]
@@ -41,6 +45,8 @@ pub struct ObstacleEnv {
     pub layouts_resampled: u64,
     /// Boxes in the next layouts: `obstacle_count`, or fewer early in a training curriculum.
     pub box_count: usize,
+    /// Path distances to the goal around the boxes, for the progress reward.
+    pub paths: PathField,
 }
 
 impl ObstacleEnv {
@@ -64,6 +70,7 @@ impl ObstacleEnv {
             layouts: 0,
             layouts_resampled: 0,
             box_count: config.obstacle_count,
+            paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
         }
     }
 
@@ -163,6 +170,32 @@ impl ObstacleEnv {
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
         self.sense();
+        self.paths.recenter(self.origin);
+        let d = self.progress_distance(self.inner.distance_to_goal());
+        self.inner.restart_progress(d);
+    }
+
+    /// The distance the progress reward is measured in, given the straight-line `distance`:
+    /// the path around the boxes as they stand now (`task.path_progress`), else `distance`.
+    /// Where no path is found (the character is against a box, or moving boxes closed the way)
+    /// the last one is kept, so that step earns no progress.
+    fn progress_distance(&mut self, distance: f32) -> f32 {
+        if !self.config().path_progress {
+            return distance;
+        }
+        let radius = self.config().character_radius_m;
+        let goal = ground(self.inner.goal);
+        let at = ground(self.inner.matcher.root_position);
+        if self.inner.steps % PATH_REFRESH_STEPS == 0 {
+            self.paths.mark_blocked(&self.boxes, radius);
+        }
+        self.paths.solve(goal, Some(at));
+        let d = self.paths.distance(at);
+        if d.is_finite() {
+            d
+        } else {
+            self.inner.progress_distance()
+        }
     }
 
     /// Whether the character's circle touches a box now.
@@ -218,7 +251,9 @@ impl Env for ObstacleEnv {
             }
         });
         self.sense();
-        let step = self.inner.judge(self.inner.distance_to_goal(), collision);
+        let distance = self.inner.distance_to_goal();
+        let progress_distance = self.progress_distance(distance);
+        let step = self.inner.judge(distance, progress_distance, collision);
         self.observe(obs);
         step
     }

@@ -1,0 +1,225 @@
+//! Shortest-path distances to the goal around the boxes (as they stand), on a ground grid.
+//!
+//! The obstacle task's progress reward measures progress along this path rather than in a
+//! straight line: with walls up to 10 m long, straight-line progress rewards pushing into a
+//! wall that stands between the character and the goal, and punishes going around it.
+//!
+//! ```
+//! use glam::Vec2;
+//! use mmrl::tasks::boxes::MovingBox;
+//! use mmrl::tasks::path_field::PathField;
+//!
+//! // A 4 m wall between the character at (0, -2) and the goal at (0, 2).
+//! let wall = MovingBox {
+//!     center: Vec2::ZERO,
+//!     axis: Vec2::X,
+//!     half_extents: Vec2::new(2.0, 0.1),
+//!     velocity: Vec2::ZERO,
+//! };
+//! let mut field = PathField::new(Vec2::ZERO, 5.0, 0.25);
+//! let (start, goal) = (Vec2::new(0.0, -2.0), Vec2::new(0.0, 2.0));
+//! field.compute(&[wall], 0.3, goal, Some(start));
+//! let around = field.distance(start);
+//! // Around an end of the wall: at least 2 * sqrt(2.3^2 + 2^2) = 6.1 m, not 4 m (paths on an
+//! // 8-connected grid run up to ~10% long).
+//! assert!(around > 6.0 && around < 6.9, "{around}");
+//! ```
+
+use crate::tasks::boxes::MovingBox;
+use glam::Vec2;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// Distances (m) from every free cell of a square grid to the goal, for a circle of some
+/// radius among frozen boxes. Buffers are kept, so recomputing does not allocate.
+pub struct PathField {
+    /// Cells per side, cell size (m) and the grid's lower corner.
+    n: usize,
+    cell: f32,
+    corner: Vec2,
+    blocked: Vec<bool>,
+    distance: Vec<f32>,
+    heap: BinaryHeap<Reverse<(u32, usize)>>,
+}
+
+impl PathField {
+    /// A grid of `cell`-metre cells over the square `[-half_area, half_area]^2` around `origin`.
+    pub fn new(origin: Vec2, half_area: f32, cell: f32) -> Self {
+        let n = ((2.0 * half_area) / cell).ceil() as usize;
+        Self {
+            n,
+            cell,
+            corner: origin - Vec2::splat(half_area),
+            blocked: vec![false; n * n],
+            distance: vec![f32::INFINITY; n * n],
+            heap: BinaryHeap::with_capacity(n * n),
+        }
+    }
+
+    /// Moves the grid to be centred on `origin` (same size).
+    pub fn recenter(&mut self, origin: Vec2) {
+        self.corner = origin - Vec2::splat(0.5 * self.n as f32 * self.cell);
+    }
+
+    /// The cell holding `p`, if inside the grid.
+    pub fn index(&self, p: Vec2) -> Option<usize> {
+        let q = (p - self.corner) / self.cell;
+        (q.x >= 0.0 && q.y >= 0.0 && (q.x as usize) < self.n && (q.y as usize) < self.n)
+            .then(|| q.y as usize * self.n + q.x as usize)
+    }
+
+    fn center(&self, i: usize) -> Vec2 {
+        self.corner + Vec2::new((i % self.n) as f32 + 0.5, (i / self.n) as f32 + 0.5) * self.cell
+    }
+
+    /// Whether the cell's centre is closer than the radius to a box (as of the last compute).
+    pub fn blocked(&self, i: usize) -> bool {
+        self.blocked[i]
+    }
+
+    /// Path distance from the centre of cell `i` to the goal (infinite if walled off).
+    pub fn cell_distance(&self, i: usize) -> f32 {
+        self.distance[i]
+    }
+
+    /// Marks the cells a circle of `radius` cannot stand in, then runs Dijkstra from the goal's
+    /// cell (8-connected; a diagonal move needs both cells beside it free, so no corner is cut).
+    /// With `until`, it stops as soon as [`PathField::distance`] at that point is final, which
+    /// leaves the rest of the field unfinished.
+    pub fn compute(&mut self, boxes: &[MovingBox], radius: f32, goal: Vec2, until: Option<Vec2>) {
+        self.mark_blocked(boxes, radius);
+        self.solve(goal, until);
+    }
+
+    /// The first half of [`PathField::compute`]: the cells a circle of `radius` cannot stand in.
+    pub fn mark_blocked(&mut self, boxes: &[MovingBox], radius: f32) {
+        let n = self.n;
+        self.blocked.fill(false);
+        for b in boxes {
+            // Only cells near the box can be blocked by it.
+            let r = b.bounding_radius() + radius + self.cell;
+            let lo = ((b.center - self.corner - Vec2::splat(r)) / self.cell).max(Vec2::ZERO);
+            let hi = ((b.center - self.corner + Vec2::splat(r)) / self.cell)
+                .min(Vec2::splat(n as f32 - 1.0));
+            if hi.x < 0.0 || hi.y < 0.0 || lo.x > hi.x || lo.y > hi.y {
+                continue;
+            }
+            for y in lo.y as usize..=hi.y as usize {
+                for x in lo.x as usize..=hi.x as usize {
+                    let i = y * n + x;
+                    if !self.blocked[i] && b.distance(self.center(i)) < radius {
+                        self.blocked[i] = true;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The second half of [`PathField::compute`]: distances to `goal` over the marked cells.
+    pub fn solve(&mut self, goal: Vec2, until: Option<Vec2>) {
+        let n = self.n;
+        self.distance.fill(f32::INFINITY);
+        self.heap.clear();
+        let Some(g) = self.index(goal) else {
+            return;
+        };
+        self.distance[g] = 0.0;
+        // Non-negative floats order like their bit patterns.
+        self.heap.push(Reverse((0f32.to_bits(), g)));
+        let straight = self.cell;
+        let diagonal = self.cell * std::f32::consts::SQRT_2;
+        // The 2 x 2 cells `distance(until)` looks at, and the best way through them so far.
+        let target = until.map(|p| (p, self.near_cells(p)));
+        let mut best = f32::INFINITY;
+        while let Some(Reverse((bits, i))) = self.heap.pop() {
+            let d = f32::from_bits(bits);
+            if d > self.distance[i] {
+                continue;
+            }
+            if d > best {
+                break;
+            }
+            if let Some((p, (x0, y0))) = target {
+                let (x, y) = ((i % n) as isize, (i / n) as isize);
+                if (x0..x0 + 2).contains(&x) && (y0..y0 + 2).contains(&y) {
+                    best = best.min(d + p.distance(self.center(i)));
+                }
+            }
+            let (x, y) = ((i % n) as isize, (i / n) as isize);
+            let free = |xx: isize, yy: isize| {
+                xx >= 0
+                    && yy >= 0
+                    && (xx as usize) < n
+                    && (yy as usize) < n
+                    && !self.blocked[yy as usize * n + xx as usize]
+            };
+            for (dx, dy) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (xx, yy) = (x + dx, y + dy);
+                if !free(xx, yy) {
+                    continue;
+                }
+                let step = if dx != 0 && dy != 0 {
+                    if !free(x + dx, y) || !free(x, y + dy) {
+                        continue;
+                    }
+                    diagonal
+                } else {
+                    straight
+                };
+                let j = yy as usize * n + xx as usize;
+                let nd = d + step;
+                if nd < self.distance[j] {
+                    self.distance[j] = nd;
+                    self.heap.push(Reverse((nd.to_bits(), j)));
+                }
+            }
+        }
+    }
+
+    /// Path distance (m) from `p` to the goal: the best over the 4 cell centres around `p`
+    /// (all within 0.71 cells, too near to have a wall between them and `p`; if all are blocked,
+    /// the 3 x 3 cells around `p`'s cell), each its distance plus the straight line to `p`.
+    /// Infinite if none of them has a way to the goal.
+    pub fn distance(&self, p: Vec2) -> f32 {
+        let (x0, y0) = self.near_cells(p);
+        let best = self.best_of(p, x0, y0, 2);
+        if best.is_finite() {
+            return best;
+        }
+        let q = (p - self.corner) / self.cell;
+        self.best_of(p, q.x.floor() as isize - 1, q.y.floor() as isize - 1, 3)
+    }
+
+    /// Lower corner (column, row) of the 2 x 2 cells whose centres surround `p`.
+    fn near_cells(&self, p: Vec2) -> (isize, isize) {
+        let near = ((p - self.corner) / self.cell - Vec2::splat(0.5)).floor();
+        (near.x as isize, near.y as isize)
+    }
+
+    /// The best distance via the `size x size` cells from `(x0, y0)`.
+    fn best_of(&self, p: Vec2, x0: isize, y0: isize, size: isize) -> f32 {
+        let mut best = f32::INFINITY;
+        for yy in y0..y0 + size {
+            for xx in x0..x0 + size {
+                if xx < 0 || yy < 0 || xx as usize >= self.n || yy as usize >= self.n {
+                    continue;
+                }
+                let i = yy as usize * self.n + xx as usize;
+                let d = self.distance[i];
+                if d.is_finite() {
+                    best = best.min(d + p.distance(self.center(i)));
+                }
+            }
+        }
+        best
+    }
+}

@@ -30,6 +30,9 @@ use glam::Vec2;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+/// Distances (in cells) within which the 4 cells around a point count as consistent.
+const CONSISTENT: f32 = 1.5;
+
 /// Distances (m) from every free cell of a square grid to the goal, for a circle of some
 /// radius among frozen boxes. Buffers are kept, so recomputing does not allocate.
 pub struct PathField {
@@ -123,9 +126,22 @@ impl PathField {
         let Some(g) = self.index(goal) else {
             return;
         };
-        self.distance[g] = 0.0;
-        // Non-negative floats order like their bit patterns.
-        self.heap.push(Reverse((0f32.to_bits(), g)));
+        // The free cells around the goal start at their straight-line distance to it.
+        let (gx, gy) = ((g % n) as isize, (g / n) as isize);
+        for yy in gy - 1..=gy + 1 {
+            for xx in gx - 1..=gx + 1 {
+                if xx < 0 || yy < 0 || xx as usize >= n || yy as usize >= n {
+                    continue;
+                }
+                let i = yy as usize * n + xx as usize;
+                if i == g || !self.blocked[i] {
+                    let d0 = goal.distance(self.center(i));
+                    self.distance[i] = d0;
+                    // Non-negative floats order like their bit patterns.
+                    self.heap.push(Reverse((d0.to_bits(), i)));
+                }
+            }
+        }
         let straight = self.cell;
         let diagonal = self.cell * std::f32::consts::SQRT_2;
         // The 2 x 2 cells `distance(until)` looks at, and the best way through them so far.
@@ -136,7 +152,9 @@ impl PathField {
             if d > self.distance[i] {
                 continue;
             }
-            if d > best {
+            // Every cell within CONSISTENT of the best way through the 2 x 2 cells is final
+            // now, which is all `distance(until)` can use (see `bilinear`).
+            if d > best + CONSISTENT * self.cell {
                 break;
             }
             if let Some((p, (x0, y0))) = target {
@@ -185,18 +203,45 @@ impl PathField {
         }
     }
 
-    /// Path distance (m) from `p` to the goal: the best over the 4 cell centres around `p`
-    /// (all within 0.71 cells, too near to have a wall between them and `p`; if all are blocked,
-    /// the 3 x 3 cells around `p`'s cell), each its distance plus the straight line to `p`.
-    /// Infinite if none of them has a way to the goal.
+    /// Path distance (m) from `p` to the goal: interpolated between the 4 cell centres around
+    /// `p` when all four have a consistent way to the goal (a smooth potential for the progress reward);
+    /// else the best of those that do (all within 0.71 cells, too near to have a wall between
+    /// them and `p`; if none does, the 3 x 3 cells around `p`'s cell), each its distance plus
+    /// the straight line to `p`. Infinite if none of them has a way to the goal.
     pub fn distance(&self, p: Vec2) -> f32 {
         let (x0, y0) = self.near_cells(p);
+        if let Some(d) = self.bilinear(p, x0, y0) {
+            return d;
+        }
         let best = self.best_of(p, x0, y0, 2);
         if best.is_finite() {
             return best;
         }
         let q = (p - self.corner) / self.cell;
         self.best_of(p, q.x.floor() as isize - 1, q.y.floor() as isize - 1, 3)
+    }
+
+    /// Bilinear interpolation of the distances of the 2 x 2 cells from `(x0, y0)`, if all four
+    /// are inside the grid, finite and consistent with each other.
+    fn bilinear(&self, p: Vec2, x0: isize, y0: isize) -> Option<f32> {
+        if x0 < 0 || y0 < 0 || x0 as usize + 1 >= self.n || y0 as usize + 1 >= self.n {
+            return None;
+        }
+        let i = y0 as usize * self.n + x0 as usize;
+        let [d00, d10, d01, d11] = [i, i + 1, i + self.n, i + self.n + 1].map(|j| self.distance[j]);
+        let (lo, hi) = (
+            d00.min(d10).min(d01.min(d11)),
+            d00.max(d10).max(d01.max(d11)),
+        );
+        // Neighbouring centres joined directly differ by at most a diagonal step; more means
+        // one of them is across a wall, and interpolating would mix in its detour.
+        if !hi.is_finite() || hi - lo > CONSISTENT * self.cell {
+            return None;
+        }
+        let t = (p - self.center(i)) / self.cell;
+        let bottom = d00 + (d10 - d00) * t.x;
+        let top = d01 + (d11 - d01) * t.x;
+        Some(bottom + (top - bottom) * t.y)
     }
 
     /// Lower corner (column, row) of the 2 x 2 cells whose centres surround `p`.
@@ -221,5 +266,52 @@ impl PathField {
             }
         }
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wall(center: Vec2, along_x: bool, length: f32) -> MovingBox {
+        MovingBox {
+            center,
+            axis: if along_x { Vec2::X } else { Vec2::Y },
+            half_extents: Vec2::new(length / 2.0, 0.2),
+            velocity: Vec2::ZERO,
+        }
+    }
+
+    #[test]
+    fn free_space_distances_are_nearly_straight_lines() {
+        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        field.compute(&[], 0.3, Vec2::new(3.0, 4.0), None);
+        // 5 m away: octile grid paths are at most ~8% long.
+        let d = field.distance(Vec2::ZERO);
+        assert!((5.0..5.45).contains(&d), "{d}");
+        let d = field.distance(Vec2::new(-4.0, 4.0));
+        assert!((7.0..7.6).contains(&d), "{d}");
+        // At the goal itself: within a cell.
+        assert!(field.distance(Vec2::new(3.0, 4.0)) < 0.5);
+    }
+
+    #[test]
+    fn an_enclosed_goal_has_no_path_and_early_exit_agrees_with_the_full_field() {
+        let goal = Vec2::new(5.0, 5.0);
+        let walls = [
+            wall(Vec2::new(5.0, 7.0), true, 5.0),
+            wall(Vec2::new(5.0, 3.0), true, 5.0),
+            wall(Vec2::new(3.0, 5.0), false, 5.0),
+            wall(Vec2::new(7.0, 5.0), false, 5.0),
+        ];
+        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        field.compute(&walls, 0.3, goal, None);
+        assert_eq!(field.distance(Vec2::ZERO), f32::INFINITY);
+        // Three walls: the way in is around the open side (x > 7), longer than the straight line.
+        field.compute(&walls[..3], 0.3, goal, None);
+        let full = field.distance(Vec2::ZERO);
+        assert!(full.is_finite() && full > 10.0, "{full}");
+        field.compute(&walls[..3], 0.3, goal, Some(Vec2::ZERO));
+        assert_eq!(field.distance(Vec2::ZERO), full);
     }
 }

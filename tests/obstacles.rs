@@ -103,3 +103,38 @@ fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
         );
     }
 }
+
+#[test]
+fn path_distances_with_early_exit_equal_the_full_field_on_real_layouts() {
+    use glam::Vec2;
+    use mmrl::tasks::path_field::PathField;
+    let task = default_obstacles();
+    let mut env = obstacle_env(task.clone());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    let half = task.area_size / 2.0;
+    let radius = task.character_radius_m;
+    let mut full = PathField::new(Vec2::ZERO, half, 0.5);
+    let mut early = PathField::new(Vec2::ZERO, half, 0.5);
+    let mut finite = 0;
+    for seed in 0..10 {
+        env.reset(seed, &mut obs);
+        let goal = ground(env.inner.goal);
+        full.recenter(env.origin);
+        early.recenter(env.origin);
+        full.compute(&env.boxes, radius, goal, None);
+        for k in 0..40 {
+            // Points on a spiral around the start, out to 12 m.
+            let a = k as f32 * 2.4;
+            let p = env.origin + Vec2::from_angle(a) * (0.3 * k as f32);
+            early.compute(&env.boxes, radius, goal, Some(p));
+            let (d_full, d_early) = (full.distance(p), early.distance(p));
+            assert_eq!(d_full, d_early, "seed {seed}, point {p}");
+            if d_full.is_finite() {
+                finite += 1;
+                // A path is never shorter than the straight line (give a cell for the grid).
+                assert!(d_full >= p.distance(goal) - 0.5, "seed {seed}, point {p}");
+            }
+        }
+    }
+    assert!(finite > 200, "{finite} of 400 points had a path");
+}

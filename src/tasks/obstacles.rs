@@ -186,7 +186,7 @@ impl ObstacleEnv {
         let radius = self.config().character_radius_m;
         let goal = ground(self.inner.goal);
         let at = ground(self.inner.matcher.root_position);
-        if self.inner.steps % PATH_REFRESH_STEPS == 0 {
+        if self.inner.steps.is_multiple_of(PATH_REFRESH_STEPS) {
             self.paths.mark_blocked(&self.boxes, radius);
         }
         self.paths.solve(goal, Some(at));

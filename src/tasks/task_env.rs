@@ -11,6 +11,8 @@ use crate::tasks::{TaskConfig, TaskKind};
 use glam::Vec3;
 use std::sync::Arc;
 
+// One per env slot, built once and never moved in a loop: the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum TaskEnv {
     Goal(GoalEnv),
     Obstacles(ObstacleEnv),

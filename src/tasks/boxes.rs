@@ -153,10 +153,7 @@ pub fn reachable(
 ) -> bool {
     let mut field = PathField::new(origin, half_area, cell);
     field.compute(boxes, radius, goal, None);
-    let (Some(s), Some(g)) = (field.index(start), field.index(goal)) else {
-        return false;
-    };
-    !field.blocked(s) && !field.blocked(g) && field.cell_distance(s).is_finite()
+    field.connects(start, goal)
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@ use crate::motion::features::TRAJECTORY_DIM;
 use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
-use crate::tasks::boxes::{reachable, MovingBox, SensorGrid};
+use crate::tasks::boxes::{MovingBox, SensorGrid};
 use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use crate::tasks::path_field::PathField;
 use crate::tasks::TaskConfig;
@@ -104,10 +104,12 @@ impl ObstacleEnv {
         }
     }
 
-    /// Draws box layouts until the goal can be reached from the start.
+    /// Draws box layouts until the goal can be reached from the start. Leaves `paths` solved
+    /// for the layout drawn.
     fn sample_layout(&mut self, rng: &mut impl Rng) {
-        let half = self.config().area_size / 2.0;
         let radius = self.config().character_radius_m;
+        let goal = ground(self.inner.goal);
+        self.paths.recenter(self.origin);
         loop {
             self.layouts += 1;
             self.boxes.clear();
@@ -115,15 +117,8 @@ impl ObstacleEnv {
                 let b = self.sample_box(rng);
                 self.boxes.push(b);
             }
-            if reachable(
-                &self.boxes,
-                self.origin,
-                half,
-                PATH_CELL_M,
-                radius,
-                self.origin,
-                ground(self.inner.goal),
-            ) {
+            self.paths.compute(&self.boxes, radius, goal, None);
+            if self.paths.connects(self.origin, goal) {
                 return;
             }
             self.layouts_resampled += 1;
@@ -170,9 +165,11 @@ impl ObstacleEnv {
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
         self.sense();
-        self.paths.recenter(self.origin);
-        let d = self.progress_distance(self.inner.distance_to_goal());
-        self.inner.restart_progress(d);
+        if self.config().path_progress {
+            // The layout check just solved the field for this start.
+            let d = self.paths.distance(self.origin);
+            self.inner.restart_progress(d);
+        }
     }
 
     /// The distance the progress reward is measured in, given the straight-line `distance`:

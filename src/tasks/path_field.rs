@@ -75,14 +75,13 @@ impl PathField {
         self.corner + Vec2::new((i % self.n) as f32 + 0.5, (i / self.n) as f32 + 0.5) * self.cell
     }
 
-    /// Whether the cell's centre is closer than the radius to a box (as of the last compute).
-    pub fn blocked(&self, i: usize) -> bool {
-        self.blocked[i]
-    }
-
-    /// Path distance from the centre of cell `i` to the goal (infinite if walled off).
-    pub fn cell_distance(&self, i: usize) -> f32 {
-        self.distance[i]
+    /// After a full [`PathField::compute`] towards `goal`: whether a circle can stand at `start`
+    /// and at `goal` and get from one to the other.
+    pub fn connects(&self, start: Vec2, goal: Vec2) -> bool {
+        let (Some(s), Some(g)) = (self.index(start), self.index(goal)) else {
+            return false;
+        };
+        !self.blocked[s] && !self.blocked[g] && self.distance[s].is_finite()
     }
 
     /// Marks the cells a circle of `radius` cannot stand in, then runs Dijkstra from the goal's

@@ -4,8 +4,6 @@ mod common;
 
 use common::mmrl;
 
-use std::process::Command;
-
 #[test]
 fn a_malformed_bvh_in_the_data_folder_is_named_with_its_line() {
     let dir = tempfile::tempdir().unwrap();
@@ -111,11 +109,7 @@ fn synth_writes_bvh_that_loads_back_here_and_in_an_independent_reader() {
     }
 
     // The same files through the `bvh` package and a forward kinematics of its own.
-    let have_reader = Command::new("python3")
-        .args(["-c", "import bvh"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !have_reader {
+    if !common::have_python_bvh() {
         println!("skipping the independent reader: python3 with the `bvh` package not found (pip install bvh==0.3)");
         return;
     }
@@ -139,18 +133,7 @@ fn synth_writes_bvh_that_loads_back_here_and_in_an_independent_reader() {
     }
     let expected = dir.path().join("expected.json");
     std::fs::write(&expected, serde_json::json!({ "files": files }).to_string()).unwrap();
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_bvh.py");
-    let check = Command::new("python3")
-        .arg(script)
-        .arg(&expected)
-        .output()
-        .unwrap();
-    let report = String::from_utf8_lossy(&check.stdout);
-    println!("{report}{}", String::from_utf8_lossy(&check.stderr));
-    assert!(
-        check.status.success(),
-        "independent reader disagrees:\n{report}"
-    );
+    let report = common::check_with_independent_reader(&expected);
     assert_eq!(
         report.lines().filter(|l| l.ends_with(": ok")).count(),
         files.len()

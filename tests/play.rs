@@ -84,13 +84,6 @@ fn worst_joint_error(bvh: &Bvh, rec: &Value) -> f32 {
     worst
 }
 
-fn have_python_bvh() -> bool {
-    Command::new("python3")
-        .args(["-c", "import bvh"])
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 #[test]
 fn bvh_holds_the_played_motion_in_world_space() {
     let dir = tempfile::tempdir().unwrap();
@@ -129,7 +122,7 @@ fn bvh_holds_the_played_motion_in_world_space() {
     assert!(travelled > 2.0, "the hips moved only {travelled} m in 4 s");
 
     // The same file through the `bvh` package and a forward kinematics of its own.
-    if !have_python_bvh() {
+    if !common::have_python_bvh() {
         println!("skipping the independent reader: python3 with the `bvh` package not found (pip install bvh==0.3)");
         return;
     }
@@ -144,17 +137,7 @@ fn bvh_holds_the_played_motion_in_world_space() {
         "positions": positions,
     }]});
     std::fs::write(&expected, files.to_string()).unwrap();
-    let check = Command::new("python3")
-        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_bvh.py"))
-        .arg(&expected)
-        .output()
-        .unwrap();
-    let report = String::from_utf8_lossy(&check.stdout);
-    println!("{report}{}", String::from_utf8_lossy(&check.stderr));
-    assert!(
-        check.status.success(),
-        "independent reader disagrees:\n{report}"
-    );
+    let report = common::check_with_independent_reader(&expected);
     assert!(report.trim_end().ends_with(": ok"), "{report}");
 }
 

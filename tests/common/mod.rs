@@ -164,3 +164,28 @@ pub fn positions_for_check(bvh: &Bvh) -> serde_json::Map<String, serde_json::Val
     }
     positions
 }
+
+/// Whether python3 with the `bvh` package (the independent reader) is installed.
+pub fn have_python_bvh() -> bool {
+    Command::new("python3")
+        .args(["-c", "import bvh"])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Runs `scripts/check_bvh.py` on the `expected` JSON, asserts it agrees, and returns its
+/// report (one `...: ok` line per file).
+pub fn check_with_independent_reader(expected: &std::path::Path) -> String {
+    let check = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_bvh.py"))
+        .arg(expected)
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&check.stdout).into_owned();
+    println!("{report}{}", String::from_utf8_lossy(&check.stderr));
+    assert!(
+        check.status.success(),
+        "independent reader disagrees:\n{report}"
+    );
+    report
+}

@@ -21,6 +21,14 @@ fn point_mass_config(dir: &Path, total_steps: u64) -> String {
     path.to_string_lossy().into_owned()
 }
 
+/// `mmrl --config CONFIG [EXTRA...] --out RUN --quiet`: exit code, stdout, stderr.
+fn train(config: &str, run: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec!["--config", config];
+    args.extend_from_slice(extra);
+    args.extend(["--out", run.to_str().unwrap(), "--quiet"]);
+    mmrl(&args)
+}
+
 fn metrics_updates(run: &Path) -> Vec<u64> {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     text.lines()
@@ -71,14 +79,7 @@ fn a_killed_training_resumes_from_its_last_checkpoint_with_intact_files() {
     let steps_per_update = 8 * 64;
     let target = (updates_at_kill + 3) * steps_per_update;
     let config = point_mass_config(dir.path(), target);
-    let (code, _, err) = mmrl(&[
-        "--config",
-        &config,
-        "--out",
-        run.to_str().unwrap(),
-        "--resume",
-        "--quiet",
-    ]);
+    let (code, _, err) = train(&config, &run, &["--resume"]);
     assert_eq!(code, 0, "{err}");
     let (_, out, _) = mmrl(&["inspect", run.to_str().unwrap(), "--json"]);
     let done: serde_json::Value = serde_json::from_str(&out).unwrap();
@@ -88,13 +89,7 @@ fn a_killed_training_resumes_from_its_last_checkpoint_with_intact_files() {
     assert_eq!(rows, (1..=updates_at_kill + 3).collect::<Vec<_>>());
 
     // A fresh run refuses to overwrite it.
-    let (code, _, err) = mmrl(&[
-        "--config",
-        &config,
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, _, err) = train(&config, &run, &[]);
     assert_ne!(code, 0);
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
@@ -104,13 +99,7 @@ fn inspect_lists_layers_and_rejects_other_folders() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let config = point_mass_config(dir.path(), 1024);
-    let (code, _, err) = mmrl(&[
-        "--config",
-        &config,
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, _, err) = train(&config, &run, &[]);
     assert_eq!(code, 0, "{err}");
     let (code, out, _) = mmrl(&["inspect", run.to_str().unwrap()]);
     assert_eq!(code, 0);
@@ -133,15 +122,8 @@ fn the_goal_task_trains_briefly_and_evaluates() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("goal");
     let manifest = env!("CARGO_MANIFEST_DIR");
-    let (code, _, err) = mmrl(&[
-        "--config",
-        &format!("{manifest}/configs/goal.toml"),
-        "--set",
-        "ppo.total_steps=4096",
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let config = format!("{manifest}/configs/goal.toml");
+    let (code, _, err) = train(&config, &run, &["--set", "ppo.total_steps=4096"]);
     assert_eq!(code, 0, "{err}");
     let (code, out, err) = mmrl(&[
         "eval",

@@ -7,7 +7,7 @@ use glam::{Quat, Vec3};
 use mmrl::motion::database::{forward_kinematics, Database, Source, SourceClip};
 use mmrl::motion::features::{FEATURE_DIM, POSE_DIM};
 use mmrl::motion::search::{agree, BruteForce, KdSearch};
-use mmrl::motion::settings::{MotionConfig, Units};
+use mmrl::motion::settings::{FootHold, MotionConfig, Units};
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::scripted::ScriptedConfig;
 use mmrl::tasks::TaskConfig;
@@ -236,6 +236,8 @@ fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
         ..MotionConfig::default()
     };
     let db = Arc::new(Database::load(&motion).unwrap());
+    // Mocap feet move on the ground (heel strikes, toe-offs), so only planted ones are held.
+    assert_eq!(db.foot_hold(motion.foot_hold), FootHold::Planted);
     let search = Arc::new(KdSearch::new(&db));
     let summary = run_baseline(
         db,
@@ -252,4 +254,33 @@ fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
         summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
         "{summary:?}"
     );
+    // The body is lowered at most 5 cm to reach held feet, far less on average.
+    assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
+}
+
+/// Issue 3's acceptance on the built-in database: the synthetic feet are perfectly planted
+/// (raw sliding ~0.02 cm/s), and blending must not make them slide.
+#[test]
+fn synthetic_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).unwrap());
+    assert_eq!(db.foot_hold(motion.foot_hold), FootHold::Down);
+    let search = Arc::new(KdSearch::new(&db));
+    let summary = run_baseline(
+        db,
+        search,
+        &motion,
+        &TaskConfig::default(),
+        &ScriptedConfig::default(),
+        200,
+        7,
+    );
+    println!("{summary:?}");
+    assert!(summary.success_rate >= 0.95, "{summary:?}");
+    assert!(summary.raw_foot_sliding_cm_per_s <= 2.0, "{summary:?}");
+    assert!(
+        summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
+        "{summary:?}"
+    );
+    assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
 }

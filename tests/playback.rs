@@ -9,7 +9,7 @@ use mmrl::motion::features::POSE_DIM;
 use mmrl::motion::matching::Matcher;
 use mmrl::motion::pose::PoseTracker;
 use mmrl::motion::search::KdSearch;
-use mmrl::motion::settings::MotionConfig;
+use mmrl::motion::settings::{FootHold, MotionConfig};
 use std::sync::Arc;
 
 fn database(config: &MotionConfig) -> Arc<Database> {
@@ -91,4 +91,97 @@ fn a_different_trajectory_jumps_and_inertialization_removes_the_pop() {
         largest_step < 0.15,
         "hips moved {largest_step} m in one frame"
     );
+}
+
+/// Plays `frames` with the root moved as the matcher moves it, jumping wherever consecutive
+/// frames are not neighbours; returns the shown left foot after every frame and whether it was
+/// within `contact_height_m` of the ground, and the largest body lowering.
+fn play_left_foot(
+    db: &Arc<Database>,
+    config: &MotionConfig,
+    frames: &[usize],
+) -> (Vec<(Vec3, bool)>, f32) {
+    let mut pose = PoseTracker::new(db.clone(), config);
+    let (mut position, mut rotation) = (Vec3::ZERO, Quat::IDENTITY);
+    let dt = 1.0 / db.fps;
+    let left = db.skeleton.roles.left_foot;
+    let mut out = Vec::new();
+    let mut lowest = 0f32;
+    for (i, &frame) in frames.iter().enumerate() {
+        let jumped_from = (i > 0 && frame != frames[i - 1] + 1).then(|| frames[i - 1]);
+        if i > 0 {
+            let (delta, turn) = db.root_delta(frames[i - 1]);
+            position += rotation * delta;
+            rotation = (rotation * turn).normalize();
+        }
+        let event = mmrl::motion::matching::FrameEvent {
+            frame,
+            jumped_from,
+            root_position: position,
+            root_rotation: rotation,
+        };
+        if i == 0 {
+            pose.reset(&event);
+        } else {
+            pose.update(&event, dt);
+        }
+        let foot = pose.world_positions[left];
+        let down = foot.y - db.foot_ground[0] < config.contact_height_m;
+        out.push((foot, down));
+        lowest = lowest.max(pose.body_lowering_m());
+    }
+    (out, lowest)
+}
+
+#[test]
+fn a_foot_down_through_a_jump_stays_put_until_it_lifts() {
+    let config = MotionConfig::default();
+    let db = Arc::new(Database::load(&config).unwrap());
+    assert_eq!(db.foot_hold(config.foot_hold), FootHold::Down);
+    // The start of a left stance, and a frame of another clip whose left stance has at least
+    // 10 frames left with the foot 10-20 cm elsewhere relative to the root: blending from one
+    // to the other would drag the planted foot that far.
+    let stance = |f: usize, n: usize| {
+        (f..f + n).all(|g| db.contacts[g][0] && db.clip_of[g] == db.clip_of[f])
+    };
+    let local = |f: usize| db.raw_features[f][0..3].to_vec();
+    let a = (0..db.frame_count() - 40)
+        .find(|&f| stance(f, 12) && db.clip(f).start + 30 < f)
+        .expect("a left stance");
+    let b = (0..db.frame_count() - 40)
+        .find(|&f| {
+            db.clip_of[f] != db.clip_of[a] && stance(f, 10) && {
+                let (p, q) = (local(a + 2), local(f));
+                let d = ((p[0] - q[0]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+                (0.1..0.2).contains(&d)
+            }
+        })
+        .expect("a far left stance in another clip");
+    let frames: Vec<usize> = (a..a + 3).chain(b..b + 30).collect();
+    let (held, lowest) = play_left_foot(&db, &config, &frames);
+    let unheld = MotionConfig {
+        foot_lock: false,
+        ..config.clone()
+    };
+    let (blended, _) = play_left_foot(&db, &unheld, &frames);
+    // While the foot stays down after the jump it does not move; unheld, the blend drags it.
+    let down_after_jump = held[2..].iter().take_while(|(_, down)| *down).count();
+    assert!(down_after_jump >= 8, "down for {down_after_jump} frames");
+    let drift = |track: &[(Vec3, bool)]| {
+        let (p, q) = (track[2].0, track[2 + down_after_jump - 1].0);
+        ((p.x - q.x).powi(2) + (p.z - q.z).powi(2)).sqrt()
+    };
+    println!(
+        "down {down_after_jump} frames; held drift {} m, blended {} m, lowered {lowest} m",
+        drift(&held),
+        drift(&blended)
+    );
+    assert!(drift(&held) < 1e-3, "held foot moved {} m", drift(&held));
+    assert!(
+        drift(&blended) > 0.03,
+        "the blend moved the foot {} m",
+        drift(&blended)
+    );
+    // The legs reached it with the body lowered at most the 10 cm allowed.
+    assert!(lowest <= 0.1 + 1e-6, "lowered {lowest} m");
 }

@@ -9,7 +9,7 @@
 
 use crate::motion::bvh::Bvh;
 use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
-use crate::motion::settings::{Forward, MotionConfig, Units};
+use crate::motion::settings::{FootHold, Forward, MotionConfig, Units};
 use crate::motion::skeleton::Skeleton;
 use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
@@ -62,6 +62,16 @@ pub struct Database {
     pub raw_foot_sliding_cm_per_s: f32,
     /// Whether the left and right foot are planted at each frame.
     pub contacts: Vec<[bool; 2]>,
+    /// How far each foot moved horizontally from the previous frame of its clip to this one
+    /// while low (within `contact_height_m` of its ground level in both frames), in this
+    /// frame's root frame; zero otherwise and at clip starts. A held foot moves only this
+    /// much (see [`crate::motion::pose`]).
+    pub planted_steps: Vec<[Vec3; 2]>,
+    /// Height (m) of the left and right foot joints at each frame.
+    pub foot_heights: Vec<[f32; 2]>,
+    /// Fraction of the frames with a foot low (within `contact_height_m` of its ground level)
+    /// in which that foot moves faster than a planted one.
+    pub low_feet_moving_fraction: f32,
     pub raw_features: Vec<Feature>,
     /// Normalized features, what search compares.
     pub features: Vec<Feature>,
@@ -87,6 +97,9 @@ pub struct DatabaseStats {
     pub speed_p50_m_per_s: f32,
     pub speed_max_m_per_s: f32,
     pub raw_foot_sliding_cm_per_s: f32,
+    /// See [`Database::low_feet_moving_fraction`]; `motion.foot_hold = "auto"` holds every
+    /// foot that is down below 5%.
+    pub low_feet_moving_fraction: f32,
 }
 
 /// Every `.bvh` file below `dir`, sorted by path.
@@ -480,7 +493,7 @@ impl Database {
         }
 
         // Planted feet: low and slow.
-        let contacts = (0..frames)
+        let contacts: Vec<[bool; 2]> = (0..frames)
             .map(|i| {
                 let clip = &out_clips[clip_of[i] as usize];
                 [0, 1].map(|s| {
@@ -493,9 +506,38 @@ impl Database {
             })
             .collect();
 
+        // How often the clips' low feet move faster than a planted foot: clean synthetic
+        // contacts almost never, mocap heel strikes and toe-offs often.
+        let (mut low_frames, mut low_moving) = (0usize, 0usize);
+        for i in 0..frames {
+            for (s, foot) in [&left_feet, &right_feet].into_iter().enumerate() {
+                if foot[i].y - foot_ground[s] < config.contact_height_m {
+                    low_frames += 1;
+                    low_moving += usize::from(!contacts[i][s]);
+                }
+            }
+        }
+        let low_feet_moving_fraction = low_moving as f32 / low_frames.max(1) as f32;
+        let planted_steps = (0..frames)
+            .map(|i| {
+                let clip = &out_clips[clip_of[i] as usize];
+                [0, 1].map(|s| {
+                    let low = |f: usize| feet[f][s].y - foot_ground[s] < config.contact_height_m;
+                    if i == clip.start || !low(i) || !low(i - 1) {
+                        return Vec3::ZERO;
+                    }
+                    let d = root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s]);
+                    Vec3::new(d.x, 0.0, d.z)
+                })
+            })
+            .collect();
+
         Ok(Database {
             source,
             contacts,
+            planted_steps,
+            foot_heights: feet.iter().map(|f| [f[0].y, f[1].y]).collect(),
+            low_feet_moving_fraction,
             skeleton,
             fps,
             clips: out_clips,
@@ -573,6 +615,16 @@ impl Database {
             speed_p50_m_per_s: speeds.get(speeds.len() / 2).copied().unwrap_or(0.0),
             speed_max_m_per_s: speeds.last().copied().unwrap_or(0.0),
             raw_foot_sliding_cm_per_s: self.raw_foot_sliding_cm_per_s,
+            low_feet_moving_fraction: self.low_feet_moving_fraction,
+        }
+    }
+
+    /// `hold` with `auto` resolved for this database's feet.
+    pub fn foot_hold(&self, hold: FootHold) -> FootHold {
+        match hold {
+            FootHold::Auto if self.low_feet_moving_fraction < 0.05 => FootHold::Down,
+            FootHold::Auto => FootHold::Planted,
+            other => other,
         }
     }
 }

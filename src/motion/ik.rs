@@ -1,8 +1,8 @@
 //! Two-bone inverse kinematics (hip, knee, ankle), as in Holden's "Simple Two Joint IK".
 
-use glam::{Quat, Vec3};
+use glam::{DQuat, DVec3, Quat, Vec3};
 
-fn angle_between(a: Vec3, b: Vec3) -> f32 {
+fn angle_between(a: DVec3, b: DVec3) -> f64 {
     a.normalize_or_zero()
         .dot(b.normalize_or_zero())
         .clamp(-1.0, 1.0)
@@ -13,6 +13,9 @@ fn angle_between(a: Vec3, b: Vec3) -> f32 {
 /// `a`, `b`, `c`, world rotations `a_world`, `b_world`, local rotations `a_local`, `b_local`)
 /// so that `c` reaches `target` (or gets as close as the bone lengths allow), bending in the
 /// plane the chain bends in now.
+///
+/// Solved in double precision: `acos` near a straight or folded joint loses most of `f32`'s
+/// digits, and a held foot would jitter by tenths of a millimetre from frame to frame.
 #[allow(clippy::too_many_arguments)]
 pub fn two_bone(
     a: Vec3,
@@ -24,6 +27,30 @@ pub fn two_bone(
     a_local: Quat,
     b_local: Quat,
 ) -> (Quat, Quat) {
+    let (ra, rb) = two_bone_f64(
+        a.as_dvec3(),
+        b.as_dvec3(),
+        c.as_dvec3(),
+        target.as_dvec3(),
+        a_world.as_dquat(),
+        b_world.as_dquat(),
+        a_local.as_dquat(),
+        b_local.as_dquat(),
+    );
+    (ra.as_quat(), rb.as_quat())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn two_bone_f64(
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+    target: DVec3,
+    a_world: DQuat,
+    b_world: DQuat,
+    a_local: DQuat,
+    b_local: DQuat,
+) -> (DQuat, DQuat) {
     let eps = 1e-4;
     let lab = (b - a).length();
     let lcb = (b - c).length();
@@ -42,18 +69,18 @@ pub fn two_bone(
     // The bending plane's normal; a straight leg has none, so fall back to the hip's side axis.
     let mut axis0 = (c - a).cross(b - a);
     if axis0.length_squared() < 1e-10 {
-        axis0 = a_world * Vec3::X;
+        axis0 = a_world * DVec3::X;
     }
     let axis0 = axis0.normalize();
     // First bend hip and knee so the chain is as long as the target is far...
-    let r0 = Quat::from_axis_angle(a_world.inverse() * axis0, ac_ab_1 - ac_ab_0);
-    let r1 = Quat::from_axis_angle(b_world.inverse() * axis0, ba_bc_1 - ba_bc_0);
+    let r0 = DQuat::from_axis_angle(a_world.inverse() * axis0, ac_ab_1 - ac_ab_0);
+    let r1 = DQuat::from_axis_angle(b_world.inverse() * axis0, ba_bc_1 - ba_bc_0);
     let a_bent = a_world * r0;
     let b_bent = a_bent * b_local * r1;
     let b1 = a + a_bent * (a_world.inverse() * (b - a));
     let c1 = b1 + b_bent * (b_world.inverse() * (c - b));
     // ...then swing the whole chain about the hip so the ankle points at the target.
-    let swing = Quat::from_rotation_arc((c1 - a).normalize(), (target - a).normalize());
+    let swing = DQuat::from_rotation_arc((c1 - a).normalize(), (target - a).normalize());
     let r2 = a_bent.inverse() * swing * a_bent;
     ((a_local * r0 * r2).normalize(), (b_local * r1).normalize())
 }

@@ -5,17 +5,31 @@
 //! the jump never pops (Bollo's inertialization, as in Holden's motion-matching demo). Top-level
 //! joints are stored relative to the character root, so the root is blended too.
 //!
-//! Blending moves planted feet, so (as in games) planted feet are then locked where they
-//! landed and the legs reach them with two-bone IK; when a foot lifts, the lock's offset
-//! decays with the same spring.
+//! Blending moves planted feet, so (as in games) feet that are down are then held where they
+//! landed and the legs reach them with two-bone IK; when a foot lifts, the hold's offset
+//! decays with the same spring. A held foot can be farther from the hips than the animated leg
+//! is long (the blend was carrying the foot elsewhere), so the whole body is lowered just
+//! enough for both legs to reach, up to a limit ([`FootHold::max_body_lowering_m`]); beyond
+//! it the foot is dragged. Which feet are held depends on the data (`motion.foot_hold`): every
+//! foot that is down when the database's contacts are clean, only planted ones when its feet
+//! also move on the ground (mocap heel strikes), since holding those would stretch the legs.
 
 use crate::motion::database::{forward_kinematics, Database};
 use crate::motion::ik::two_bone;
 use crate::motion::matching::FrameEvent;
-use crate::motion::settings::MotionConfig;
+use crate::motion::settings::{FootHold, MotionConfig};
 use crate::motion::spring::{decay_spring, decay_spring_rotation, shortest};
 use glam::{Quat, Vec3};
 use std::sync::Arc;
+
+/// Legs are not stretched straighter than this fraction of their length: a straight knee
+/// snaps in IK.
+const LEG_REACH_FRACTION: f32 = 0.995;
+
+/// The ground-plane part of `v`.
+fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, 0.0, v.z)
+}
 
 /// One foot's lock: where it is held while planted, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
@@ -24,8 +38,6 @@ struct FootLock {
     position: Vec3,
     offset: Vec3,
     offset_velocity: Vec3,
-    /// The blended foot's position last frame, to tell whether it is resting.
-    last_animated: Option<Vec3>,
 }
 
 /// Tracks the displayed pose frame by frame.
@@ -33,10 +45,18 @@ pub struct PoseTracker {
     db: Arc<Database>,
     halflife: f32,
     foot_lock: bool,
-    unlock_radius: f32,
+    /// `motion.foot_hold` resolved for the database: hold feet whose database foot moves on the
+    /// ground too (`Down`), or not (`Planted`).
+    hold: FootHold,
+    max_lowering: f32,
     contact_height: f32,
-    contact_speed: f32,
     locks: [FootLock; 2],
+    /// How far the whole body is lowered so both legs reach their held feet (m), and its rate:
+    /// it eases back up with the blend spring.
+    lowering: Vec3,
+    lowering_velocity: Vec3,
+    /// Length of each leg (hip to knee to foot, m), a little short of straight.
+    leg_reach: [f32; 2],
     /// Up-leg, knee, foot joints of each leg, and the joints below each foot.
     legs: [[usize; 3]; 2],
     below_feet: [Vec<usize>; 2],
@@ -86,13 +106,22 @@ impl PoseTracker {
             leg(r.right_foot, r.right_up_leg),
         ];
         let below_feet = [below(r.left_foot), below(r.right_foot)];
+        let hold = db.foot_hold(config.foot_hold);
+        // Bone lengths from the first frame's local offsets (they do not change).
+        let (rest, _) = db.pose(0);
+        let leg_reach = legs.map(|[_, knee, foot]| {
+            LEG_REACH_FRACTION * (rest[knee].length() + rest[foot].length())
+        });
         Self {
             halflife: config.blend_halflife_s,
             foot_lock: config.foot_lock,
-            unlock_radius: config.foot_unlock_radius_m,
+            hold,
+            max_lowering: hold.max_body_lowering_m(),
             contact_height: config.contact_height_m,
-            contact_speed: config.contact_speed_m_per_s,
             locks: [FootLock::default(); 2],
+            lowering: Vec3::ZERO,
+            lowering_velocity: Vec3::ZERO,
+            leg_reach,
             legs,
             below_feet,
             db,
@@ -140,6 +169,8 @@ impl PoseTracker {
         self.offset_r.fill(Quat::IDENTITY);
         self.offset_w.fill(Vec3::ZERO);
         self.locks = [FootLock::default(); 2];
+        self.lowering = Vec3::ZERO;
+        self.lowering_velocity = Vec3::ZERO;
         self.update(
             &FrameEvent {
                 jumped_from: None,
@@ -192,45 +223,45 @@ impl PoseTracker {
             self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
         }
         if self.foot_lock {
-            let contacts = self.db.contacts[event.frame];
-            for side in 0..2 {
-                self.lock_foot(side, contacts[side], dt);
+            let targets = [0, 1].map(|side| self.hold_foot(side, event, dt));
+            self.lower_body(&targets, dt);
+            for (side, target) in targets.into_iter().enumerate() {
+                self.reach(side, target);
             }
         }
     }
 
-    /// Holds a planted foot where it landed (horizontally) and bends the leg to reach it.
-    fn lock_foot(&mut self, side: usize, contact: bool, dt: f32) {
-        let [hip, knee, foot] = self.legs[side];
-        let animated = self.world_positions[foot];
+    /// Where foot `side` should be shown: held in place while it is down (within
+    /// `contact_height_m` of its ground level), else where the animation has it plus the decaying
+    /// offset of the last hold. A held foot moves only as the database's own foot moves on the
+    /// ground at this frame (`planted_steps`), and only while that foot is no higher than the
+    /// one shown: a foot shown lower than the database's (a blend) is nearer the ground, and
+    /// stays. So blending never drags a planted foot, and a database whose feet creep keeps
+    /// that. The hold lets go when the foot lifts.
+    fn hold_foot(&mut self, side: usize, event: &FrameEvent, dt: f32) -> Vec3 {
+        let animated = self.world_positions[self.legs[side][2]];
+        let ground = self.db.foot_ground[side];
+        let database_height = self.db.foot_heights[event.frame][side];
+        let moving_on_ground =
+            database_height - ground < self.contact_height && !self.db.contacts[event.frame][side];
+        let down = animated.y - ground < self.contact_height
+            && !(self.hold == FootHold::Planted && moving_on_ground);
         let lock = &mut self.locks[side];
-        let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-        // The foot shown is planted when the frame says so, or when the blended foot is down
-        // and slow anyway (right after a jump into a frame whose foot is already lifting).
-        let low = animated.y - self.db.foot_ground[side] < self.contact_height;
-        let slow = match (lock.last_animated, dt > 0.0) {
-            (Some(last), true) => horizontal(animated - last).length() / dt < self.contact_speed,
-            _ => false,
-        };
-        lock.last_animated = Some(animated);
-        let contact = contact || (low && slow);
-        // A lock holds until the foot has lifted (not merely when the frame shown says so:
-        // after a jump that frame may have the foot in the air while the blended foot is
-        // still down), or until the leg would have to stretch too far.
-        let lifted = !contact && animated.y - self.db.foot_ground[side] >= self.contact_height;
-        if lock.locked
-            && (lifted || horizontal(lock.position - animated).length() > self.unlock_radius)
-        {
+        if lock.locked && !down {
             // Let go without a pop: the lock's offset decays from here.
             lock.locked = false;
             lock.offset = horizontal(lock.position - animated);
             lock.offset_velocity = Vec3::ZERO;
         }
-        if !lock.locked && contact {
+        if lock.locked {
+            if dt > 0.0 && animated.y >= database_height {
+                lock.position += event.root_rotation * self.db.planted_steps[event.frame][side];
+            }
+        } else if down {
             lock.locked = true;
             lock.position = animated + lock.offset;
         }
-        let target = if lock.locked {
+        if lock.locked {
             Vec3::new(lock.position.x, animated.y, lock.position.z)
         } else {
             decay_spring(
@@ -240,8 +271,46 @@ impl PoseTracker {
                 dt,
             );
             animated + lock.offset
-        };
-        if (target - animated).length_squared() < 1e-10 {
+        }
+    }
+
+    /// Lowers the whole body just enough that both legs reach their feet' `targets` (a held
+    /// foot can be farther from the hips than the animation's leg is long), at most
+    /// `max_lowering`, easing back up with the blend spring once it need not be lowered.
+    fn lower_body(&mut self, targets: &[Vec3; 2], dt: f32) {
+        let mut needed = 0f32;
+        for (side, target) in targets.iter().enumerate() {
+            let hip = self.world_positions[self.legs[side][0]];
+            let reach = self.leg_reach[side];
+            let d = *target - hip;
+            let across = (d.x * d.x + d.z * d.z).min(reach * reach);
+            // Lower the hip until the target is `reach` away, if the target is below it.
+            let drop = -d.y - (reach * reach - across).sqrt();
+            needed = needed.max(drop);
+        }
+        let needed = needed.min(self.max_lowering);
+        decay_spring(
+            &mut self.lowering,
+            &mut self.lowering_velocity,
+            self.halflife,
+            dt,
+        );
+        if needed > self.lowering.y {
+            self.lowering = Vec3::new(0.0, needed, 0.0);
+            self.lowering_velocity = Vec3::ZERO;
+        }
+        if self.lowering.y > 1e-5 {
+            for p in &mut self.world_positions {
+                p.y -= self.lowering.y;
+            }
+        }
+    }
+
+    /// Bends leg `side` (two-bone IK) so its foot reaches `target`, if it is not there. A held
+    /// foot the leg cannot reach is dragged: the hold moves to where the foot got.
+    fn reach(&mut self, side: usize, target: Vec3) {
+        let [hip, knee, foot] = self.legs[side];
+        if (target - self.world_positions[foot]).length_squared() < 1e-10 {
             return;
         }
         let (wp, wr) = (&mut self.world_positions, &mut self.world_rotations);
@@ -266,6 +335,15 @@ impl PoseTracker {
         for &j in &self.below_feet[side] {
             wp[j] += shift;
         }
+        let lock = &mut self.locks[side];
+        if lock.locked {
+            lock.position = Vec3::new(reached.x, lock.position.y, reached.z);
+        }
+    }
+
+    /// How far (m) the body is lowered now so the legs reach held feet.
+    pub fn body_lowering_m(&self) -> f32 {
+        self.lowering.y
     }
 
     /// World positions of the left and right foot joints.

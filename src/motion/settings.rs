@@ -36,6 +36,31 @@ pub enum Forward {
     NegZ,
 }
 
+/// Which shown feet are held in place (see [`crate::motion::pose`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FootHold {
+    /// `down` when under 5% of the database's low foot frames move faster than
+    /// `contact_speed_m_per_s` (clean contacts, as in the synthetic database), else `planted`.
+    Auto,
+    /// Every foot shown within `contact_height_m` of the ground is held; the body may be
+    /// lowered up to 10 cm so the legs reach.
+    Down,
+    /// As `down`, except while the database's own foot moves on the ground (low but faster
+    /// than `contact_speed_m_per_s`, common in mocap heel strikes); lowering up to 5 cm.
+    Planted,
+}
+
+impl FootHold {
+    /// How far (m) the body may be lowered so the legs reach held feet.
+    pub fn max_body_lowering_m(self) -> f32 {
+        match self {
+            FootHold::Planted => 0.05,
+            _ => 0.10,
+        }
+    }
+}
+
 /// Weights of the feature blocks (Holden's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -88,13 +113,16 @@ pub struct MotionConfig {
     /// A jump must lower the matching cost by at least this much (squared normalized
     /// distance), so playback does not hop between near-equal frames.
     pub jump_cost_bias: f32,
-    /// Lock planted feet in place with two-bone leg IK (display only; features are untouched).
+    /// Hold planted feet in place with two-bone leg IK (display only; features are untouched).
     pub foot_lock: bool,
-    /// A foot is planted while within this height (m) of its ground level and slower than
-    /// `contact_speed_m_per_s`.
+    /// Which feet are held: `auto`, `down` or `planted`.
+    pub foot_hold: FootHold,
+    /// A foot is down while within this height (m) of its ground level, and planted while
+    /// also slower than `contact_speed_m_per_s`.
     pub contact_height_m: f32,
     pub contact_speed_m_per_s: f32,
-    /// A locked foot lets go when the animation's foot is this far (m) from the lock.
+    /// No longer used (held feet are dragged only where the leg cannot reach); still read so
+    /// that older configs and checkpoints load.
     pub foot_unlock_radius_m: f32,
 }
 
@@ -115,6 +143,7 @@ impl Default for MotionConfig {
             same_frame_window: 3,
             jump_cost_bias: 0.0,
             foot_lock: true,
+            foot_hold: FootHold::Auto,
             contact_height_m: 0.045,
             contact_speed_m_per_s: 1.0,
             foot_unlock_radius_m: 0.2,

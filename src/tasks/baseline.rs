@@ -26,6 +26,8 @@ pub struct EpisodeSummary {
     pub foot_sliding_cm_per_s: f32,
     /// The database's own clips played straight.
     pub raw_foot_sliding_cm_per_s: f32,
+    /// How far the body was lowered on average so the legs reach held feet (cm).
+    pub mean_body_lowering_cm: f32,
     /// Obstacle task: the fraction of box layouts drawn again because the goal was walled off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub layout_resample_rate: Option<f32>,
@@ -46,6 +48,7 @@ impl EpisodeSummary {
             mean_return: infos.iter().map(|i| i.episode_return).sum::<f32>() / n,
             foot_sliding_cm_per_s: foot_sliding,
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
+            mean_body_lowering_cm: 0.0,
             layout_resample_rate: None,
         }
     }
@@ -97,12 +100,10 @@ pub fn run_episodes(
             }
         }
     }
-    let sliding = env
-        .goal_env()
-        .output
-        .as_ref()
-        .map_or(0.0, |o| o.sliding.cm_per_s());
+    let output = env.goal_env().output.as_ref();
+    let sliding = output.map_or(0.0, |o| o.sliding.cm_per_s());
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
+    summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
     if let TaskEnv::Obstacles(e) = &env {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
     }

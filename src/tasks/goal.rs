@@ -30,9 +30,19 @@ pub type FrameHook = Box<dyn FnMut(&FrameEvent, &PoseTracker) + Send>;
 pub struct PoseOutput {
     pub pose: PoseTracker,
     pub sliding: SlidingMeter,
+    /// Sum of the body lowering (m) over the frames shown, and the frames.
+    pub lowering_sum_m: f64,
+    pub frames: u64,
     /// Called after every played frame (a recorder, a viewer): steps play several frames, and
     /// `pose` alone only shows the last.
     pub on_frame: Option<FrameHook>,
+}
+
+impl PoseOutput {
+    /// Mean body lowering (cm) over the frames shown so far (see [`PoseTracker`]).
+    pub fn mean_body_lowering_cm(&self) -> f32 {
+        (100.0 * self.lowering_sum_m / self.frames.max(1) as f64) as f32
+    }
 }
 
 /// The goal task around one motion-matching character.
@@ -74,6 +84,8 @@ impl GoalEnv {
         let db = self.matcher.db.clone();
         self.output = Some(PoseOutput {
             sliding: SlidingMeter::new(db.foot_ground),
+            lowering_sum_m: 0.0,
+            frames: 0,
             pose: PoseTracker::new(db, &self.motion),
             on_frame: None,
         });
@@ -167,6 +179,8 @@ impl GoalEnv {
             if let Some(out) = output.as_mut() {
                 out.pose.update(event, dt);
                 out.sliding.add(out.pose.feet(), dt);
+                out.lowering_sum_m += out.pose.body_lowering_m() as f64;
+                out.frames += 1;
                 if let Some(hook) = &mut out.on_frame {
                     hook(event, &out.pose);
                 }

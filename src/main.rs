@@ -27,6 +27,13 @@ fn run(cli: Cli) -> CliResult {
                 seconds,
                 json,
             } => cli::bench::env(&config, seconds, json),
+            BenchCommand::Reach {
+                config,
+                episodes,
+                seed,
+                speed,
+                json,
+            } => cli::bench::reach(&config, episodes, seed, speed, json),
             BenchCommand::Ppo { json } => cli::train::bench_ppo(json),
             BenchCommand::Train {
                 config,

@@ -139,3 +139,30 @@ fn synth_writes_bvh_that_loads_back_here_and_in_an_independent_reader() {
         files.len()
     );
 }
+
+#[test]
+fn bench_reach_bounds_the_obstacle_task_and_refuses_the_goal_task() {
+    let (code, out, err) = mmrl(&[
+        "bench",
+        "reach",
+        "--config",
+        "configs/obstacles.toml",
+        "--episodes",
+        "4",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["episodes"], 4);
+    let rate = v["reachable_rate"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&rate), "{v}");
+    // Goals are at least 1 m away (0.5 m to the success circle), and the point moves at
+    // most ~12% faster than 3.5 m/s: no arrival before 0.5 / (3.5 * 1.12) = 0.128 s.
+    let arrival = v["mean_earliest_arrival_s"].as_f64().unwrap();
+    assert!(rate == 0.0 || arrival >= 0.128, "{v}");
+
+    let (code, _, err) = mmrl(&["bench", "reach", "--config", "configs/goal.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("task.kind"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}

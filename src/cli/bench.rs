@@ -1,14 +1,17 @@
 //! `mmrl bench`: search and environment speed, measured in one run.
 
 use crate::cli::commands::{load_database, load_experiment, print_report};
-use crate::cli::{CliResult, ConfigArgs};
+use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use mmrl::tasks::obstacles::{ground, ObstacleEnv};
+use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::trajectory_towards;
 use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -147,6 +150,69 @@ pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
             seconds: elapsed,
             steps_per_s: steps as f64 / elapsed,
             frames_per_step: env.goal_env().matcher.step_frames,
+        },
+        json,
+    );
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct ReachBench {
+    episodes: usize,
+    speed_m_per_s: f32,
+    /// Episodes whose goal the point could reach before the time limit.
+    reachable_rate: f32,
+    /// Mean over those episodes.
+    mean_earliest_arrival_s: f32,
+    seconds: f64,
+}
+
+/// Grid cell (m) of the reachability search: a box moves under 2 cm per grid step.
+const REACH_CELL_M: f32 = 0.2;
+
+pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: bool) -> CliResult {
+    let exp = load_experiment(config)?;
+    if exp.task.kind != TaskKind::Obstacles {
+        return Err(CliError::input(
+            "bench reach needs the obstacle task (task.kind = \"obstacles\")",
+        ));
+    }
+    if episodes == 0 {
+        return Err(CliError::input("--episodes must be >= 1"));
+    }
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(CliError::input(format!("--speed must be > 0, got {speed}")));
+    }
+    let (db, search) = load_database(&exp)?;
+    let task = &exp.task;
+    let mut env = ObstacleEnv::new(db, search, &exp.motion, task);
+    let mut obs = vec![0f32; env.observation_spec().size()];
+    let mut reach = Reachability::new(env.origin, task.area_size / 2.0, REACH_CELL_M);
+    let max_s = task.max_steps as f32 * env.inner.step_seconds();
+    let start = Instant::now();
+    let arrivals: Vec<Option<f32>> = (0..episodes)
+        .map(|i| {
+            env.reset(episode_seed(seed, i), &mut obs);
+            reach.recenter(env.origin);
+            reach.earliest_arrival(
+                &env.boxes,
+                ground(env.inner.matcher.root_position),
+                ground(env.inner.goal),
+                speed,
+                task.character_radius_m,
+                task.success_radius_m,
+                max_s,
+            )
+        })
+        .collect();
+    let reached: Vec<f32> = arrivals.iter().flatten().copied().collect();
+    print_report(
+        &ReachBench {
+            episodes,
+            speed_m_per_s: speed,
+            reachable_rate: reached.len() as f32 / episodes as f32,
+            mean_earliest_arrival_s: reached.iter().sum::<f32>() / reached.len().max(1) as f32,
+            seconds: start.elapsed().as_secs_f64(),
         },
         json,
     );

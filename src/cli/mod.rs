@@ -168,6 +168,21 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Obstacle task: how many episodes' goals a point of top speed SPEED that sees every box
+    /// could reach in time (an upper bound on any controller), and how soon.
+    Reach {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 200)]
+        episodes: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Top speed (m/s) of the point.
+        #[arg(long, default_value_t = 3.5)]
+        speed: f32,
+        #[arg(long)]
+        json: bool,
+    },
     /// Task steps per second with the scripted controller, one thread, search included.
     Env {
         #[command(flatten)]

@@ -5,6 +5,7 @@ pub mod boxes;
 pub mod goal;
 pub mod obstacles;
 pub mod path_field;
+pub mod reachability;
 pub mod recording;
 pub mod scripted;
 pub mod task_env;

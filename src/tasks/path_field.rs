@@ -71,7 +71,18 @@ impl PathField {
             .then(|| q.y as usize * self.n + q.x as usize)
     }
 
-    fn center(&self, i: usize) -> Vec2 {
+    /// Cells per side.
+    pub fn cells_per_side(&self) -> usize {
+        self.n
+    }
+
+    /// Whether cell `i` was marked by the last [`PathField::mark_blocked`].
+    pub fn is_blocked(&self, i: usize) -> bool {
+        self.blocked[i]
+    }
+
+    /// Centre of cell `i` (m).
+    pub fn center(&self, i: usize) -> Vec2 {
         self.corner + Vec2::new((i % self.n) as f32 + 0.5, (i / self.n) as f32 + 0.5) * self.cell
     }
 

@@ -284,3 +284,43 @@ fn synthetic_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
     );
     assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
 }
+
+#[test]
+fn the_jump_penalty_costs_how_far_the_pose_jumped() {
+    use mmrl::rl::env::Env;
+    use mmrl::tasks::goal::GoalEnv;
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).unwrap());
+    let search = Arc::new(KdSearch::new(&db));
+    let env = |scale: f32| {
+        let task = TaskConfig {
+            reward_jump_scale: scale,
+            ..TaskConfig::default()
+        };
+        GoalEnv::new(db.clone(), search.clone(), &motion, &task)
+    };
+    let (mut plain, mut penalized) = (env(0.0), env(2.0));
+    let mut obs = vec![0f32; 17];
+    plain.reset(3, &mut obs);
+    penalized.reset(3, &mut obs);
+    // Ask for hard turns, alternately left and right: no clip follows that, so playback jumps.
+    let mut jumped = 0;
+    for k in 0..20 {
+        let turn = if k % 2 == 0 { 6.0 } else { -6.0 };
+        let trajectory = [
+            turn, 3.0, turn, 5.0, turn, 7.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0,
+        ];
+        let (a, b) = (
+            plain.step(&trajectory, &mut obs),
+            penalized.step(&trajectory, &mut obs),
+        );
+        let jump = penalized.last_pose_jump();
+        assert_eq!(jump, plain.last_pose_jump());
+        assert!((a.reward - b.reward - 2.0 * jump).abs() < 1e-4 * (1.0 + jump));
+        jumped += usize::from(jump > 0.0);
+        if a.done != mmrl::rl::env::Done::No {
+            break;
+        }
+    }
+    assert!(jumped > 0, "no step jumped");
+}

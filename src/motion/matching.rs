@@ -27,10 +27,13 @@ pub struct FrameEvent {
 }
 
 /// Counts of one [`Matcher::step`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepReport {
     pub searches: u32,
     pub jumps: u32,
+    /// Sum over the jumps of the squared distance between the pose features (normalized) of
+    /// the frame left and the frame jumped to: how far the blend has to carry the pose.
+    pub pose_jump: f32,
 }
 
 /// Plays a database under motion-matching control.
@@ -130,6 +133,7 @@ impl Matcher {
         let mut report = StepReport {
             searches: 1,
             jumps: 0,
+            pose_jump: 0.0,
         };
         let mut jumped_from = self.search_and_jump(trajectory, false);
         for _ in 0..self.step_frames {
@@ -141,6 +145,12 @@ impl Matcher {
             let leaving = match jumped_from {
                 Some(from) => {
                     report.jumps += 1;
+                    let (a, b) = (&self.db.features[from], &self.db.features[self.frame]);
+                    report.pose_jump += a[..POSE_DIM]
+                        .iter()
+                        .zip(&b[..POSE_DIM])
+                        .map(|(x, y)| (x - y) * (x - y))
+                        .sum::<f32>();
                     from
                 }
                 None => {

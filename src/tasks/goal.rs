@@ -3,7 +3,8 @@
 //! Observation (17): the 15 normalized current-pose features, then the goal's (x, z) in the
 //! character's root frame (m). Action (12): the trajectory part of the motion-matching query,
 //! in normalized feature units. Reward: `-reward_distance_scale * distance` every step, plus
-//! `reward_progress_scale * (how much closer the step came)` (potential-based shaping).
+//! `reward_progress_scale * (how much closer the step came)` (potential-based shaping), minus
+//! `reward_jump_scale * (how far the step's jumps moved the pose)` (off by default).
 //! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
 //! after `max_steps`.
 
@@ -55,6 +56,8 @@ pub struct GoalEnv {
     /// Distance to the goal after the previous step, for the progress reward (see
     /// [`GoalEnv::judge`]).
     last_distance: f32,
+    /// The last step's [`crate::motion::matching::StepReport::pose_jump`], for the jump penalty.
+    last_pose_jump: f32,
     /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
     pub output: Option<PoseOutput>,
     motion: MotionConfig,
@@ -74,6 +77,7 @@ impl GoalEnv {
             steps: 0,
             episode_return: 0.0,
             last_distance: 0.0,
+            last_pose_jump: 0.0,
             output: None,
             motion: motion.clone(),
         }
@@ -144,6 +148,11 @@ impl GoalEnv {
         self.last_distance = distance;
     }
 
+    /// How far the last step's jumps moved the pose (see `task.reward_jump_scale`).
+    pub fn last_pose_jump(&self) -> f32 {
+        self.last_pose_jump
+    }
+
     /// The distance the last step's progress was measured to.
     pub fn progress_distance(&self) -> f32 {
         self.last_distance
@@ -175,7 +184,7 @@ impl GoalEnv {
     pub fn play_with(&mut self, trajectory: &[f32], mut on_frame: impl FnMut(&FrameEvent)) {
         let dt = 1.0 / self.matcher.db.fps;
         let output = &mut self.output;
-        self.matcher.step(trajectory, |event| {
+        let report = self.matcher.step(trajectory, |event| {
             if let Some(out) = output.as_mut() {
                 out.pose.update(event, dt);
                 out.sliding.add(out.pose.feet(), dt);
@@ -187,6 +196,7 @@ impl GoalEnv {
             }
             on_frame(event);
         });
+        self.last_pose_jump = report.pose_jump;
         self.steps += 1;
     }
 
@@ -205,7 +215,8 @@ impl GoalEnv {
         let scale = self.config.reward_distance_scale;
         let progress = self.last_distance - progress_distance;
         self.last_distance = progress_distance;
-        let mut reward = -scale * distance + self.config.reward_progress_scale * progress;
+        let mut reward = -scale * distance + self.config.reward_progress_scale * progress
+            - self.config.reward_jump_scale * self.last_pose_jump;
         if collision {
             let episode = self.config.max_steps as f32;
             reward -= scale * (episode * distance + self.config.goal_range_m);

@@ -39,6 +39,10 @@ pub struct TaskConfig {
     /// shaping (Ng et al. 1999), which leaves the best policy unchanged but tells the policy at
     /// once whether a step went the right way. 0 turns it off.
     pub reward_progress_scale: f32,
+    /// ...minus `reward_jump_scale * pose_jump` (see [`crate::motion::matching::StepReport`]):
+    /// a jump to a pose far from the one playing makes a long blend, and blends make planted
+    /// feet slide or the legs stretch. 0 turns it off.
+    pub reward_jump_scale: f32,
     // The obstacle task's keys (ignored by the goal task).
     pub obstacle_count: usize,
     /// Training only: the number of boxes grows linearly from 0 to `obstacle_count` over this
@@ -82,6 +86,7 @@ impl Default for TaskConfig {
             max_steps: 1000,
             reward_distance_scale: 0.1,
             reward_progress_scale: 1.0,
+            reward_jump_scale: 0.0,
             obstacle_count: 200,
             obstacle_curriculum: 0.0,
             obstacle_max_speed: 0.5,
@@ -110,11 +115,13 @@ impl TaskConfig {
                 return Err(format!("task.{key} must be > 0, got {v}"));
             }
         }
-        if !(self.reward_progress_scale.is_finite() && self.reward_progress_scale >= 0.0) {
-            return Err(format!(
-                "task.reward_progress_scale must be >= 0, got {}",
-                self.reward_progress_scale
-            ));
+        for (key, v) in [
+            ("reward_progress_scale", self.reward_progress_scale),
+            ("reward_jump_scale", self.reward_jump_scale),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("task.{key} must be >= 0, got {v}"));
+            }
         }
         if !(self.goal_min_distance_m >= 0.0 && self.goal_min_distance_m < self.goal_range_m) {
             return Err(format!(

@@ -228,6 +228,31 @@ fn bandai_database_mirrors_and_searches_exactly() {
     }
 }
 
+/// The scripted baseline on `motion`'s database reaches its goals, the generated motion slides
+/// no more than 1.5x the database's own clips, and the body is lowered at most 3 cm on
+/// average to reach held feet.
+fn baseline_keeps_feet_planted(motion: MotionConfig, hold: FootHold, episodes: usize, seed: u64) {
+    let db = Arc::new(Database::load(&motion).unwrap());
+    assert_eq!(db.foot_hold(motion.foot_hold), hold);
+    let search = Arc::new(KdSearch::new(&db));
+    let summary = run_baseline(
+        db,
+        search,
+        &motion,
+        &TaskConfig::default(),
+        &ScriptedConfig::default(),
+        episodes,
+        seed,
+    );
+    println!("{summary:?}");
+    assert!(summary.success_rate >= 0.95, "{summary:?}");
+    assert!(
+        summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
+        "{summary:?}"
+    );
+    assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
+}
+
 #[test]
 fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
     let Some(dir) = bandai_dir() else { return };
@@ -235,54 +260,17 @@ fn bandai_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
         bvh_dir: Some(dir),
         ..MotionConfig::default()
     };
-    let db = Arc::new(Database::load(&motion).unwrap());
     // Mocap feet move on the ground (heel strikes, toe-offs), so only planted ones are held.
-    assert_eq!(db.foot_hold(motion.foot_hold), FootHold::Planted);
-    let search = Arc::new(KdSearch::new(&db));
-    let summary = run_baseline(
-        db,
-        search,
-        &motion,
-        &TaskConfig::default(),
-        &ScriptedConfig::default(),
-        40,
-        11,
-    );
-    println!("{summary:?}");
-    assert!(summary.success_rate >= 0.95, "{summary:?}");
-    assert!(
-        summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
-        "{summary:?}"
-    );
-    // The body is lowered at most 5 cm to reach held feet, far less on average.
-    assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
+    baseline_keeps_feet_planted(motion, FootHold::Planted, 40, 11);
 }
 
-/// Issue 3's acceptance on the built-in database: the synthetic feet are perfectly planted
-/// (raw sliding ~0.02 cm/s), and blending must not make them slide.
+/// Issue 3's acceptance on the built-in database (200 goals, seed 7): its feet are perfectly
+/// planted (raw sliding 0.02 cm/s), and blending must not make them slide.
 #[test]
 fn synthetic_scripted_baseline_reaches_goals_without_extra_foot_sliding() {
     let motion = MotionConfig::default();
-    let db = Arc::new(Database::load(&motion).unwrap());
-    assert_eq!(db.foot_hold(motion.foot_hold), FootHold::Down);
-    let search = Arc::new(KdSearch::new(&db));
-    let summary = run_baseline(
-        db,
-        search,
-        &motion,
-        &TaskConfig::default(),
-        &ScriptedConfig::default(),
-        200,
-        7,
-    );
-    println!("{summary:?}");
-    assert!(summary.success_rate >= 0.95, "{summary:?}");
-    assert!(summary.raw_foot_sliding_cm_per_s <= 2.0, "{summary:?}");
-    assert!(
-        summary.foot_sliding_cm_per_s <= 1.5 * summary.raw_foot_sliding_cm_per_s,
-        "{summary:?}"
-    );
-    assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
+    assert!(Database::load(&motion).unwrap().raw_foot_sliding_cm_per_s <= 2.0);
+    baseline_keeps_feet_planted(motion, FootHold::Down, 200, 7);
 }
 
 #[test]

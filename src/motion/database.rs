@@ -60,8 +60,11 @@ pub struct Database {
     pub foot_ground: [f32; 2],
     /// Foot sliding of the clips played straight (cm/s).
     pub raw_foot_sliding_cm_per_s: f32,
-    /// Whether the left and right foot are planted at each frame.
+    /// Whether the left and right foot are planted (low and slow) at each frame.
     pub contacts: Vec<[bool; 2]>,
+    /// Whether the left and right foot are low (within `contact_height_m` of their ground
+    /// level) at each frame.
+    pub low_feet: Vec<[bool; 2]>,
     /// How far each foot moved horizontally from the previous frame of its clip to this one
     /// while low (within `contact_height_m` of its ground level in both frames), in this
     /// frame's root frame; zero otherwise and at clip starts. A held foot moves only this
@@ -492,38 +495,35 @@ impl Database {
             }
         }
 
-        // Planted feet: low and slow.
+        // Low feet: within the contact height of their ground level. Planted: low and slow.
+        let low: Vec<[bool; 2]> = feet
+            .iter()
+            .map(|f| [0, 1].map(|s| f[s].y - foot_ground[s] < config.contact_height_m))
+            .collect();
         let contacts: Vec<[bool; 2]> = (0..frames)
             .map(|i| {
                 let clip = &out_clips[clip_of[i] as usize];
                 [0, 1].map(|s| {
                     let foot: &[Vec3] = if s == 0 { &left_feet } else { &right_feet };
                     let v = velocity(foot, i, clip);
-                    let horizontal = (v.x * v.x + v.z * v.z).sqrt();
-                    foot[i].y - foot_ground[s] < config.contact_height_m
-                        && horizontal < config.contact_speed_m_per_s
+                    low[i][s] && (v.x * v.x + v.z * v.z).sqrt() < config.contact_speed_m_per_s
                 })
             })
             .collect();
 
         // How often the clips' low feet move faster than a planted foot: clean synthetic
         // contacts almost never, mocap heel strikes and toe-offs often.
-        let (mut low_frames, mut low_moving) = (0usize, 0usize);
-        for i in 0..frames {
-            for (s, foot) in [&left_feet, &right_feet].into_iter().enumerate() {
-                if foot[i].y - foot_ground[s] < config.contact_height_m {
-                    low_frames += 1;
-                    low_moving += usize::from(!contacts[i][s]);
-                }
-            }
-        }
+        let low_frames = low.iter().flatten().filter(|&&l| l).count();
+        let low_moving = (0..frames)
+            .flat_map(|i| [0, 1].map(|s| low[i][s] && !contacts[i][s]))
+            .filter(|&m| m)
+            .count();
         let low_feet_moving_fraction = low_moving as f32 / low_frames.max(1) as f32;
         let planted_steps = (0..frames)
             .map(|i| {
                 let clip = &out_clips[clip_of[i] as usize];
                 [0, 1].map(|s| {
-                    let low = |f: usize| feet[f][s].y - foot_ground[s] < config.contact_height_m;
-                    if i == clip.start || !low(i) || !low(i - 1) {
+                    if i == clip.start || !low[i][s] || !low[i - 1][s] {
                         return Vec3::ZERO;
                     }
                     let d = root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s]);
@@ -535,6 +535,7 @@ impl Database {
         Ok(Database {
             source,
             contacts,
+            low_feet: low,
             planted_steps,
             foot_heights: feet.iter().map(|f| [f[0].y, f[1].y]).collect(),
             low_feet_moving_fraction,

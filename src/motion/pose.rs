@@ -243,7 +243,7 @@ impl PoseTracker {
         let ground = self.db.foot_ground[side];
         let database_height = self.db.foot_heights[event.frame][side];
         let moving_on_ground =
-            database_height - ground < self.contact_height && !self.db.contacts[event.frame][side];
+            self.db.low_feet[event.frame][side] && !self.db.contacts[event.frame][side];
         let down = animated.y - ground < self.contact_height
             && !(self.hold == FootHold::Planted && moving_on_ground);
         let lock = &mut self.locks[side];

@@ -5,8 +5,9 @@ use mmrl::config::Experiment;
 use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
 use mmrl::rl::{self, TrainSetup};
+use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::baseline::{run_episodes, EpisodeSummary};
-use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
 use std::sync::Arc;
 
 /// Trains `exp` for its budget and evaluates the result and an untrained policy on the same
@@ -14,7 +15,11 @@ use std::sync::Arc;
 fn train_and_compare(exp: &Experiment, episodes: usize) -> (EpisodeSummary, EpisodeSummary) {
     let db = Arc::new(Database::load(&exp.motion).unwrap());
     let search = Arc::new(KdSearch::new(&db));
-    let make = |_: usize| TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
+    // The scripted controller teaches only when `ppo.teacher_coef` > 0.
+    let make = |_: usize| TaughtEnv {
+        env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
+        teacher: exp.scripted,
+    };
     let toml = exp.to_toml();
     let run = |steps: u64| {
         let dir = tempfile::tempdir().unwrap();
@@ -87,6 +92,32 @@ fn ppo_learns_to_reach_goals_among_boxes() {
     );
     assert!(
         after.mean_final_distance_m < 0.8 * before.mean_final_distance_m,
+        "{before:?}\n{after:?}"
+    );
+}
+
+#[test]
+fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
+    // The smoke test above with the scripted controller as teacher (`ppo.teacher_coef`).
+    let exp = Experiment::from_toml_str(
+        "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
+         [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n\
+         teacher_coef = 1.0\nteacher_fraction = 1.0\n",
+        "smoke",
+        &[],
+    )
+    .unwrap();
+    let (before, after) = train_and_compare(&exp, 40);
+    let db = Arc::new(Database::load(&exp.motion).unwrap());
+    let search = Arc::new(KdSearch::new(&db));
+    let scripted = run_baseline(db, search, &exp.motion, &exp.task, &exp.scripted, 40, 99);
+    println!("scripted {scripted:?}");
+    assert!(
+        after.success_rate >= before.success_rate + 0.3,
+        "{before:?}\n{after:?}"
+    );
+    assert!(
+        after.collision_rate <= before.collision_rate - 0.2,
         "{before:?}\n{after:?}"
     );
 }

@@ -136,6 +136,99 @@ fn ppo_learns_the_point_mass() {
     );
 }
 
+/// The point mass with a teacher: a PD controller on the observed offset and velocity.
+struct TaughtPointMass {
+    env: PointMass,
+    obs: [f32; 4],
+}
+
+impl TaughtPointMass {
+    fn teacher(obs: &[f32], action: &mut [f32]) {
+        for j in 0..2 {
+            action[j] = (2.0 * obs[j] - 0.8 * obs[2 + j]).clamp(-1.0, 1.0);
+        }
+    }
+}
+
+impl Env for TaughtPointMass {
+    fn observation_spec(&self) -> ObservationSpec {
+        self.env.observation_spec()
+    }
+    fn action_size(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.env.reset(seed, obs);
+        self.obs.copy_from_slice(obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let step = self.env.step(action, obs);
+        self.obs.copy_from_slice(obs);
+        step
+    }
+    fn teacher_action(&self, action: &mut [f32]) -> bool {
+        Self::teacher(&self.obs, action);
+        true
+    }
+}
+
+#[test]
+fn teacher_term_pulls_the_policy_mean_to_the_teacher() {
+    let taught = |_: usize| TaughtPointMass {
+        env: PointMass::new(),
+        obs: [0.0; 4],
+    };
+    // Mean squared difference from the teacher over states of 50 teacher-driven episodes.
+    let gap = |policy: &mut LoadedPolicy| {
+        let mut env = taught(0);
+        let (mut obs, mut a, mut t) = ([0f32; 4], [0f32; 2], [0f32; 2]);
+        let (mut sum, mut n) = (0.0, 0);
+        for episode in 0..50 {
+            env.reset(2_000_000 + episode, &mut obs);
+            loop {
+                policy.act(&obs, &mut a);
+                TaughtPointMass::teacher(&obs, &mut t);
+                sum += a
+                    .iter()
+                    .zip(&t)
+                    .map(|(x, y)| (x - y) * (x - y))
+                    .sum::<f32>() as f64
+                    / 2.0;
+                n += 1;
+                if env.step(&t, &mut obs).done != Done::No {
+                    break;
+                }
+            }
+        }
+        sum / n as f64
+    };
+    let mut run = Run::point_mass(15, 1);
+    run.ppo.teacher_coef = 5.0;
+    run.ppo.teacher_fraction = 1.0;
+    let dir = tempfile::tempdir().unwrap();
+    let mut with_teacher = run.train(dir.path(), false, &taught).unwrap();
+    let rows = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let teacher_losses: Vec<f64> = rows
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+
+    run.ppo.teacher_coef = 0.0;
+    let dir = tempfile::tempdir().unwrap();
+    let mut without = run.train(dir.path(), false, &taught).unwrap();
+    let (taught_gap, untaught_gap) = (gap(&mut with_teacher.policy), gap(&mut without.policy));
+    println!("teacher loss per update {teacher_losses:?}; gap taught {taught_gap:.4}, untaught {untaught_gap:.4}");
+    assert!(
+        teacher_losses.last().unwrap() < &(0.2 * teacher_losses[0]),
+        "{teacher_losses:?}"
+    );
+    assert!(
+        taught_gap < 0.05 && taught_gap < 0.2 * untaught_gap,
+        "taught {taught_gap}, untaught {untaught_gap}"
+    );
+}
+
 #[test]
 fn loaded_checkpoint_acts_bit_identically() {
     fn send<T: Send>() {}
@@ -296,6 +389,14 @@ fn config_validation_names_keys() {
         ..PpoConfig::default()
     };
     assert!(ppo.validate().unwrap_err().starts_with("ppo.target_kl"));
+    let ppo = PpoConfig {
+        teacher_fraction: 0.0,
+        ..PpoConfig::default()
+    };
+    assert_eq!(
+        ppo.validate().unwrap_err(),
+        "ppo.teacher_fraction must be in (0, 1], got 0"
+    );
     let policy = PolicyConfig {
         hidden_sizes: vec![32, 0],
         ..PolicyConfig::default()

@@ -6,7 +6,7 @@ use mmrl::config::Experiment;
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes, EpisodeSummary};
-use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
 use mmrl::tasks::TaskKind;
 use std::path::{Path, PathBuf};
 
@@ -58,8 +58,9 @@ fn run_training(
         TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
         _ => {
             let (db, search) = load_database(exp)?;
-            rl::train(&setup, &|_| {
-                TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
+            rl::train(&setup, &|_| TaughtEnv {
+                env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
+                teacher: exp.scripted,
             })?
         }
     };

@@ -322,6 +322,8 @@ fn synthetic_minibatch(
         advantages: normal(rng),
         returns: normal(rng),
         values: normal(rng),
+        teacher_actions: Vec::new(),
+        teacher_mask: Vec::new(),
     }
 }
 
@@ -350,7 +352,7 @@ pub fn bench_ppo(opts: &BenchPpoOptions) -> BenchPpoReport {
         ),
     ];
     let cfg = PpoConfig::default();
-    let coefs = LossCoefs::of(&cfg);
+    let coefs = LossCoefs::of(&cfg, 0.0);
     let mut entries = Vec::new();
     for (name, spec) in nets {
         for &mb_size in &opts.minibatch_sizes {

@@ -104,6 +104,13 @@ pub struct PpoConfig {
     pub threads: usize,
     /// Stop an update's epochs early when an epoch's mean approximate KL exceeds this.
     pub target_kl: Option<f64>,
+    /// Weight of the teacher term: the mean squared difference between the policy's mean
+    /// action and the env's teacher action ([`crate::rl::env::Env::teacher_action`]) in the
+    /// states the policy visits (DAgger-style labels). 0 turns it off.
+    pub teacher_coef: f64,
+    /// The teacher weight falls linearly from `teacher_coef` to 0 over this fraction of
+    /// training, after which PPO alone improves on what was imitated.
+    pub teacher_fraction: f64,
 }
 
 impl Default for PpoConfig {
@@ -127,6 +134,8 @@ impl Default for PpoConfig {
             normalize_reward: true,
             threads: 0,
             target_kl: None,
+            teacher_coef: 0.0,
+            teacher_fraction: 0.5,
         }
     }
 }
@@ -244,6 +253,11 @@ impl PpoConfig {
         if let Some(kl) = self.target_kl {
             positive_f64("ppo.target_kl", kl)?;
         }
+        non_negative_f64("ppo.teacher_coef", self.teacher_coef)?;
+        let f = self.teacher_fraction;
+        check(f > 0.0 && f <= 1.0, || {
+            format!("ppo.teacher_fraction must be in (0, 1], got {f}")
+        })?;
         Ok(())
     }
 }

@@ -70,4 +70,9 @@ pub trait Env: Send {
     /// How far training has come (0 at the start, 1 at the end), told before every rollout,
     /// for envs with a curriculum. Envs that are never told (evaluation) run as configured.
     fn set_training_progress(&mut self, _fraction: f32) {}
+    /// Writes what a teacher (e.g. a scripted controller) would do in the current state into
+    /// `action`, for training with an imitation term (`ppo.teacher_coef`). False: no teacher.
+    fn teacher_action(&self, _action: &mut [f32]) -> bool {
+        false
+    }
 }

@@ -151,6 +151,10 @@ pub struct Rollout {
     pub last_values: Vec<f32>,
     pub advantages: Vec<f32>,
     pub returns: Vec<f32>,
+    /// The env's teacher action in each state, `[k, act_dim]` (only with `ppo.teacher_coef`).
+    pub teacher_actions: Vec<f32>,
+    /// 1 where the env had a teacher action.
+    pub teacher_mask: Vec<f32>,
 }
 
 impl Rollout {
@@ -171,6 +175,8 @@ impl Rollout {
             last_values: vec![0.0; envs],
             advantages: vec![0.0; n],
             returns: vec![0.0; n],
+            teacher_actions: vec![0.0; n * act_dim],
+            teacher_mask: vec![0.0; n],
         }
     }
 
@@ -189,6 +195,7 @@ impl Rollout {
             &mut self.bootstrap[..],
             &mut self.last_values[..],
         );
+        let (mut teach, mut mask) = (&mut self.teacher_actions[..], &mut self.teacher_mask[..]);
         let mut out = Vec::with_capacity(counts.len());
         for &n in counts {
             let (o, o_rest) = obs.split_at_mut(n * t * od);
@@ -199,6 +206,9 @@ impl Rollout {
             let (d, d_rest) = done.split_at_mut(n * t);
             let (b, b_rest) = boot.split_at_mut(n * t);
             let (lv, lv_rest) = last.split_at_mut(n);
+            let (ta, ta_rest) = teach.split_at_mut(n * t * ad);
+            let (tm, tm_rest) = mask.split_at_mut(n * t);
+            (teach, mask) = (ta_rest, tm_rest);
             out.push(RolloutSlice {
                 obs: o,
                 actions: a,
@@ -208,6 +218,8 @@ impl Rollout {
                 dones: d,
                 bootstrap: b,
                 last_values: lv,
+                teacher_actions: ta,
+                teacher_mask: tm,
             });
             (obs, act, lp, val, rew, done, boot, last) = (
                 o_rest, a_rest, l_rest, v_rest, r_rest, d_rest, b_rest, lv_rest,
@@ -227,6 +239,8 @@ struct RolloutSlice<'a> {
     dones: &'a mut [f32],
     bootstrap: &'a mut [f32],
     last_values: &'a mut [f32],
+    teacher_actions: &'a mut [f32],
+    teacher_mask: &'a mut [f32],
 }
 
 /// What a worker reports besides the buffer contents.
@@ -248,6 +262,8 @@ struct RolloutCtx<'a> {
     steps: usize,
     seed: u64,
     device: Device,
+    /// Ask the envs for teacher actions.
+    teach: bool,
 }
 
 fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
@@ -327,6 +343,11 @@ fn run_worker<E: Env>(
             }
             out.logprobs[k] = -0.5 * sq - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
             out.values[k] = value[i];
+            if ctx.teach {
+                let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
+                let has = slot.env.teacher_action(teacher);
+                out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
+            }
 
             let step = slot.env.step(action, &mut slot.obs);
             non_finite("observation", slot.index, &slot.obs)?;
@@ -405,15 +426,18 @@ pub struct LossCoefs {
     pub clip_vloss: bool,
     pub ent_coef: f32,
     pub vf_coef: f32,
+    /// This update's teacher weight (see [`Ppo::teacher_coef`]).
+    pub teacher_coef: f32,
 }
 
 impl LossCoefs {
-    pub fn of(cfg: &PpoConfig) -> Self {
+    pub fn of(cfg: &PpoConfig, teacher_coef: f64) -> Self {
         Self {
             clip_coef: cfg.clip_coef as f32,
             clip_vloss: cfg.clip_vloss,
             ent_coef: cfg.ent_coef as f32,
             vf_coef: cfg.vf_coef as f32,
+            teacher_coef: teacher_coef as f32,
         }
     }
 }
@@ -429,6 +453,8 @@ pub struct Minibatch {
     pub advantages: Vec<f32>,
     pub returns: Vec<f32>,
     pub values: Vec<f32>,
+    pub teacher_actions: Vec<f32>,
+    pub teacher_mask: Vec<f32>,
 }
 
 impl Minibatch {
@@ -451,6 +477,8 @@ impl Minibatch {
         self.advantages.clear();
         self.returns.clear();
         self.values.clear();
+        self.teacher_actions.clear();
+        self.teacher_mask.clear();
         for &k in idx {
             self.obs.extend_from_slice(&r.obs[k * od..(k + 1) * od]);
             self.actions
@@ -459,6 +487,9 @@ impl Minibatch {
             self.advantages.push(r.advantages[k]);
             self.returns.push(r.returns[k]);
             self.values.push(r.values[k]);
+            self.teacher_actions
+                .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
+            self.teacher_mask.push(r.teacher_mask[k]);
         }
         // Advantage normalization (unbiased std, as torch's `.std()`).
         let n = idx.len() as f64;
@@ -485,6 +516,8 @@ pub struct LossStats {
     pub entropy: f64,
     pub approx_kl: f64,
     pub clip_fraction: f64,
+    /// Mean squared difference from the teacher's actions (0 without a teacher).
+    pub teacher_loss: f64,
 }
 
 impl std::ops::AddAssign for LossStats {
@@ -495,6 +528,7 @@ impl std::ops::AddAssign for LossStats {
         self.entropy += o.entropy;
         self.approx_kl += o.approx_kl;
         self.clip_fraction += o.clip_fraction;
+        self.teacher_loss += o.teacher_loss;
     }
 }
 
@@ -523,12 +557,12 @@ pub fn chunk_gradients(
     let old_logprob = tensor1(&mb.logprobs[rows.clone()], device);
     let advantages = tensor1(&mb.advantages[rows.clone()], device);
     let returns = tensor1(&mb.returns[rows.clone()], device);
-    let old_values = tensor1(&mb.values[rows], device);
+    let old_values = tensor1(&mb.values[rows.clone()], device);
 
     // New log-probabilities of the taken actions, and the entropy, of N(mean, exp(log_std)^2).
     let mean = model.policy.forward(obs.clone());
     let log_std = model.policy.log_std.val();
-    let z = (actions - mean) * log_std.clone().neg().exp().unsqueeze::<2>();
+    let z = (actions - mean.clone()) * log_std.clone().neg().exp().unsqueeze::<2>();
     let new_logprob = z.square().sum_dim(1).squeeze_dim::<1>(1).mul_scalar(-0.5)
         - log_std.clone().sum()
         - 0.5 * ad as f32 * LOG_2PI;
@@ -554,8 +588,25 @@ pub fn chunk_gradients(
     let value_loss = v_loss.sum() * (0.5 * scale);
 
     let entropy_term = entropy.clone() * (n as f32 * scale);
-    let loss =
+    let mut loss =
         policy_loss.clone() - entropy_term.clone() * c.ent_coef + value_loss.clone() * c.vf_coef;
+
+    // Teacher term: mean squared difference between the policy's mean and the teacher's
+    // action, over the states that have one.
+    let teacher_loss = if c.teacher_coef > 0.0 {
+        let teacher = tensor2(
+            &mb.teacher_actions[rows.start * ad..rows.end * ad],
+            ad,
+            device,
+        );
+        let mask = tensor1(&mb.teacher_mask[rows], device);
+        let sq = (mean - teacher).square().sum_dim(1).squeeze_dim::<1>(1);
+        let teacher_loss = (sq * mask).sum() * (scale / ad as f32);
+        loss = loss + teacher_loss.clone() * c.teacher_coef;
+        teacher_loss.detach()
+    } else {
+        Tensor::zeros([1], device)
+    };
 
     // Diagnostics (no gradient): approx KL (k3 estimator) and the fraction of clipped ratios.
     let approx_kl = ((ratio.clone().detach() - 1.0) - log_ratio.detach()).sum() * scale;
@@ -573,6 +624,7 @@ pub fn chunk_gradients(
             entropy_term.detach(),
             approx_kl,
             clipped,
+            teacher_loss,
         ],
         0,
     )
@@ -586,6 +638,7 @@ pub fn chunk_gradients(
         entropy: stats[3] as f64,
         approx_kl: stats[4] as f64,
         clip_fraction: stats[5] as f64,
+        teacher_loss: stats[6] as f64,
     };
     (GradientsParams::from_grads(loss.backward(), model), stats)
 }
@@ -751,6 +804,8 @@ pub struct Metrics {
     pub entropy: f64,
     pub approx_kl: f64,
     pub clip_fraction: f64,
+    /// Mean squared difference from the teacher's actions (0 without a teacher).
+    pub teacher_loss: f64,
     pub explained_variance: Option<f64>,
     pub learning_rate: f64,
     pub steps_per_s: f64,
@@ -946,6 +1001,13 @@ impl<E: Env> Ppo<E> {
         }
     }
 
+    /// The teacher weight of the next update: `teacher_coef`, falling linearly to 0 at
+    /// `teacher_fraction` of training.
+    pub fn teacher_coef(&self) -> f64 {
+        let progress = self.updates as f64 / self.cfg.num_updates().max(1) as f64;
+        self.cfg.teacher_coef * (1.0 - progress / self.cfg.teacher_fraction).max(0.0)
+    }
+
     /// Steps 1-3: fills `self.rollout` (scaled rewards, advantages, returns) and returns the
     /// episodes that ended.
     pub fn collect_rollout(&mut self) -> Result<Vec<EpisodeInfo>, RlError> {
@@ -961,6 +1023,7 @@ impl<E: Env> Ppo<E> {
             steps: self.cfg.rollout_steps,
             seed: self.seed,
             device: backend::device(),
+            teach: self.teacher_coef() > 0.0,
         };
         let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
         for slot in &mut self.slots {
@@ -1030,7 +1093,7 @@ impl<E: Env> Ppo<E> {
 
     /// Step 4: the PPO update on the current rollout. Returns mean loss statistics.
     pub fn update(&mut self, lr: f64) -> Result<LossStats, RlError> {
-        let coefs = LossCoefs::of(&self.cfg);
+        let coefs = LossCoefs::of(&self.cfg, self.teacher_coef());
         let mb_size = self.cfg.minibatch_size;
         let num_minibatches = self.indices.len() / mb_size;
         let mut total = LossStats::default();
@@ -1086,6 +1149,7 @@ impl<E: Env> Ppo<E> {
             entropy: total.entropy / n,
             approx_kl: total.approx_kl / n,
             clip_fraction: total.clip_fraction / n,
+            teacher_loss: total.teacher_loss / n,
         })
     }
 
@@ -1115,6 +1179,7 @@ impl<E: Env> Ppo<E> {
             entropy: stats.entropy,
             approx_kl: stats.approx_kl,
             clip_fraction: stats.clip_fraction,
+            teacher_loss: stats.teacher_loss,
             explained_variance: explained_variance(&self.rollout.values, &self.rollout.returns),
             learning_rate: lr,
             steps_per_s: self.rollout.values.len() as f64 / seconds,

@@ -65,12 +65,12 @@ pub struct TrainSummary {
 }
 
 pub const METRICS_FILE: &str = "metrics.csv";
-const METRICS_HEADER: &str = "update,steps,wall_time_s,mean_return,success_rate,collision_rate,mean_episode_length,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,steps_per_s";
+const METRICS_HEADER: &str = "update,steps,wall_time_s,mean_return,success_rate,collision_rate,mean_episode_length,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,steps_per_s,teacher_loss";
 
 fn csv_row(m: &Metrics) -> String {
     let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         m.update,
         m.steps,
         m.wall_time_s,
@@ -85,7 +85,8 @@ fn csv_row(m: &Metrics) -> String {
         m.clip_fraction,
         o(m.explained_variance),
         m.learning_rate,
-        m.steps_per_s
+        m.steps_per_s,
+        m.teacher_loss
     )
 }
 

@@ -6,7 +6,7 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::goal::GoalEnv;
 use crate::tasks::obstacles::ObstacleEnv;
-use crate::tasks::scripted::ScriptedConfig;
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
 use crate::tasks::{TaskConfig, TaskKind};
 use glam::Vec3;
 use std::sync::Arc;
@@ -101,5 +101,40 @@ impl Env for TaskEnv {
         if let TaskEnv::Obstacles(e) = self {
             e.set_training_progress(fraction);
         }
+    }
+}
+
+/// A task env taught by the scripted controller: its [`Env::teacher_action`] is what the
+/// controller would ask for in the current state, for training with `ppo.teacher_coef`.
+pub struct TaughtEnv {
+    pub env: TaskEnv,
+    pub teacher: ScriptedConfig,
+}
+
+impl Env for TaughtEnv {
+    fn observation_spec(&self) -> ObservationSpec {
+        self.env.observation_spec()
+    }
+
+    fn action_size(&self) -> usize {
+        self.env.action_size()
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.env.reset(seed, obs)
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        self.env.step(action, obs)
+    }
+
+    fn set_training_progress(&mut self, fraction: f32) {
+        self.env.set_training_progress(fraction)
+    }
+
+    fn teacher_action(&self, action: &mut [f32]) -> bool {
+        let v = self.env.scripted_velocity(&self.teacher);
+        trajectory_towards(&self.env.goal_env().matcher, v, &self.teacher, action);
+        true
     }
 }

@@ -166,3 +166,19 @@ fn bench_reach_bounds_the_obstacle_task_and_refuses_the_goal_task() {
     assert!(err.contains("task.kind"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+#[test]
+fn a_closed_output_pipe_ends_quietly() {
+    // `mmrl db | head -1`: the reader is gone before the report is written.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .arg("db")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?} {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -6,6 +6,7 @@ use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
 use mmrl::tasks::baseline::run_baseline;
 use serde::Serialize;
+use std::io::Write;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -25,25 +26,25 @@ pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<KdSearch>),
     Ok((db, search))
 }
 
-/// Prints `report` as pretty JSON, or as `key: value` lines for people.
+/// Prints `report` as pretty JSON, or as `key: value` lines for people. A closed pipe
+/// (`mmrl eval ... | head`) just ends the output.
 pub fn print_report(report: &impl Serialize, json: bool) {
     let value = serde_json::to_value(report).expect("reports serialize");
-    if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&value).expect("JSON prints")
-        );
-        return;
-    }
-    match value {
-        serde_json::Value::Object(map) => {
-            let width = map.keys().map(|k| k.len()).max().unwrap_or(0);
-            for (k, v) in map {
-                println!("{k:width$}  {v}");
+    let text = if json {
+        serde_json::to_string_pretty(&value).expect("JSON prints")
+    } else {
+        match value {
+            serde_json::Value::Object(map) => {
+                let width = map.keys().map(|k| k.len()).max().unwrap_or(0);
+                map.iter()
+                    .map(|(k, v)| format!("{k:width$}  {v}"))
+                    .collect::<Vec<_>>()
+                    .join("\n")
             }
+            other => other.to_string(),
         }
-        other => println!("{other}"),
-    }
+    };
+    let _ = writeln!(std::io::stdout().lock(), "{text}");
 }
 
 pub fn db(config: &ConfigArgs, json: bool) -> CliResult {

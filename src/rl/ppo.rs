@@ -21,6 +21,11 @@
 //!    bonus, backward, global gradient-norm clipping, Adam step at the (linearly annealed)
 //!    learning rate. A minibatch's gradient is computed in row chunks, in parallel on the
 //!    worker threads, and summed in chunk order.
+//! 5. **Teacher term** (optional, `ppo.teacher_coef` > 0; not in CleanRL): during the rollout
+//!    each env also writes what its teacher would do in the state the policy saw
+//!    ([`Env::teacher_action`], e.g. a scripted controller), and the loss adds
+//!    `coef * mean((mean action - teacher action)^2)`: DAgger-style imitation on the policy's
+//!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training.
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -804,7 +809,9 @@ pub struct Metrics {
     pub entropy: f64,
     pub approx_kl: f64,
     pub clip_fraction: f64,
-    /// Mean squared difference from the teacher's actions (0 without a teacher).
+    /// Mean squared difference from the teacher's actions (0 without a teacher; absent from
+    /// checkpoints written before the teacher term).
+    #[serde(default)]
     pub teacher_loss: f64,
     pub explained_variance: Option<f64>,
     pub learning_rate: f64,

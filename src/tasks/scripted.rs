@@ -11,6 +11,8 @@ use crate::motion::spring::{predict_position, predict_rotation};
 use crate::tasks::boxes::SensorGrid;
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
 
 /// `[scripted]`: the gamepad-like controller's tuning.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
@@ -101,13 +103,14 @@ impl ScriptedConfig {
         // Dijkstra from the character's cell (it may itself be "blocked": leave it anyway).
         let mut dist = vec![f32::INFINITY; n * n];
         let mut parent = vec![usize::MAX; n * n];
-        let mut done = vec![false; n * n];
+        let mut heap = BinaryHeap::with_capacity(n * n);
         dist[start] = 0.0;
-        while let Some(i) = (0..n * n)
-            .filter(|&i| !done[i] && dist[i].is_finite())
-            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
-        {
-            done[i] = true;
+        // Non-negative f32s order like their bit patterns.
+        heap.push(Reverse((0f32.to_bits(), start)));
+        while let Some(Reverse((d_bits, i))) = heap.pop() {
+            if f32::from_bits(d_bits) > dist[i] {
+                continue; // a stale entry
+            }
             let (r, c) = ((i / n) as isize, (i % n) as isize);
             for (dr, dc) in [
                 (-1, 0),
@@ -124,7 +127,7 @@ impl ScriptedConfig {
                     continue;
                 }
                 let j = rr as usize * n + cc as usize;
-                if blocked[j] || done[j] {
+                if blocked[j] {
                     continue;
                 }
                 let d = dist[i]
@@ -137,6 +140,7 @@ impl ScriptedConfig {
                 if d < dist[j] {
                     dist[j] = d;
                     parent[j] = i;
+                    heap.push(Reverse((d.to_bits(), j)));
                 }
             }
         }

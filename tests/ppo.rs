@@ -395,7 +395,7 @@ fn config_validation_names_keys() {
     };
     assert_eq!(
         ppo.validate().unwrap_err(),
-        "ppo.teacher_fraction must be in (0, 1], got 0"
+        "ppo.teacher_fraction must be > 0, got 0"
     );
     let policy = PolicyConfig {
         hidden_sizes: vec![32, 0],

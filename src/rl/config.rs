@@ -109,7 +109,8 @@ pub struct PpoConfig {
     /// states the policy visits (DAgger-style labels). 0 turns it off.
     pub teacher_coef: f64,
     /// The teacher weight falls linearly from `teacher_coef` to 0 over this fraction of
-    /// training, after which PPO alone improves on what was imitated.
+    /// training, after which PPO alone improves on what was imitated. Above 1 the weight
+    /// never reaches 0 (2: half of it is left at the end).
     pub teacher_fraction: f64,
 }
 
@@ -255,8 +256,8 @@ impl PpoConfig {
         }
         non_negative_f64("ppo.teacher_coef", self.teacher_coef)?;
         let f = self.teacher_fraction;
-        check(f > 0.0 && f <= 1.0, || {
-            format!("ppo.teacher_fraction must be in (0, 1], got {f}")
+        check(f > 0.0 && f.is_finite(), || {
+            format!("ppo.teacher_fraction must be > 0, got {f}")
         })?;
         Ok(())
     }

@@ -390,12 +390,12 @@ fn config_validation_names_keys() {
     };
     assert!(ppo.validate().unwrap_err().starts_with("ppo.target_kl"));
     let ppo = PpoConfig {
-        teacher_fraction: 0.0,
+        teacher_fraction: -1.0,
         ..PpoConfig::default()
     };
     assert_eq!(
         ppo.validate().unwrap_err(),
-        "ppo.teacher_fraction must be > 0, got 0"
+        "ppo.teacher_fraction must be >= 0, got -1"
     );
     let policy = PolicyConfig {
         hidden_sizes: vec![32, 0],

@@ -110,7 +110,7 @@ pub struct PpoConfig {
     pub teacher_coef: f64,
     /// The teacher weight falls linearly from `teacher_coef` to 0 over this fraction of
     /// training, after which PPO alone improves on what was imitated. Above 1 the weight
-    /// never reaches 0 (2: half of it is left at the end).
+    /// never reaches 0 (2: half of it is left at the end); 0 keeps it constant.
     pub teacher_fraction: f64,
 }
 
@@ -256,9 +256,7 @@ impl PpoConfig {
         }
         non_negative_f64("ppo.teacher_coef", self.teacher_coef)?;
         let f = self.teacher_fraction;
-        check(f > 0.0 && f.is_finite(), || {
-            format!("ppo.teacher_fraction must be > 0, got {f}")
-        })?;
+        non_negative_f64("ppo.teacher_fraction", f)?;
         Ok(())
     }
 }

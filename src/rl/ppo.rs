@@ -25,7 +25,8 @@
 //!    each env also writes what its teacher would do in the state the policy saw
 //!    ([`Env::teacher_action`], e.g. a scripted controller), and the loss adds
 //!    `coef * mean((mean action - teacher action)^2)`: DAgger-style imitation on the policy's
-//!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training.
+//!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training
+//!    (0: constant).
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -1009,8 +1010,11 @@ impl<E: Env> Ppo<E> {
     }
 
     /// The teacher weight of the next update: `teacher_coef`, falling linearly to 0 at
-    /// `teacher_fraction` of training.
+    /// `teacher_fraction` of training (constant when that is 0).
     pub fn teacher_coef(&self) -> f64 {
+        if self.cfg.teacher_fraction == 0.0 {
+            return self.cfg.teacher_coef;
+        }
         let progress = self.updates as f64 / self.cfg.num_updates().max(1) as f64;
         self.cfg.teacher_coef * (1.0 - progress / self.cfg.teacher_fraction).max(0.0)
     }

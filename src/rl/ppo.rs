@@ -597,8 +597,9 @@ pub fn chunk_gradients(
     let mut loss =
         policy_loss.clone() - entropy_term.clone() * c.ent_coef + value_loss.clone() * c.vf_coef;
 
-    // Teacher term: mean squared difference between the policy's mean and the teacher's
-    // action, over the states that have one.
+    // Teacher term: squared difference between the policy's mean and the teacher's action,
+    // averaged over the minibatch and the action's dimensions (states without a teacher
+    // action add 0).
     let teacher_loss = if c.teacher_coef > 0.0 {
         let teacher = tensor2(
             &mb.teacher_actions[rows.start * ad..rows.end * ad],

@@ -526,8 +526,7 @@ impl Database {
                     if i == clip.start || !low[i][s] || !low[i - 1][s] {
                         return Vec3::ZERO;
                     }
-                    let d = root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s]);
-                    Vec3::new(d.x, 0.0, d.z)
+                    (root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s])).with_y(0.0)
                 })
             })
             .collect();

@@ -26,11 +26,6 @@ use std::sync::Arc;
 /// snaps in IK.
 const LEG_REACH_FRACTION: f32 = 0.995;
 
-/// The ground-plane part of `v`.
-fn horizontal(v: Vec3) -> Vec3 {
-    Vec3::new(v.x, 0.0, v.z)
-}
-
 /// One foot's lock: where it is held while planted, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
 struct FootLock {
@@ -250,7 +245,7 @@ impl PoseTracker {
         if lock.locked && !down {
             // Let go without a pop: the lock's offset decays from here.
             lock.locked = false;
-            lock.offset = horizontal(lock.position - animated);
+            lock.offset = (lock.position - animated).with_y(0.0);
             lock.offset_velocity = Vec3::ZERO;
         }
         if lock.locked {

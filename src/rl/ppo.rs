@@ -459,6 +459,7 @@ pub struct Minibatch {
     pub advantages: Vec<f32>,
     pub returns: Vec<f32>,
     pub values: Vec<f32>,
+    /// Empty unless the update has a teacher term.
     pub teacher_actions: Vec<f32>,
     pub teacher_mask: Vec<f32>,
 }
@@ -472,8 +473,9 @@ impl Minibatch {
         self.logprobs.is_empty()
     }
 
-    /// Gathers rows `idx` of the rollout (buffers are reused).
-    fn gather(&mut self, r: &Rollout, idx: &[usize]) {
+    /// Gathers rows `idx` of the rollout (buffers are reused), the teacher's actions only
+    /// with `teach`.
+    fn gather(&mut self, r: &Rollout, idx: &[usize], teach: bool) {
         let (od, ad) = (r.obs_dim, r.act_dim);
         self.obs_dim = od;
         self.act_dim = ad;
@@ -493,9 +495,11 @@ impl Minibatch {
             self.advantages.push(r.advantages[k]);
             self.returns.push(r.returns[k]);
             self.values.push(r.values[k]);
-            self.teacher_actions
-                .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
-            self.teacher_mask.push(r.teacher_mask[k]);
+            if teach {
+                self.teacher_actions
+                    .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
+                self.teacher_mask.push(r.teacher_mask[k]);
+            }
         }
         // Advantage normalization (unbiased std, as torch's `.std()`).
         let n = idx.len() as f64;
@@ -1120,8 +1124,11 @@ impl<E: Env> Ppo<E> {
             self.indices.shuffle(&mut self.update_rng);
             let mut epoch_kl = 0.0;
             for m in 0..num_minibatches {
-                self.minibatch
-                    .gather(&self.rollout, &self.indices[m * mb_size..(m + 1) * mb_size]);
+                self.minibatch.gather(
+                    &self.rollout,
+                    &self.indices[m * mb_size..(m + 1) * mb_size],
+                    coefs.teacher_coef > 0.0,
+                );
                 let step = minibatch_step(
                     model,
                     &mut self.optim,

@@ -13,6 +13,7 @@ use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::f32::consts::SQRT_2;
 
 /// `[scripted]`: the gamepad-like controller's tuning.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
@@ -27,6 +28,25 @@ pub struct ScriptedConfig {
     /// Half-lives (s) of the velocity and facing springs.
     pub velocity_halflife: f32,
     pub rotation_halflife: f32,
+    /// How the obstacle task's controller picks its way (see [`Planner`]).
+    pub planner: Planner,
+    /// `sampled` planner: how far ahead (s) each candidate velocity is played out.
+    pub horizon_s: f32,
+    /// `sampled` planner: candidate headings (evenly spaced), at each candidate speed.
+    pub directions: usize,
+}
+
+/// `scripted.planner`: how the controller finds its way through the sensor grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Planner {
+    /// Head for the point ~1 m along the shortest grid path to the goal.
+    Path,
+    /// Play out candidate velocities (standing, walking and running in `directions`
+    /// headings) with the same springs that build the query, drop those that run into a cell
+    /// occupied now or in the look-ahead channel within `horizon_s`, and take the one that ends
+    /// nearest the goal along the grid (a distance-to-goal field around the occupied cells).
+    Sampled,
 }
 
 impl Default for ScriptedConfig {
@@ -38,6 +58,9 @@ impl Default for ScriptedConfig {
             slow_distance: 1.0,
             velocity_halflife: 0.27,
             rotation_halflife: 0.27,
+            planner: Planner::Sampled,
+            horizon_s: 1.0,
+            directions: 16,
         }
     }
 }
@@ -51,26 +74,34 @@ impl ScriptedConfig {
             ("slow_distance", self.slow_distance),
             ("velocity_halflife", self.velocity_halflife),
             ("rotation_halflife", self.rotation_halflife),
+            ("horizon_s", self.horizon_s),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
         }
+        if self.directions < 4 {
+            return Err(format!(
+                "scripted.directions must be >= 4, got {}",
+                self.directions
+            ));
+        }
         Ok(())
     }
 
-    /// Re-plans the way to the goal on the sensor grid every step, as a game's local
-    /// navigation would: a shortest path (8-connected, cells next to an occupied cell avoided)
-    /// from the character's cell to the goal's cell, or (goal outside the grid) to the border
-    /// cell that is cheapest counting the straight-line rest of the way to the goal; the
-    /// character then heads for the path's cell ~1 m ahead,
-    /// and walks when something is close ahead. Sees the goal through `goal_local` (character
-    /// frame, x left, z forward). Cells occupied in `cells` (now) or in `ahead` (where the boxes
-    /// are going; may be all zero) are avoided alike.
+    /// Steers the wanted velocity `desired` (world, towards the goal) around the boxes the
+    /// sensor grid shows, re-planning every step as a game's local navigation would (see
+    /// [`Planner`]). `velocity` and `rotation` are the character's (world), `radius` its size;
+    /// the goal is seen through `goal_local` (character frame, x left, z forward). Cells
+    /// occupied in `cells` (now) or in `ahead` (where the boxes are going; may be all zero) are
+    /// avoided alike.
+    #[allow(clippy::too_many_arguments)]
     pub fn avoid(
         &self,
         desired: Vec3,
+        velocity: Vec3,
         rotation: Quat,
+        radius: f32,
         grid: &SensorGrid,
         cells: &[f32],
         ahead: &[f32],
@@ -80,91 +111,39 @@ impl ScriptedConfig {
         if speed < 1e-4 {
             return desired;
         }
-        let n = grid.cells;
-        let cell = grid.size / n as f32;
-        let occupied = |i: usize| cells[i] > 0.0 || ahead.get(i).is_some_and(|&a| a > 0.0);
-        // Cells touching an occupied cell are out too: the character is ~one cell wide.
-        let blocked: Vec<bool> = (0..n * n)
-            .map(|i| {
-                let (r, c) = ((i / n) as isize, (i % n) as isize);
-                (-1..=1).any(|dr| {
-                    (-1..=1).any(|dc| {
-                        let (rr, cc) = (r + dr, c + dc);
-                        rr >= 0
-                            && cc >= 0
-                            && rr < n as isize
-                            && cc < n as isize
-                            && occupied(rr as usize * n + cc as usize)
-                    })
-                })
-            })
-            .collect();
+        let view = GridView { grid, cells, ahead };
+        let local = match self.planner {
+            Planner::Path => self.follow_path(&view, speed, goal_local),
+            Planner::Sampled => {
+                let v = rotation.inverse() * velocity;
+                self.sample(&view, Vec2::new(v.x, v.z), speed, radius, goal_local)
+            }
+        };
+        rotation * Vec3::new(local.x, 0.0, local.y)
+    }
+
+    /// [`Planner::Path`]: a shortest path (8-connected, cells next to an occupied cell avoided)
+    /// from the character's cell to the goal's cell, or (goal outside the grid) to the border
+    /// cell that is cheapest counting the straight-line rest of the way to the goal; the
+    /// character heads for the path's cell ~1 m ahead, and walks when something is close
+    /// ahead. Returns the velocity in the character frame.
+    fn follow_path(&self, view: &GridView, speed: f32, goal_local: Vec2) -> Vec2 {
+        let n = view.grid.cells;
+        let blocked = view.blocked();
         let start = (n / 2) * n + n / 2;
-        // Dijkstra from the character's cell (it may itself be "blocked": leave it anyway).
-        let mut dist = vec![f32::INFINITY; n * n];
-        let mut parent = vec![usize::MAX; n * n];
-        let mut heap = BinaryHeap::with_capacity(n * n);
-        dist[start] = 0.0;
-        // Non-negative f32s order like their bit patterns.
-        heap.push(Reverse((0f32.to_bits(), start)));
-        while let Some(Reverse((d_bits, i))) = heap.pop() {
-            if f32::from_bits(d_bits) > dist[i] {
-                continue; // a stale entry
-            }
-            let (r, c) = ((i / n) as isize, (i % n) as isize);
-            for (dr, dc) in [
-                (-1, 0),
-                (1, 0),
-                (0, -1),
-                (0, 1),
-                (-1, -1),
-                (-1, 1),
-                (1, -1),
-                (1, 1),
-            ] {
-                let (rr, cc) = (r + dr, c + dc);
-                if rr < 0 || cc < 0 || rr >= n as isize || cc >= n as isize {
-                    continue;
-                }
-                let j = rr as usize * n + cc as usize;
-                if blocked[j] {
-                    continue;
-                }
-                let d = dist[i]
-                    + cell
-                        * if dr != 0 && dc != 0 {
-                            std::f32::consts::SQRT_2
-                        } else {
-                            1.0
-                        };
-                if d < dist[j] {
-                    dist[j] = d;
-                    parent[j] = i;
-                    heap.push(Reverse((d.to_bits(), j)));
-                }
-            }
-        }
-        // Where the path must lead: the goal's cell when the grid holds the goal, else out of
-        // the grid, through the border cell that leaves the least straight-line way on.
-        let center = |i: usize| grid.cell_center(i / n, i % n);
-        let half = grid.size / 2.0;
-        let goal_cell = (goal_local.x.abs() < half && goal_local.y.abs() < half).then(|| {
-            let q = (goal_local + Vec2::splat(half)) / cell;
-            (q.y as usize).min(n - 1) * n + (q.x as usize).min(n - 1)
-        });
-        let exit = |i: usize| {
-            let (r, c) = (i / n, i % n);
-            match goal_cell {
-                Some(g) => i == g,
-                None => r == 0 || c == 0 || r == n - 1 || c == n - 1,
-            }
+        // From the character's cell (it may itself be "blocked": leave it anyway).
+        let (dist, parent) = view.shortest_paths(&blocked, [(start, 0.0)]);
+        let goal_cell = view.cell_of(goal_local);
+        let exit = |i: usize| match goal_cell {
+            Some(g) => i == g,
+            None => view.on_border(i),
         };
         let any_exit = (0..n * n).any(|i| exit(i) && dist[i].is_finite());
         let best = (0..n * n)
             .filter(|&i| dist[i].is_finite() && (exit(i) || !any_exit))
             .min_by(|&a, &b| {
-                (dist[a] + center(a).distance(goal_local))
-                    .total_cmp(&(dist[b] + center(b).distance(goal_local)))
+                (dist[a] + view.center(a).distance(goal_local))
+                    .total_cmp(&(dist[b] + view.center(b).distance(goal_local)))
             })
             .unwrap_or(start);
         // Walk back to the path's cell about 1 m from the character.
@@ -175,19 +154,134 @@ impl ScriptedConfig {
         let dir = if aim == start {
             goal_local
         } else {
-            center(aim)
+            view.center(aim)
         };
         let dir = dir.normalize_or(Vec2::Y);
         let close_ahead = (0..n * n).any(|i| {
-            let c = center(i);
-            occupied(i) && c.length() < 1.5 && c.dot(dir) > 0.5 * c.length()
+            let c = view.center(i);
+            view.occupied(i) && c.length() < 1.5 && c.dot(dir) > 0.5 * c.length()
         });
         let speed = if close_ahead || aim != best {
             speed.min(self.walk_speed)
         } else {
             speed
         };
-        rotation * Vec3::new(dir.x, 0.0, dir.y) * speed
+        dir * speed
+    }
+
+    /// [`Planner::Sampled`]: the candidate velocity (character frame) whose predicted root
+    /// path stays clear longest and ends nearest the goal. `velocity` is the character's
+    /// (character frame), `speed` the wanted speed.
+    fn sample(
+        &self,
+        view: &GridView,
+        velocity: Vec2,
+        speed: f32,
+        radius: f32,
+        goal_local: Vec2,
+    ) -> Vec2 {
+        let n = view.grid.cells;
+        let mut blocked = view.blocked();
+        // Distance to the goal around the occupied cells: from the goal's cell, or from every
+        // free border cell plus its straight-line rest of the way.
+        let sources: Vec<(usize, f32)> = match view.cell_of(goal_local) {
+            Some(g) => {
+                blocked[g] = false;
+                vec![(g, 0.0)]
+            }
+            None => (0..n * n)
+                .filter(|&i| view.on_border(i) && !blocked[i])
+                .map(|i| (i, view.center(i).distance(goal_local)))
+                .collect(),
+        };
+        let (to_goal, _) = view.shortest_paths(&blocked, sources);
+        // A cell next to a box has no distance of its own: take its best neighbour's.
+        let to_goal_at = |p: Vec2| {
+            let Some(i) = view.cell_of(p) else {
+                return p.distance(goal_local);
+            };
+            if to_goal[i].is_finite() {
+                return to_goal[i];
+            }
+            let cell = view.grid.size / n as f32;
+            view.neighbours(i)
+                .map(|j| to_goal[j] + cell)
+                .fold(f32::INFINITY, f32::min)
+        };
+        let touches = |p: Vec2, later: bool| {
+            let d = radius * std::f32::consts::FRAC_1_SQRT_2;
+            [
+                p,
+                p + Vec2::X * radius,
+                p - Vec2::X * radius,
+                p + Vec2::Y * radius,
+                p - Vec2::Y * radius,
+                p + Vec2::new(d, d),
+                p + Vec2::new(-d, d),
+                p + Vec2::new(d, -d),
+                p + Vec2::new(-d, -d),
+            ]
+            .iter()
+            .any(|&q| {
+                view.cell_of(q)
+                    .is_some_and(|i| view.cells[i] > 0.0 || (later && view.ahead_occupied(i)))
+            })
+        };
+        const DT: f32 = 0.1;
+        let steps = (self.horizon_s / DT).round().max(1.0) as usize;
+        let walk = speed.min(self.walk_speed);
+        let mut best = (f32::INFINITY, Vec2::ZERO);
+        // Standing, walking in every heading, and (wanted faster) the wanted speed too.
+        let faster = if speed > walk + 1e-3 {
+            self.directions
+        } else {
+            0
+        };
+        let start = Vec3::new(velocity.x, 0.0, velocity.y);
+        for (s, headings) in [(0.0, 1), (walk, self.directions), (speed, faster)] {
+            for k in 0..headings {
+                let v = Vec2::from_angle(k as f32 * std::f32::consts::TAU / headings as f32) * s;
+                let target = Vec3::new(v.x, 0.0, v.y);
+                let mut end = Vec2::ZERO;
+                let mut hit = None;
+                for step in 1..=steps {
+                    let t = step as f32 * DT;
+                    let (x, _, _) = predict_position(
+                        Vec3::ZERO,
+                        start,
+                        Vec3::ZERO,
+                        target,
+                        self.velocity_halflife,
+                        t,
+                    );
+                    let p = Vec2::new(x.x, x.z);
+                    // From half a second on the boxes are nearer where the look-ahead channel
+                    // shows them (1 s ahead by default).
+                    if touches(p, t >= 0.5) {
+                        hit = Some(t);
+                        break;
+                    }
+                    end = p;
+                    if view.cell_of(p).is_none() {
+                        break;
+                    }
+                }
+                let to_go = to_goal_at(end);
+                let to_go = if to_go.is_finite() {
+                    to_go
+                } else {
+                    100.0 + end.distance(goal_local)
+                };
+                let cost = match hit {
+                    Some(t) => 1000.0 - 100.0 * t + to_go,
+                    None => to_go,
+                };
+                if cost < best.0 {
+                    best = (cost, v);
+                }
+            }
+        }
+        best.1
     }
 
     /// The velocity wanted at world position `at` on the way to `goal` (horizontal).
@@ -206,6 +300,113 @@ impl ScriptedConfig {
         to_goal / distance * speed
     }
 }
+
+/// The sensor grid's two channels, with the cell arithmetic the planners share.
+struct GridView<'a> {
+    grid: &'a SensorGrid,
+    cells: &'a [f32],
+    ahead: &'a [f32],
+}
+
+impl GridView<'_> {
+    fn occupied(&self, i: usize) -> bool {
+        self.cells[i] > 0.0 || self.ahead_occupied(i)
+    }
+
+    fn ahead_occupied(&self, i: usize) -> bool {
+        self.ahead.get(i).is_some_and(|&a| a > 0.0)
+    }
+
+    fn center(&self, i: usize) -> Vec2 {
+        let n = self.grid.cells;
+        self.grid.cell_center(i / n, i % n)
+    }
+
+    fn on_border(&self, i: usize) -> bool {
+        let n = self.grid.cells;
+        let (r, c) = (i / n, i % n);
+        r == 0 || c == 0 || r == n - 1 || c == n - 1
+    }
+
+    /// The cell holding `p` (character frame), if the grid does.
+    fn cell_of(&self, p: Vec2) -> Option<usize> {
+        let n = self.grid.cells;
+        let half = self.grid.size / 2.0;
+        if p.x.abs() >= half || p.y.abs() >= half {
+            return None;
+        }
+        let q = (p + Vec2::splat(half)) / (self.grid.size / n as f32);
+        Some((q.y as usize).min(n - 1) * n + (q.x as usize).min(n - 1))
+    }
+
+    /// The up to 8 cells around cell `i`.
+    fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        let n = self.grid.cells as isize;
+        let (r, c) = ((i as isize) / n, (i as isize) % n);
+        NEIGHBOURS.iter().filter_map(move |&(dr, dc)| {
+            let (rr, cc) = (r + dr, c + dc);
+            (rr >= 0 && cc >= 0 && rr < n && cc < n).then_some((rr * n + cc) as usize)
+        })
+    }
+
+    /// Cells that are occupied or touch an occupied cell: the character is ~one cell wide.
+    fn blocked(&self) -> Vec<bool> {
+        let n = self.grid.cells;
+        (0..n * n)
+            .map(|i| self.occupied(i) || self.neighbours(i).any(|j| self.occupied(j)))
+            .collect()
+    }
+
+    /// Dijkstra over the free cells (8-connected) from `sources` (cell, starting cost):
+    /// each cell's cost and the cell it was reached from (`usize::MAX` for a source).
+    fn shortest_paths(
+        &self,
+        blocked: &[bool],
+        sources: impl IntoIterator<Item = (usize, f32)>,
+    ) -> (Vec<f32>, Vec<usize>) {
+        let n = self.grid.cells;
+        let cell = self.grid.size / n as f32;
+        let mut dist = vec![f32::INFINITY; n * n];
+        let mut parent = vec![usize::MAX; n * n];
+        let mut heap = BinaryHeap::with_capacity(n * n);
+        for (i, d) in sources {
+            if d < dist[i] {
+                dist[i] = d;
+                // Non-negative f32s order like their bit patterns.
+                heap.push(Reverse((d.to_bits(), i)));
+            }
+        }
+        while let Some(Reverse((d_bits, i))) = heap.pop() {
+            if f32::from_bits(d_bits) > dist[i] {
+                continue; // a stale entry
+            }
+            for j in self.neighbours(i) {
+                if blocked[j] {
+                    continue;
+                }
+                let diagonal = j / n != i / n && j % n != i % n;
+                let d = dist[i] + if diagonal { cell * SQRT_2 } else { cell };
+                if d < dist[j] {
+                    dist[j] = d;
+                    parent[j] = i;
+                    heap.push(Reverse((d.to_bits(), j)));
+                }
+            }
+        }
+        (dist, parent)
+    }
+}
+
+const NEIGHBOURS: [(isize, isize); 8] = [
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (-1, 1),
+    (1, -1),
+    (1, 1),
+];
 
 /// Writes the 12 normalized trajectory numbers that steer `matcher` towards the world
 /// velocity `desired_velocity`, facing along it (or keeping the facing when it is ~zero).
@@ -246,4 +447,102 @@ pub fn trajectory_towards(
     }
     db.normalization
         .normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GRID: SensorGrid = SensorGrid {
+        cells: 16,
+        size: 6.0,
+    };
+
+    /// The planners' heading (character frame: x left, z forward) for a character walking
+    /// forward at 1.3 m/s with the goal 5 m straight ahead, among `cells` (nothing ahead).
+    fn heading(planner: Planner, cells: &[f32]) -> Vec3 {
+        let config = ScriptedConfig {
+            planner,
+            ..ScriptedConfig::default()
+        };
+        let goal = Vec2::new(0.0, 5.0);
+        let desired = Vec3::new(0.0, 0.0, config.run_speed);
+        config.avoid(
+            desired,
+            Vec3::Z * 1.3,
+            Quat::IDENTITY,
+            0.3,
+            &GRID,
+            cells,
+            &[0.0; 256],
+            goal,
+        )
+    }
+
+    /// A wall across row `row` (cell centres at z = (row + 0.5) * 0.375 - 3), over columns
+    /// `cols` (x likewise).
+    fn wall(row: usize, cols: std::ops::Range<usize>) -> Vec<f32> {
+        let mut cells = vec![0.0; 256];
+        for c in cols {
+            cells[row * 16 + c] = 1.0;
+        }
+        cells
+    }
+
+    #[test]
+    fn on_open_ground_both_planners_head_for_the_goal() {
+        for planner in [Planner::Path, Planner::Sampled] {
+            let v = heading(planner, &[0.0; 256]);
+            let angle = v.x.atan2(v.z).to_degrees();
+            assert!(
+                angle.abs() < 12.0,
+                "{planner:?}: {angle} degrees off the goal"
+            );
+            assert!(
+                v.length() > 1.3,
+                "{planner:?} should hurry on open ground: {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_wall_ahead_sends_both_planners_round_its_open_end() {
+        // Row 10 is ~0.94 m ahead; columns 0..12 cover x in [-3, 1.5): the way round is left.
+        let cells = wall(10, 0..12);
+        for planner in [Planner::Path, Planner::Sampled] {
+            let v = heading(planner, &cells);
+            assert!(v.x > 0.3 * v.length(), "{planner:?} should turn left: {v}");
+        }
+    }
+
+    #[test]
+    fn the_sampled_planner_does_not_walk_into_a_wall_it_cannot_pass() {
+        // A wall across the whole grid 0.6 m ahead: whatever it does, not onwards.
+        let v = heading(Planner::Sampled, &wall(9, 0..16));
+        assert!(v.z < 0.2, "walks on into the wall: {v}");
+    }
+
+    #[test]
+    fn the_sampled_planner_steps_out_of_the_way_of_a_box_that_is_coming() {
+        // Nothing now, but the look-ahead channel has a wall over the character: standing or
+        // walking on straight leaves it in the wall's way; it must leave the row.
+        let config = ScriptedConfig::default();
+        let mut ahead = wall(8, 0..16);
+        ahead[7 * 16..8 * 16].fill(1.0);
+        let v = config.avoid(
+            Vec3::Z * config.walk_speed,
+            Vec3::ZERO,
+            Quat::IDENTITY,
+            0.3,
+            &GRID,
+            &[0.0; 256],
+            &ahead,
+            Vec2::new(0.0, 2.5),
+        );
+        assert!(v.length() > 0.5, "stands in the way: {v}");
+        assert!(
+            v.z.abs() > 0.7 * v.length(),
+            "does not leave the wall's row: {v}"
+        );
+    }
 }

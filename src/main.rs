@@ -34,6 +34,12 @@ fn run(cli: Cli) -> CliResult {
                 speed,
                 json,
             } => cli::bench::reach(&config, episodes, seed, speed, json),
+            BenchCommand::Oracle {
+                config,
+                episodes,
+                seed,
+                json,
+            } => cli::bench::oracle(&config, episodes, seed, json),
             BenchCommand::Ppo { json } => cli::train::bench_ppo(json),
             BenchCommand::Train {
                 config,

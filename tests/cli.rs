@@ -168,6 +168,41 @@ fn bench_reach_bounds_the_obstacle_task_and_refuses_the_goal_task() {
 }
 
 #[test]
+fn bench_oracle_plays_the_obstacle_task_seeing_every_box_and_refuses_the_goal_task() {
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "oracle",
+            "--config",
+            "configs/obstacles.toml",
+            "--episodes",
+            "6",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let (code, out, err) = mmrl(&args);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["episodes"], 6);
+        v
+    };
+    let v = run(&[]);
+    let ends: f64 = ["success_rate", "collision_rate", "timeout_rate"]
+        .iter()
+        .map(|k| v[k].as_f64().unwrap())
+        .sum();
+    assert!((ends - 1.0).abs() < 1e-6, "{v}");
+    // One box in 40 x 40 m: seeing it, the planner reaches every goal.
+    let v = run(&["--set", "task.obstacle_count=1"]);
+    assert_eq!(v["success_rate"], 1.0, "{v}");
+
+    let (code, _, err) = mmrl(&["bench", "oracle", "--config", "configs/goal.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("task.kind"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
 fn a_closed_output_pipe_ends_quietly() {
     // `mmrl db | head -1`: the reader is gone before the report is written.
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mmrl"))

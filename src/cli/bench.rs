@@ -5,9 +5,10 @@ use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
-use mmrl::tasks::baseline::episode_seed;
+use mmrl::tasks::baseline::{episode_seed, run_episodes};
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
+use mmrl::tasks::path_field::PathField;
 use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::trajectory_towards;
 use mmrl::tasks::task_env::TaskEnv;
@@ -216,5 +217,60 @@ pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: 
         },
         json,
     );
+    Ok(())
+}
+
+/// Grid cell (m) of the oracle's way-to-the-goal field, and how often (steps) it is solved
+/// again for the boxes' new places: as the task's progress reward does.
+const ORACLE_PATH_CELL_M: f32 = 0.5;
+const ORACLE_PATH_REFRESH_STEPS: u32 = 5;
+/// Added to the character's radius in the oracle's collision test: room for the character's
+/// drift from the springs' prediction (200 episodes, synthetic: 0.655 success, 0 m: 0.595).
+const ORACLE_MARGIN_M: f32 = 0.05;
+
+pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
+    let exp = load_experiment(config)?;
+    if exp.task.kind != TaskKind::Obstacles {
+        return Err(CliError::input(
+            "bench oracle needs the obstacle task (task.kind = \"obstacles\")",
+        ));
+    }
+    if episodes == 0 {
+        return Err(CliError::input("--episodes must be >= 1"));
+    }
+    let (db, search) = load_database(&exp)?;
+    let task = &exp.task;
+    let scripted = exp.scripted;
+    let mut paths = PathField::new(Default::default(), task.area_size / 2.0, ORACLE_PATH_CELL_M);
+    let summary = run_episodes(
+        db,
+        search,
+        &exp.motion,
+        task,
+        episodes,
+        seed,
+        |env, _, action| {
+            let TaskEnv::Obstacles(e) = env else {
+                unreachable!("checked above: the obstacle task")
+            };
+            let m = &e.inner.matcher;
+            let goal = ground(e.inner.goal);
+            if e.inner.steps.is_multiple_of(ORACLE_PATH_REFRESH_STEPS) {
+                paths.recenter(e.origin);
+                paths.compute(&e.boxes, task.character_radius_m, goal, None);
+            }
+            let v = scripted.avoid_seeing_all(
+                scripted.desired_velocity(m.root_position, e.inner.goal),
+                m.root_position,
+                m.root_velocity(),
+                task.character_radius_m + ORACLE_MARGIN_M,
+                &e.boxes,
+                &paths,
+                goal,
+            );
+            trajectory_towards(m, v, &scripted, action);
+        },
+    );
+    print_report(&summary, json);
     Ok(())
 }

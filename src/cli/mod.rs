@@ -183,6 +183,19 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Obstacle task: the scripted controller's sampled planner when it sees every box exactly
+    /// (the whole area, true velocities) instead of through the sensor: what sight is worth to
+    /// a greedy planner on this character. Prints what `mmrl baseline` prints.
+    Oracle {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value_t = 200)]
+        episodes: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
     /// Task steps per second with the scripted controller, one thread, search included.
     Env {
         #[command(flatten)]

@@ -8,7 +8,8 @@
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::motion::spring::{predict_position, predict_rotation};
-use crate::tasks::boxes::SensorGrid;
+use crate::tasks::boxes::{MovingBox, SensorGrid};
+use crate::tasks::path_field::PathField;
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
@@ -227,17 +228,48 @@ impl ScriptedConfig {
                     .is_some_and(|i| view.cells[i] > 0.0 || (later && view.ahead_occupied(i)))
             })
         };
+        let to_go = |p: Vec2| {
+            let d = to_goal_at(p);
+            if d.is_finite() {
+                d
+            } else {
+                UNREACHABLE_COST + p.distance(goal_local)
+            }
+        };
+        // From half a second on the boxes are nearer where the look-ahead channel shows them
+        // (1 s ahead by default).
+        self.pick(velocity, speed, to_go, |p, t| {
+            if touches(p, t >= 0.5) {
+                Probe::Hit
+            } else if view.cell_of(p).is_none() {
+                Probe::Unknown
+            } else {
+                Probe::Clear
+            }
+        })
+    }
+
+    /// The candidate velocity whose predicted root path (offsets from the character, in the
+    /// frame of `velocity`) stays clear longest, then ends with the least `to_go`: standing,
+    /// walking in every heading, and (wanted faster) the wanted `speed` too. `probe(p, t)`
+    /// says whether the character at offset `p` touches a box `t` s from now.
+    fn pick(
+        &self,
+        velocity: Vec2,
+        speed: f32,
+        to_go: impl Fn(Vec2) -> f32,
+        probe: impl Fn(Vec2, f32) -> Probe,
+    ) -> Vec2 {
         const DT: f32 = 0.1;
         let steps = (self.horizon_s / DT).round().max(1.0) as usize;
         let walk = speed.min(self.walk_speed);
-        let mut best = (f32::INFINITY, Vec2::ZERO);
-        // Standing, walking in every heading, and (wanted faster) the wanted speed too.
         let faster = if speed > walk + 1e-3 {
             self.directions
         } else {
             0
         };
         let start = Vec3::new(velocity.x, 0.0, velocity.y);
+        let mut best = (f32::INFINITY, Vec2::ZERO);
         for (s, headings) in [(0.0, 1), (walk, self.directions), (speed, faster)] {
             for k in 0..headings {
                 let v = Vec2::from_angle(k as f32 * std::f32::consts::TAU / headings as f32) * s;
@@ -255,33 +287,82 @@ impl ScriptedConfig {
                         t,
                     );
                     let p = Vec2::new(x.x, x.z);
-                    // From half a second on the boxes are nearer where the look-ahead channel
-                    // shows them (1 s ahead by default).
-                    if touches(p, t >= 0.5) {
-                        hit = Some(t);
-                        break;
-                    }
-                    end = p;
-                    if view.cell_of(p).is_none() {
-                        break;
+                    match probe(p, t) {
+                        Probe::Hit => {
+                            hit = Some(t);
+                            break;
+                        }
+                        Probe::Clear => end = p,
+                        Probe::Unknown => {
+                            end = p;
+                            break;
+                        }
                     }
                 }
-                let to_go = to_goal_at(end);
-                let to_go = if to_go.is_finite() {
-                    to_go
-                } else {
-                    100.0 + end.distance(goal_local)
-                };
-                let cost = match hit {
-                    Some(t) => 1000.0 - 100.0 * t + to_go,
-                    None => to_go,
-                };
+                // A hit costs more than any way round, less the later it comes.
+                let cost = to_go(end) + hit.map_or(0.0, |t| HIT_COST - 100.0 * t);
                 if cost < best.0 {
                     best = (cost, v);
                 }
             }
         }
         best.1
+    }
+
+    /// The sampled planner as it would plan if it saw every box exactly, not through the
+    /// sensor: the boxes where their velocities take them, and `paths` (solved for the goal)
+    /// for the way left. A yardstick for what sight costs the controllers (`mmrl bench
+    /// oracle`), not a controller a game could have. Everything in world coordinates.
+    #[allow(clippy::too_many_arguments)]
+    pub fn avoid_seeing_all(
+        &self,
+        desired: Vec3,
+        position: Vec3,
+        velocity: Vec3,
+        radius: f32,
+        boxes: &[MovingBox],
+        paths: &PathField,
+        goal: Vec2,
+    ) -> Vec3 {
+        let speed = desired.length();
+        if speed < 1e-4 {
+            return desired;
+        }
+        let at = Vec2::new(position.x, position.z);
+        // Nothing farther than this can touch the character within the horizon.
+        let box_speed = boxes
+            .iter()
+            .map(|b| b.velocity.length())
+            .fold(0.0, f32::max);
+        let reach = self.horizon_s * (speed.max(velocity.length()) + box_speed) + radius;
+        let near: Vec<MovingBox> = boxes
+            .iter()
+            .filter(|b| b.distance(at) < reach)
+            .copied()
+            .collect();
+        let to_go = |p: Vec2| {
+            let d = paths.distance(at + p);
+            if d.is_finite() {
+                d
+            } else {
+                UNREACHABLE_COST + (at + p).distance(goal)
+            }
+        };
+        let v = self.pick(Vec2::new(velocity.x, velocity.z), speed, to_go, |p, t| {
+            let hit = near.iter().any(|b| {
+                let later = MovingBox {
+                    center: b.center + b.velocity * t,
+                    ..*b
+                };
+                later.touches_circle(at + p, radius)
+            });
+            if hit {
+                Probe::Hit
+            } else {
+                Probe::Clear
+            }
+        });
+        Vec3::new(v.x, 0.0, v.y)
     }
 
     /// The velocity wanted at world position `at` on the way to `goal` (horizontal).
@@ -300,6 +381,19 @@ impl ScriptedConfig {
         to_goal / distance * speed
     }
 }
+
+/// What a candidate's predicted position meets.
+enum Probe {
+    Clear,
+    Hit,
+    /// Beyond what the planner sees: the candidate's play-out ends there, unhit.
+    Unknown,
+}
+
+/// Added to a candidate's cost when it runs into a box: more than any way round.
+const HIT_COST: f32 = 1000.0;
+/// Added to the straight-line distance when no way round is known.
+const UNREACHABLE_COST: f32 = 100.0;
 
 /// The sensor grid's two channels, with the cell arithmetic the planners share.
 struct GridView<'a> {
@@ -513,6 +607,31 @@ mod tests {
             let v = heading(planner, &cells);
             assert!(v.x > 0.3 * v.length(), "{planner:?} should turn left: {v}");
         }
+    }
+
+    #[test]
+    fn seeing_every_box_the_sampled_planner_goes_round_the_short_end_of_a_wall() {
+        // A still wall 1 m ahead over x in [-3.5, 0.5]: the short way round is towards +x.
+        let wall = MovingBox {
+            center: Vec2::new(-1.5, 1.0),
+            axis: Vec2::X,
+            half_extents: Vec2::new(2.0, 0.1),
+            velocity: Vec2::ZERO,
+        };
+        let goal = Vec2::new(0.0, 5.0);
+        let mut paths = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        paths.compute(&[wall], 0.3, goal, None);
+        let config = ScriptedConfig::default();
+        let v = config.avoid_seeing_all(
+            Vec3::Z * config.run_speed,
+            Vec3::ZERO,
+            Vec3::Z * 1.3,
+            0.3,
+            &[wall],
+            &paths,
+            goal,
+        );
+        assert!(v.x > 0.3 * v.length(), "should turn towards +x: {v}");
     }
 
     #[test]

@@ -168,19 +168,29 @@ struct ReachBench {
     seconds: f64,
 }
 
-/// Grid cell (m) of the reachability search: a box moves under 2 cm per grid step.
-const REACH_CELL_M: f32 = 0.2;
-
-pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: bool) -> CliResult {
+/// The experiment of `mmrl bench NAME`, which must be the obstacle task, over `episodes` >= 1.
+fn obstacle_experiment(
+    config: &ConfigArgs,
+    name: &str,
+    episodes: usize,
+) -> Result<mmrl::config::Experiment, CliError> {
     let exp = load_experiment(config)?;
     if exp.task.kind != TaskKind::Obstacles {
-        return Err(CliError::input(
-            "bench reach needs the obstacle task (task.kind = \"obstacles\")",
-        ));
+        return Err(CliError::input(format!(
+            "bench {name} needs the obstacle task (task.kind = \"obstacles\")"
+        )));
     }
     if episodes == 0 {
         return Err(CliError::input("--episodes must be >= 1"));
     }
+    Ok(exp)
+}
+
+/// Grid cell (m) of the reachability search: a box moves under 2 cm per grid step.
+const REACH_CELL_M: f32 = 0.2;
+
+pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: bool) -> CliResult {
+    let exp = obstacle_experiment(config, "reach", episodes)?;
     if !(speed.is_finite() && speed > 0.0) {
         return Err(CliError::input(format!("--speed must be > 0, got {speed}")));
     }
@@ -229,15 +239,7 @@ const ORACLE_PATH_REFRESH_STEPS: u32 = 5;
 const ORACLE_MARGIN_M: f32 = 0.05;
 
 pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
-    let exp = load_experiment(config)?;
-    if exp.task.kind != TaskKind::Obstacles {
-        return Err(CliError::input(
-            "bench oracle needs the obstacle task (task.kind = \"obstacles\")",
-        ));
-    }
-    if episodes == 0 {
-        return Err(CliError::input("--episodes must be >= 1"));
-    }
+    let exp = obstacle_experiment(config, "oracle", episodes)?;
     let (db, search) = load_database(&exp)?;
     let task = &exp.task;
     let scripted = exp.scripted;

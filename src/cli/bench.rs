@@ -7,7 +7,7 @@ use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::baseline::{episode_seed, run_episodes};
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
-use mmrl::tasks::obstacles::{ground, ObstacleEnv};
+use mmrl::tasks::obstacles::{ground, ObstacleEnv, PATH_CELL_M, PATH_REFRESH_STEPS};
 use mmrl::tasks::path_field::PathField;
 use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::trajectory_towards;
@@ -230,12 +230,9 @@ pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: 
     Ok(())
 }
 
-/// Grid cell (m) of the oracle's way-to-the-goal field, and how often (steps) it is solved
-/// again for the boxes' new places: as the task's progress reward does.
-const ORACLE_PATH_CELL_M: f32 = 0.5;
-const ORACLE_PATH_REFRESH_STEPS: u32 = 5;
 /// Added to the character's radius in the oracle's collision test: room for the character's
-/// drift from the springs' prediction (200 episodes, synthetic: 0.655 success, 0 m: 0.595).
+/// drift from the springs' prediction (200 episodes, synthetic, 0.4 s springs: 0.655 success;
+/// 0 m: 0.595).
 const ORACLE_MARGIN_M: f32 = 0.05;
 
 pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
@@ -243,7 +240,7 @@ pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> Cl
     let (db, search) = load_database(&exp)?;
     let task = &exp.task;
     let scripted = exp.scripted;
-    let mut paths = PathField::new(Default::default(), task.area_size / 2.0, ORACLE_PATH_CELL_M);
+    let mut paths = PathField::new(Default::default(), task.area_size / 2.0, PATH_CELL_M);
     let summary = run_episodes(
         db,
         search,
@@ -257,7 +254,8 @@ pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> Cl
             };
             let m = &e.inner.matcher;
             let goal = ground(e.inner.goal);
-            if e.inner.steps.is_multiple_of(ORACLE_PATH_REFRESH_STEPS) {
+            // The way to the goal, refreshed as often as the task's progress reward does.
+            if e.inner.steps.is_multiple_of(PATH_REFRESH_STEPS) {
                 paths.recenter(e.origin);
                 paths.compute(&e.boxes, task.character_radius_m, goal, None);
             }

@@ -20,10 +20,10 @@ use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
 
 /// Cell size (m) of the connectivity check's and the path distances' grid.
-const PATH_CELL_M: f32 = 0.5;
+pub const PATH_CELL_M: f32 = 0.5;
 /// The path distances see the boxes as they were up to this many steps ago (boxes move at most
 /// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
-const PATH_REFRESH_STEPS: u32 = 5;
+pub const PATH_REFRESH_STEPS: u32 = 5;
 
 /// Ground-plane point of a world position.
 #[inline]

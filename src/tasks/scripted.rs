@@ -196,18 +196,25 @@ impl ScriptedConfig {
                 .collect(),
         };
         let (to_goal, _) = view.shortest_paths(&blocked, sources);
-        // A cell next to a box has no distance of its own: take its best neighbour's.
-        let to_goal_at = |p: Vec2| {
+        // Outside the grid: the straight line. A cell next to a box has no distance of its
+        // own: take its best neighbour's. No way round at all: the straight line, penalized.
+        let to_go = |p: Vec2| {
             let Some(i) = view.cell_of(p) else {
                 return p.distance(goal_local);
             };
-            if to_goal[i].is_finite() {
-                return to_goal[i];
-            }
             let cell = view.grid.size / n as f32;
-            view.neighbours(i)
-                .map(|j| to_goal[j] + cell)
-                .fold(f32::INFINITY, f32::min)
+            let d = if to_goal[i].is_finite() {
+                to_goal[i]
+            } else {
+                view.neighbours(i)
+                    .map(|j| to_goal[j] + cell)
+                    .fold(f32::INFINITY, f32::min)
+            };
+            if d.is_finite() {
+                d
+            } else {
+                UNREACHABLE_COST + p.distance(goal_local)
+            }
         };
         let touches = |p: Vec2, later: bool| {
             let d = radius * std::f32::consts::FRAC_1_SQRT_2;
@@ -227,14 +234,6 @@ impl ScriptedConfig {
                 view.cell_of(q)
                     .is_some_and(|i| view.cells[i] > 0.0 || (later && view.ahead_occupied(i)))
             })
-        };
-        let to_go = |p: Vec2| {
-            let d = to_goal_at(p);
-            if d.is_finite() {
-                d
-            } else {
-                UNREACHABLE_COST + p.distance(goal_local)
-            }
         };
         // From half a second on the boxes are nearer where the look-ahead channel shows them
         // (1 s ahead by default).

@@ -138,3 +138,56 @@ fn path_distances_with_early_exit_equal_the_full_field_on_real_layouts() {
     }
     assert!(finite > 200, "{finite} of 400 points had a path");
 }
+
+#[test]
+fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor() {
+    use glam::{Vec2, Vec3};
+    use mmrl::tasks::boxes::MovingBox;
+    use mmrl::tasks::scripted::ScriptedConfig;
+    let task = default_obstacles();
+    let scripted = ScriptedConfig::default();
+    let mut env = obstacle_env(task);
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    env.reset(4, &mut obs);
+    let m = &env.inner.matcher;
+    let (at, rotation) = (ground(m.root_position), m.root_rotation);
+    let forward = ground(rotation * Vec3::Z).normalize();
+    let left = ground(rotation * Vec3::X).normalize();
+    let world = |local: Vec2| at + left * local.x + forward * local.y;
+    // The heading (character frame: x left) the planner takes towards `goal_local` among
+    // `boxes`, the first time it plans in this episode.
+    let heading = |env: &mut ObstacleEnv, boxes: &[MovingBox], goal_local: Vec2| {
+        env.reset(4, &mut vec![0.0; obs.len()]);
+        env.boxes = boxes.to_vec();
+        let goal = world(goal_local);
+        env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+        let m = &env.inner.matcher;
+        let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
+        let v = env.velocity_seeing_all(&scripted, desired);
+        let local = rotation.inverse() * v;
+        Vec2::new(local.x, local.z).normalize()
+    };
+    // Open ground: straight at the goal 8 m ahead.
+    let straight = heading(&mut env, &[], Vec2::new(0.0, 8.0));
+    assert!(straight.y > 0.95, "{straight}");
+    // A wall across the way 5 m ahead (beyond the sensor's 3 m) from 3 m right to 20 m left:
+    // the way round is its right end.
+    let wall = MovingBox {
+        center: world(Vec2::new(8.5, 5.0)),
+        axis: left,
+        half_extents: Vec2::new(11.5, 0.1),
+        velocity: Vec2::ZERO,
+    };
+    let round = heading(&mut env, &[wall], Vec2::new(0.0, 8.0));
+    assert!(round.x < -0.3 && round.y > 0.0, "{round}");
+    // A new goal in the same step: the way is solved again for it (8 m to the left, clear).
+    env.inner.goal = {
+        let g = world(Vec2::new(8.0, 0.0));
+        Vec3::new(g.x, 0.0, g.y)
+    };
+    let m = &env.inner.matcher;
+    let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
+    let v = rotation.inverse() * env.velocity_seeing_all(&scripted, desired);
+    let to_new = Vec2::new(v.x, v.z).normalize();
+    assert!(to_new.x > 0.9, "{to_new}");
+}

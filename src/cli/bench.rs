@@ -7,10 +7,9 @@ use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::baseline::{episode_seed, run_episodes};
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
-use mmrl::tasks::obstacles::{ground, ObstacleEnv, PATH_CELL_M, PATH_REFRESH_STEPS};
-use mmrl::tasks::path_field::PathField;
+use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
-use mmrl::tasks::scripted::trajectory_towards;
+use mmrl::tasks::scripted::{trajectory_towards, Sight};
 use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
@@ -131,7 +130,7 @@ pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
     let start = Instant::now();
     while start.elapsed().as_secs_f32() < seconds {
         for _ in 0..256 {
-            let v = env.scripted_velocity(&exp.scripted);
+            let v = env.scripted_velocity(&exp.scripted, Sight::Sensor);
             trajectory_towards(&env.goal_env().matcher, v, &exp.scripted, &mut traj);
             steps += 1;
             if env.step(&traj, &mut obs).done != Done::No {
@@ -230,45 +229,21 @@ pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: 
     Ok(())
 }
 
-/// Added to the character's radius in the oracle's collision test: room for the character's
-/// drift from the springs' prediction (200 episodes, synthetic, 0.4 s springs: 0.655 success;
-/// 0 m: 0.595).
-const ORACLE_MARGIN_M: f32 = 0.05;
-
+/// The scripted controller with its planner seeing every box ([`Sight::All`]).
 pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
     let exp = obstacle_experiment(config, "oracle", episodes)?;
     let (db, search) = load_database(&exp)?;
-    let task = &exp.task;
     let scripted = exp.scripted;
-    let mut paths = PathField::new(Default::default(), task.area_size / 2.0, PATH_CELL_M);
     let summary = run_episodes(
         db,
         search,
         &exp.motion,
-        task,
+        &exp.task,
         episodes,
         seed,
         |env, _, action| {
-            let TaskEnv::Obstacles(e) = env else {
-                unreachable!("checked above: the obstacle task")
-            };
-            let m = &e.inner.matcher;
-            let goal = ground(e.inner.goal);
-            // The way to the goal, refreshed as often as the task's progress reward does.
-            if e.inner.steps.is_multiple_of(PATH_REFRESH_STEPS) {
-                paths.recenter(e.origin);
-                paths.compute(&e.boxes, task.character_radius_m, goal, None);
-            }
-            let v = scripted.avoid_seeing_all(
-                scripted.desired_velocity(m.root_position, e.inner.goal),
-                m.root_position,
-                m.root_velocity(),
-                task.character_radius_m + ORACLE_MARGIN_M,
-                &e.boxes,
-                &paths,
-                goal,
-            );
-            trajectory_towards(m, v, &scripted, action);
+            let v = env.scripted_velocity(&scripted, Sight::All);
+            trajectory_towards(&env.goal_env().matcher, v, &scripted, action);
         },
     );
     print_report(&summary, json);

@@ -72,7 +72,7 @@ pub trait Env: Send {
     fn set_training_progress(&mut self, _fraction: f32) {}
     /// Writes what a teacher (e.g. a scripted controller) would do in the current state into
     /// `action`, for training with an imitation term (`ppo.teacher_coef`). False: no teacher.
-    fn teacher_action(&self, _action: &mut [f32]) -> bool {
+    fn teacher_action(&mut self, _action: &mut [f32]) -> bool {
         false
     }
 }

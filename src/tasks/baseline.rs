@@ -4,7 +4,7 @@ use crate::motion::database::Database;
 use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskConfig;
 use std::sync::Arc;
@@ -81,7 +81,7 @@ pub fn run_episodes(
     task: &TaskConfig,
     episodes: usize,
     seed: u64,
-    mut act: impl FnMut(&TaskEnv, &[f32], &mut [f32]),
+    mut act: impl FnMut(&mut TaskEnv, &[f32], &mut [f32]),
 ) -> EpisodeSummary {
     let raw = db.raw_foot_sliding_cm_per_s;
     let mut env = TaskEnv::new(db, search, motion, task);
@@ -92,7 +92,7 @@ pub fn run_episodes(
     for i in 0..episodes {
         env.reset(episode_seed(seed, i), &mut obs);
         loop {
-            act(&env, &obs, &mut action);
+            act(&mut env, &obs, &mut action);
             let step = env.step(&action, &mut obs);
             if step.done != Done::No {
                 infos.push(step.episode.expect("a finished episode reports itself"));
@@ -128,7 +128,7 @@ pub fn run_baseline(
         episodes,
         seed,
         |env, _, action| {
-            let v = env.scripted_velocity(scripted);
+            let v = env.scripted_velocity(scripted, Sight::Sensor);
             trajectory_towards(&env.goal_env().matcher, v, scripted, action);
         },
     )

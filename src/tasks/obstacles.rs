@@ -13,6 +13,7 @@ use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
 use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use crate::tasks::path_field::PathField;
+use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -24,6 +25,10 @@ pub const PATH_CELL_M: f32 = 0.5;
 /// The path distances see the boxes as they were up to this many steps ago (boxes move at most
 /// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
 pub const PATH_REFRESH_STEPS: u32 = 5;
+/// Added to the character's radius when the planner that sees every box tests its candidates:
+/// room for the character's drift from the springs' prediction (200 episodes, synthetic, 0.4 s
+/// springs: 0.655 success; 0 m: 0.595).
+pub const SEEING_ALL_MARGIN_M: f32 = 0.05;
 
 /// Ground-plane point of a world position.
 #[inline]
@@ -47,6 +52,10 @@ pub struct ObstacleEnv {
     pub box_count: usize,
     /// Path distances to the goal around the boxes, for the progress reward.
     pub paths: PathField,
+    /// The whole way to the goal around every box, for the planner that sees them all
+    /// (`scripted.sight = "all"`), and the step and goal it was solved for.
+    seen_paths: PathField,
+    seen_paths_for: Option<(u32, Vec2)>,
 }
 
 impl ObstacleEnv {
@@ -71,6 +80,8 @@ impl ObstacleEnv {
             layouts_resampled: 0,
             box_count: config.obstacle_count,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
+            seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
+            seen_paths_for: None,
         }
     }
 
@@ -164,6 +175,7 @@ impl ObstacleEnv {
         self.inner.reset_episode(rng);
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
+        self.seen_paths_for = None;
         self.sense();
         if self.config().path_progress {
             // The layout check just solved the field for this start.
@@ -193,6 +205,35 @@ impl ObstacleEnv {
         } else {
             self.inner.progress_distance()
         }
+    }
+
+    /// The scripted planner's velocity (world) towards the wanted `desired` as if it saw every
+    /// box exactly (`scripted.sight = "all"`): a privileged teacher and a yardstick, not a
+    /// controller. The way to the goal around all boxes is solved again every
+    /// [`PATH_REFRESH_STEPS`] steps (as the progress reward's blocked cells are) and for a new
+    /// goal.
+    pub fn velocity_seeing_all(&mut self, scripted: &ScriptedConfig, desired: Vec3) -> Vec3 {
+        let radius = self.config().character_radius_m;
+        let goal = ground(self.inner.goal);
+        let steps = self.inner.steps;
+        let stale = self.seen_paths_for.is_none_or(|(at, for_goal)| {
+            steps < at || steps >= at + PATH_REFRESH_STEPS || for_goal != goal
+        });
+        if stale {
+            self.seen_paths.recenter(self.origin);
+            self.seen_paths.compute(&self.boxes, radius, goal, None);
+            self.seen_paths_for = Some((steps, goal));
+        }
+        let m = &self.inner.matcher;
+        scripted.avoid_seeing_all(
+            desired,
+            m.root_position,
+            m.root_velocity(),
+            radius + SEEING_ALL_MARGIN_M,
+            &self.boxes,
+            &self.seen_paths,
+            goal,
+        )
     }
 
     /// Whether the character's circle touches a box now.

@@ -21,7 +21,7 @@ use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
 use crate::tasks::boxes::reachable;
 use crate::tasks::obstacles::ground;
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskKind;
 use glam::{Quat, Vec2, Vec3};
@@ -186,9 +186,9 @@ pub fn parse_goals(text: &str) -> Result<Vec<Vec2>, String> {
 }
 
 /// The scripted (gamepad-like) controller as an action source for [`record`].
-pub fn scripted_controller(config: ScriptedConfig) -> impl FnMut(&TaskEnv, &[f32], &mut [f32]) {
+pub fn scripted_controller(config: ScriptedConfig) -> impl FnMut(&mut TaskEnv, &[f32], &mut [f32]) {
     move |env, _obs, action| {
-        let v = env.scripted_velocity(&config);
+        let v = env.scripted_velocity(&config, Sight::Sensor);
         trajectory_towards(&env.goal_env().matcher, v, &config, action);
     }
 }
@@ -215,7 +215,7 @@ impl RecordedFrame {
 pub fn record(
     env: &mut TaskEnv,
     options: &RecordOptions,
-    mut act: impl FnMut(&TaskEnv, &[f32], &mut [f32]),
+    mut act: impl FnMut(&mut TaskEnv, &[f32], &mut [f32]),
 ) -> Recording {
     let mut obs = vec![0f32; env.observation_spec().size()];
     let mut action = vec![0f32; env.action_size()];

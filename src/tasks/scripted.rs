@@ -35,6 +35,21 @@ pub struct ScriptedConfig {
     pub horizon_s: f32,
     /// `sampled` planner: candidate headings (evenly spaced), at each candidate speed.
     pub directions: usize,
+    /// Obstacle task: what the planner sees when it teaches a policy (`ppo.teacher_coef`; see
+    /// [`Sight`]). The baseline always plans on the sensor grid.
+    pub teacher_sight: Sight,
+}
+
+/// `scripted.teacher_sight`: what the obstacle task's planner plans with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sight {
+    /// The character's sensor grid, as a game's controller would: the baseline's rival.
+    Sensor,
+    /// Every box exactly (true places and velocities, the whole area) with the sampled
+    /// planner: a privileged teacher (the policy still sees only its sensor), and the
+    /// yardstick of `mmrl bench oracle`; not a controller a game could have.
+    All,
 }
 
 /// `scripted.planner`: how the controller finds its way through the sensor grid.
@@ -62,6 +77,7 @@ impl Default for ScriptedConfig {
             planner: Planner::Sampled,
             horizon_s: 1.0,
             directions: 16,
+            teacher_sight: Sight::Sensor,
         }
     }
 }

@@ -6,7 +6,7 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::goal::GoalEnv;
 use crate::tasks::obstacles::ObstacleEnv;
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig};
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::{TaskConfig, TaskKind};
 use glam::Vec3;
 use std::sync::Arc;
@@ -47,13 +47,16 @@ impl TaskEnv {
         }
     }
 
-    /// The scripted controller's wanted velocity: to the goal, around obstacles it sees.
-    pub fn scripted_velocity(&self, scripted: &ScriptedConfig) -> Vec3 {
+    /// The scripted controller's wanted velocity: to the goal, around the obstacles it sees
+    /// (through the sensor, or all of them).
+    pub fn scripted_velocity(&mut self, scripted: &ScriptedConfig, sight: Sight) -> Vec3 {
         let g = self.goal_env();
         let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
         match self {
             TaskEnv::Goal(_) => v,
+            TaskEnv::Obstacles(e) if sight == Sight::All => e.velocity_seeing_all(scripted, v),
             TaskEnv::Obstacles(e) => {
+                let g = &e.inner;
                 let [x, z] = g.goal_in_root_frame();
                 scripted.avoid(
                     v,
@@ -107,7 +110,8 @@ impl Env for TaskEnv {
 }
 
 /// A task env taught by the scripted controller: its [`Env::teacher_action`] is what the
-/// controller would ask for in the current state, for training with `ppo.teacher_coef`.
+/// controller would ask for in the current state (seeing what `scripted.teacher_sight` says),
+/// for training with `ppo.teacher_coef`.
 pub struct TaughtEnv {
     pub env: TaskEnv,
     pub teacher: ScriptedConfig,
@@ -134,8 +138,10 @@ impl Env for TaughtEnv {
         self.env.set_training_progress(fraction)
     }
 
-    fn teacher_action(&self, action: &mut [f32]) -> bool {
-        let v = self.env.scripted_velocity(&self.teacher);
+    fn teacher_action(&mut self, action: &mut [f32]) -> bool {
+        let v = self
+            .env
+            .scripted_velocity(&self.teacher, self.teacher.teacher_sight);
         trajectory_towards(&self.env.goal_env().matcher, v, &self.teacher, action);
         true
     }

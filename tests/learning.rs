@@ -96,13 +96,16 @@ fn ppo_learns_to_reach_goals_among_boxes() {
     );
 }
 
-#[test]
-fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
-    // The smoke test above with the scripted controller as teacher (`ppo.teacher_coef`).
+/// The smoke test above with the scripted controller as teacher (`ppo.teacher_coef`), seeing
+/// what `teacher_sight` says.
+fn taught_policy_learns_to_dodge(teacher_sight: &str) {
     let exp = Experiment::from_toml_str(
-        "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
-         [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n\
-         teacher_coef = 1.0\nteacher_fraction = 1.0\n",
+        &format!(
+            "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
+             [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n\
+             teacher_coef = 1.0\nteacher_fraction = 1.0\n\
+             [scripted]\nteacher_sight = \"{teacher_sight}\"\n"
+        ),
         "smoke",
         &[],
     )
@@ -111,7 +114,7 @@ fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
     let db = Arc::new(Database::load(&exp.motion).unwrap());
     let search = Arc::new(KdSearch::new(&db));
     let scripted = run_baseline(db, search, &exp.motion, &exp.task, &exp.scripted, 40, 99);
-    println!("scripted {scripted:?}");
+    println!("teacher_sight {teacher_sight}: scripted {scripted:?}");
     assert!(
         after.success_rate >= before.success_rate + 0.3,
         "{before:?}\n{after:?}"
@@ -120,4 +123,14 @@ fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
         after.collision_rate <= before.collision_rate - 0.2,
         "{before:?}\n{after:?}"
     );
+}
+
+#[test]
+fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
+    taught_policy_learns_to_dodge("sensor");
+}
+
+#[test]
+fn taught_by_a_planner_that_sees_every_box_the_policy_learns_to_dodge_on_a_tiny_budget() {
+    taught_policy_learns_to_dodge("all");
 }

@@ -56,6 +56,8 @@ pub struct ObstacleEnv {
     /// (`scripted.sight = "all"`), and the step and goal it was solved for.
     seen_paths: PathField,
     seen_paths_for: Option<(u32, Vec2)>,
+    /// Scratch space of that planner.
+    near_boxes: Vec<MovingBox>,
 }
 
 impl ObstacleEnv {
@@ -82,6 +84,7 @@ impl ObstacleEnv {
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths_for: None,
+            near_boxes: Vec::with_capacity(config.obstacle_count),
         }
     }
 
@@ -233,6 +236,7 @@ impl ObstacleEnv {
             &self.boxes,
             &self.seen_paths,
             goal,
+            &mut self.near_boxes,
         )
     }
 

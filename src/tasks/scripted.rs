@@ -327,7 +327,9 @@ impl ScriptedConfig {
     /// The sampled planner as it would plan if it saw every box exactly, not through the
     /// sensor: the boxes where their velocities take them, and `paths` (solved for the goal)
     /// for the way left. A yardstick for what sight costs the controllers (`mmrl bench
-    /// oracle`), not a controller a game could have. Everything in world coordinates.
+    /// oracle`, and a privileged teacher), not a controller a game could have. Everything in
+    /// world coordinates; `near` is scratch space for the boxes close enough to matter, reused
+    /// between calls so that teaching allocates nothing.
     #[allow(clippy::too_many_arguments)]
     pub fn avoid_seeing_all(
         &self,
@@ -338,6 +340,7 @@ impl ScriptedConfig {
         boxes: &[MovingBox],
         paths: &PathField,
         goal: Vec2,
+        near: &mut Vec<MovingBox>,
     ) -> Vec3 {
         let speed = desired.length();
         if speed < 1e-4 {
@@ -350,11 +353,8 @@ impl ScriptedConfig {
             .map(|b| b.velocity.length())
             .fold(0.0, f32::max);
         let reach = self.horizon_s * (speed.max(velocity.length()) + box_speed) + radius;
-        let near: Vec<MovingBox> = boxes
-            .iter()
-            .filter(|b| b.distance(at) < reach)
-            .copied()
-            .collect();
+        near.clear();
+        near.extend(boxes.iter().filter(|b| b.distance(at) < reach));
         let to_go = |p: Vec2| {
             let d = paths.distance(at + p);
             if d.is_finite() {
@@ -645,6 +645,7 @@ mod tests {
             &[wall],
             &paths,
             goal,
+            &mut Vec::new(),
         );
         assert!(v.x > 0.3 * v.length(), "should turn towards +x: {v}");
     }

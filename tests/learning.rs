@@ -7,6 +7,7 @@ use mmrl::motion::search::KdSearch;
 use mmrl::rl::{self, TrainSetup};
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::baseline::{run_episodes, EpisodeSummary};
+use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
 use std::sync::Arc;
 
@@ -113,7 +114,16 @@ fn taught_policy_learns_to_dodge(teacher_sight: &str) {
     let (before, after) = train_and_compare(&exp, 40);
     let db = Arc::new(Database::load(&exp.motion).unwrap());
     let search = Arc::new(KdSearch::new(&db));
-    let scripted = run_baseline(db, search, &exp.motion, &exp.task, &exp.scripted, 40, 99);
+    let scripted = run_baseline(
+        db,
+        search,
+        &exp.motion,
+        &exp.task,
+        &exp.scripted,
+        Sight::Sensor,
+        40,
+        99,
+    );
     println!("teacher_sight {teacher_sight}: scripted {scripted:?}");
     assert!(
         after.success_rate >= before.success_rate + 0.3,

@@ -9,7 +9,7 @@ use mmrl::motion::features::{FEATURE_DIM, POSE_DIM};
 use mmrl::motion::search::{agree, BruteForce, KdSearch};
 use mmrl::motion::settings::{FootHold, MotionConfig, Units};
 use mmrl::tasks::baseline::run_baseline;
-use mmrl::tasks::scripted::ScriptedConfig;
+use mmrl::tasks::scripted::{ScriptedConfig, Sight};
 use mmrl::tasks::TaskConfig;
 use std::sync::Arc;
 
@@ -241,6 +241,7 @@ fn baseline_keeps_feet_planted(motion: MotionConfig, hold: FootHold, episodes: u
         &motion,
         &TaskConfig::default(),
         &ScriptedConfig::default(),
+        Sight::Sensor,
         episodes,
         seed,
     );

@@ -5,7 +5,7 @@ use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
-use mmrl::tasks::baseline::{episode_seed, run_episodes};
+use mmrl::tasks::baseline::{episode_seed, run_baseline};
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
@@ -233,18 +233,15 @@ pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: 
 pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
     let exp = obstacle_experiment(config, "oracle", episodes)?;
     let (db, search) = load_database(&exp)?;
-    let scripted = exp.scripted;
-    let summary = run_episodes(
+    let summary = run_baseline(
         db,
         search,
         &exp.motion,
         &exp.task,
+        &exp.scripted,
+        Sight::All,
         episodes,
         seed,
-        |env, _, action| {
-            let v = env.scripted_velocity(&scripted, Sight::All);
-            trajectory_towards(&env.goal_env().matcher, v, &scripted, action);
-        },
     );
     print_report(&summary, json);
     Ok(())

@@ -5,6 +5,7 @@ use mmrl::config::Experiment;
 use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
 use mmrl::tasks::baseline::run_baseline;
+use mmrl::tasks::scripted::Sight;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -66,6 +67,7 @@ pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> 
         &exp.motion,
         &exp.task,
         &exp.scripted,
+        Sight::Sensor,
         episodes,
         seed,
     );

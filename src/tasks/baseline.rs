@@ -110,13 +110,16 @@ pub fn run_episodes(
     summary
 }
 
-/// The scripted controller on the configured task.
+/// The scripted controller on the configured task, planning (obstacle task) on what `sight`
+/// says: the sensor for the baseline, every box for `mmrl bench oracle`.
+#[allow(clippy::too_many_arguments)]
 pub fn run_baseline(
     db: Arc<Database>,
     search: Arc<KdSearch>,
     motion: &MotionConfig,
     task: &TaskConfig,
     scripted: &ScriptedConfig,
+    sight: Sight,
     episodes: usize,
     seed: u64,
 ) -> EpisodeSummary {
@@ -128,7 +131,7 @@ pub fn run_baseline(
         episodes,
         seed,
         |env, _, action| {
-            let v = env.scripted_velocity(scripted, Sight::Sensor);
+            let v = env.scripted_velocity(scripted, sight);
             trajectory_towards(&env.goal_env().matcher, v, scripted, action);
         },
     )

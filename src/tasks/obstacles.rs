@@ -24,11 +24,11 @@ use std::sync::Arc;
 pub const PATH_CELL_M: f32 = 0.5;
 /// The path distances see the boxes as they were up to this many steps ago (boxes move at most
 /// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
-pub const PATH_REFRESH_STEPS: u32 = 5;
+const PATH_REFRESH_STEPS: u32 = 5;
 /// Added to the character's radius when the planner that sees every box tests its candidates:
 /// room for the character's drift from the springs' prediction (200 episodes, synthetic, 0.4 s
 /// springs: 0.655 success; 0 m: 0.595).
-pub const SEEING_ALL_MARGIN_M: f32 = 0.05;
+const SEEING_ALL_MARGIN_M: f32 = 0.05;
 
 /// Ground-plane point of a world position.
 #[inline]
@@ -53,7 +53,7 @@ pub struct ObstacleEnv {
     /// Path distances to the goal around the boxes, for the progress reward.
     pub paths: PathField,
     /// The whole way to the goal around every box, for the planner that sees them all
-    /// (`scripted.sight = "all"`), and the step and goal it was solved for.
+    /// (`scripted.teacher_sight = "all"`), and the step and goal it was solved for.
     seen_paths: PathField,
     seen_paths_for: Option<(u32, Vec2)>,
     /// Scratch space of that planner.
@@ -211,7 +211,7 @@ impl ObstacleEnv {
     }
 
     /// The scripted planner's velocity (world) towards the wanted `desired` as if it saw every
-    /// box exactly (`scripted.sight = "all"`): a privileged teacher and a yardstick, not a
+    /// box exactly (`scripted.teacher_sight = "all"`, `mmrl bench oracle`): a privileged teacher and a yardstick, not a
     /// controller. The way to the goal around all boxes is solved again every
     /// [`PATH_REFRESH_STEPS`] steps (as the progress reward's blocked cells are) and for a new
     /// goal.

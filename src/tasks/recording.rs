@@ -20,7 +20,7 @@ use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
 use crate::tasks::boxes::reachable;
-use crate::tasks::obstacles::ground;
+use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskKind;
@@ -30,9 +30,6 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::sync::mpsc;
 
-/// Cell size (m) of the check that a random goal can be reached (the task's own check uses the
-/// same).
-const PATH_CELL_M: f32 = 0.5;
 /// Random goals drawn before settling for one that may be walled off.
 const GOAL_TRIES: usize = 200;
 

@@ -98,14 +98,14 @@ fn ppo_learns_to_reach_goals_among_boxes() {
 }
 
 /// The smoke test above with the scripted controller as teacher (`ppo.teacher_coef`), seeing
-/// what `teacher_sight` says.
-fn taught_policy_learns_to_dodge(teacher_sight: &str) {
+/// what `teacher_sight` says and playing its candidates out as `play_out` says.
+fn taught_policy_learns_to_dodge(teacher_sight: &str, play_out: &str) {
     let exp = Experiment::from_toml_str(
         &format!(
             "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
              [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n\
              teacher_coef = 1.0\nteacher_fraction = 1.0\n\
-             [scripted]\nteacher_sight = \"{teacher_sight}\"\n"
+             [scripted]\nteacher_sight = \"{teacher_sight}\"\nplay_out = \"{play_out}\"\n"
         ),
         "smoke",
         &[],
@@ -124,7 +124,7 @@ fn taught_policy_learns_to_dodge(teacher_sight: &str) {
         40,
         99,
     );
-    println!("teacher_sight {teacher_sight}: scripted {scripted:?}");
+    println!("teacher_sight {teacher_sight}, play_out {play_out}: scripted {scripted:?}");
     assert!(
         after.success_rate >= before.success_rate + 0.3,
         "{before:?}\n{after:?}"
@@ -137,10 +137,11 @@ fn taught_policy_learns_to_dodge(teacher_sight: &str) {
 
 #[test]
 fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
-    taught_policy_learns_to_dodge("sensor");
+    taught_policy_learns_to_dodge("sensor", "springs");
 }
 
 #[test]
 fn taught_by_a_planner_that_sees_every_box_the_policy_learns_to_dodge_on_a_tiny_budget() {
-    taught_policy_learns_to_dodge("all");
+    // As configs/obstacles.toml teaches: seeing every box, candidates played out on the clips.
+    taught_policy_learns_to_dodge("all", "database");
 }

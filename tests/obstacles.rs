@@ -141,11 +141,25 @@ fn path_distances_with_early_exit_equal_the_full_field_on_real_layouts() {
 
 #[test]
 fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor() {
+    use mmrl::tasks::scripted::{PlayOut, ScriptedConfig};
+    for play_out in [PlayOut::Springs, PlayOut::Database] {
+        let scripted = ScriptedConfig {
+            play_out,
+            ..ScriptedConfig::default()
+        };
+        plans_round_the_end_of_a_wall_beyond_the_sensor(&scripted);
+    }
+}
+
+/// The heading the planner seeing every box asks for on open ground, past a wall beyond the
+/// sensor, and towards a new goal in the same step.
+fn plans_round_the_end_of_a_wall_beyond_the_sensor(
+    scripted: &mmrl::tasks::scripted::ScriptedConfig,
+) {
     use glam::{Vec2, Vec3};
     use mmrl::tasks::boxes::MovingBox;
-    use mmrl::tasks::scripted::ScriptedConfig;
+    use mmrl::tasks::scripted::PlayOut;
     let task = default_obstacles();
-    let scripted = ScriptedConfig::default();
     let mut env = obstacle_env(task);
     let mut obs = vec![0.0; env.observation_spec().size()];
     env.reset(4, &mut obs);
@@ -163,13 +177,23 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
         env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
         let m = &env.inner.matcher;
         let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-        let v = env.velocity_seeing_all(&scripted, desired);
+        let v = env.velocity_seeing_all(scripted, desired);
         let local = rotation.inverse() * v;
         Vec2::new(local.x, local.z).normalize()
     };
     // Open ground: straight at the goal 8 m ahead.
     let straight = heading(&mut env, &[], Vec2::new(0.0, 8.0));
-    assert!(straight.y > 0.95, "{straight}");
+    // Played out on the clips, the heading asked is whichever brings the clip the character
+    // would play nearest the goal: from this start, up to ~35 degrees off the straight line.
+    let straight_enough = match scripted.play_out {
+        PlayOut::Springs => 0.95,
+        PlayOut::Database => 0.8,
+    };
+    assert!(
+        straight.y > straight_enough,
+        "{:?}: {straight}",
+        scripted.play_out
+    );
     // A wall across the way 5 m ahead (beyond the sensor's 3 m) from 3 m right to 20 m left:
     // the way round is its right end.
     let wall = MovingBox {
@@ -179,7 +203,11 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
         velocity: Vec2::ZERO,
     };
     let round = heading(&mut env, &[wall], Vec2::new(0.0, 8.0));
-    assert!(round.x < -0.3 && round.y > 0.0, "{round}");
+    assert!(
+        round.x < -0.3 && round.y > 0.0,
+        "{:?}: {round}",
+        scripted.play_out
+    );
     // A new goal in the same step: the way is solved again for it (8 m to the left, clear).
     env.inner.goal = {
         let g = world(Vec2::new(8.0, 0.0));
@@ -187,7 +215,11 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
     };
     let m = &env.inner.matcher;
     let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-    let v = rotation.inverse() * env.velocity_seeing_all(&scripted, desired);
+    let v = rotation.inverse() * env.velocity_seeing_all(scripted, desired);
     let to_new = Vec2::new(v.x, v.z).normalize();
-    assert!(to_new.x > 0.9, "{to_new}");
+    assert!(
+        to_new.x > straight_enough,
+        "{:?}: {to_new}",
+        scripted.play_out
+    );
 }

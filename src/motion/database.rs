@@ -83,6 +83,8 @@ pub struct Database {
     pub searchable: Vec<u32>,
     /// Future times of the trajectory features, in frames.
     pub future_frames: [usize; 3],
+    /// The fastest the root moves between two frames of a clip (m/s).
+    pub max_root_speed: f32,
 }
 
 /// Summary numbers (`mmrl db`).
@@ -531,7 +533,13 @@ impl Database {
             })
             .collect();
 
+        let max_root_speed = out_clips
+            .iter()
+            .flat_map(|c| c.start..c.end - 1)
+            .map(|i| (root_positions[i + 1] - root_positions[i]).length() * fps)
+            .fold(0.0, f32::max);
         Ok(Database {
+            max_root_speed,
             source,
             contacts,
             low_feet: low,
@@ -587,6 +595,14 @@ impl Database {
             inv * (self.root_positions[from + 1] - self.root_positions[from]),
             inv * self.root_rotations[from + 1],
         )
+    }
+
+    /// Where the root of `frame`'s clip is `ahead` frames later, in `frame`'s root frame:
+    /// where the character goes if it plays on from `frame` (held at the clip's last frame).
+    pub fn root_offset(&self, frame: usize, ahead: usize) -> Vec3 {
+        let later = (frame + ahead).min(self.clip(frame).end - 1);
+        self.root_rotations[frame].inverse()
+            * (self.root_positions[later] - self.root_positions[frame])
     }
 
     pub fn stats(&self) -> DatabaseStats {

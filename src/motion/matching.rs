@@ -99,9 +99,10 @@ impl Matcher {
         q
     }
 
-    /// Searches with `trajectory` and jumps if the best frame is not (near) the current one.
-    /// Returns where it jumped from.
-    fn search_and_jump(&mut self, trajectory: &[f32], forced: bool) -> Option<usize> {
+    /// The frame a search with `trajectory` would jump to, or `None` when the best frame is
+    /// (near) the current one and playback carries on. `forced` searches even when carrying on
+    /// would do (at a clip's end).
+    pub fn best_jump(&self, trajectory: &[f32], forced: bool) -> Option<usize> {
         let query = self.query(trajectory);
         let best = if forced {
             self.search.nearest(&query)
@@ -114,13 +115,16 @@ impl Matcher {
         let clip = self.db.clip_of[self.frame];
         let near = self.db.clip_of[best.frame] == clip
             && best.frame.abs_diff(self.frame) <= self.same_frame_window;
-        if near {
-            None
-        } else {
-            let from = self.frame;
-            self.frame = best.frame;
-            Some(from)
-        }
+        (!near).then_some(best.frame)
+    }
+
+    /// Searches with `trajectory` and jumps if the best frame is not (near) the current one.
+    /// Returns where it jumped from.
+    fn search_and_jump(&mut self, trajectory: &[f32], forced: bool) -> Option<usize> {
+        let to = self.best_jump(trajectory, forced)?;
+        let from = self.frame;
+        self.frame = to;
+        Some(from)
     }
 
     /// One control interval: search with `trajectory`, then play `step_frames` frames,

@@ -8,6 +8,7 @@ pub mod path_field;
 pub mod reachability;
 pub mod recording;
 pub mod scripted;
+pub mod space_time;
 pub mod task_env;
 
 use serde::{Deserialize, Serialize};

@@ -14,6 +14,7 @@ use crate::tasks::boxes::{MovingBox, SensorGrid};
 use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use crate::tasks::path_field::PathField;
 use crate::tasks::scripted::ScriptedConfig;
+use crate::tasks::space_time::SpaceTimeField;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -29,6 +30,13 @@ const PATH_REFRESH_STEPS: u32 = 5;
 /// room for the character's drift from the springs' prediction (200 episodes, synthetic, 0.4 s
 /// springs: 0.655 success; 0 m: 0.595).
 const SEEING_ALL_MARGIN_M: f32 = 0.05;
+/// The window (half its side, m), cells (m) and look-ahead (s) of the time to the goal that
+/// the planner seeing every box scores its candidates by: far enough for a second's move and
+/// the seconds after it, fine enough for gaps between boxes (200 episodes, synthetic: 0.835
+/// success; the same planner by the way around the boxes as they stand: 0.81).
+const SPACE_TIME_HALF_WINDOW_M: f32 = 7.5;
+const SPACE_TIME_CELL_M: f32 = 0.3;
+const SPACE_TIME_HORIZON_S: f32 = 5.0;
 
 /// Ground-plane point of a world position.
 #[inline]
@@ -56,6 +64,9 @@ pub struct ObstacleEnv {
     /// (`scripted.teacher_sight = "all"`), and the step and goal it was solved for.
     seen_paths: PathField,
     seen_paths_for: Option<(u32, Vec2)>,
+    /// The time to the goal around the boxes as they move, near the character, solved with
+    /// `seen_paths`.
+    seen_times: SpaceTimeField,
     /// Scratch space of that planner.
     near_boxes: Vec<MovingBox>,
 }
@@ -84,6 +95,11 @@ impl ObstacleEnv {
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths_for: None,
+            seen_times: SpaceTimeField::new(
+                SPACE_TIME_HALF_WINDOW_M,
+                SPACE_TIME_CELL_M,
+                SPACE_TIME_HORIZON_S,
+            ),
             near_boxes: Vec::with_capacity(config.obstacle_count),
         }
     }
@@ -211,30 +227,51 @@ impl ObstacleEnv {
     }
 
     /// The scripted planner's velocity (world) towards the wanted `desired` as if it saw every
-    /// box exactly (`scripted.teacher_sight = "all"`, `mmrl bench oracle`): a privileged teacher and a yardstick, not a
-    /// controller. The way to the goal around all boxes is solved again every
-    /// [`PATH_REFRESH_STEPS`] steps (as the progress reward's blocked cells are) and for a new
-    /// goal.
+    /// box exactly (`scripted.teacher_sight = "all"`, `mmrl bench oracle`): a privileged
+    /// teacher and a yardstick, not a controller. Where a candidate ends is scored by the time
+    /// to the goal around the boxes as they move (a [`SpaceTimeField`] over the next
+    /// [`SPACE_TIME_HORIZON_S`] s near the character), beyond it by the way around them as
+    /// they stand. Both are solved again every [`PATH_REFRESH_STEPS`] steps (as the progress
+    /// reward's blocked cells are) and for a new goal.
     pub fn velocity_seeing_all(&mut self, scripted: &ScriptedConfig, desired: Vec3) -> Vec3 {
-        let radius = self.config().character_radius_m;
+        let radius = self.config().character_radius_m + SEEING_ALL_MARGIN_M;
         let goal = ground(self.inner.goal);
         let steps = self.inner.steps;
         let stale = self.seen_paths_for.is_none_or(|(at, for_goal)| {
             steps < at || steps >= at + PATH_REFRESH_STEPS || for_goal != goal
         });
+        let speed = scripted.run_speed;
         if stale {
+            let c = &self.inner.config;
             self.seen_paths.recenter(self.origin);
-            self.seen_paths.compute(&self.boxes, radius, goal, None);
+            self.seen_paths
+                .compute(&self.boxes, c.character_radius_m, goal, None);
             self.seen_paths_for = Some((steps, goal));
+            let paths = &self.seen_paths;
+            self.seen_times.compute(
+                ground(self.inner.matcher.root_position),
+                speed,
+                &self.boxes,
+                (self.origin, c.area_size / 2.0),
+                radius,
+                goal,
+                c.success_radius_m,
+                |p| paths.distance(p) / speed,
+            );
         }
-        let m = &self.inner.matcher;
+        let planned_at = self.seen_paths_for.map_or(steps, |(at, _)| at);
+        let ends_at = (steps - planned_at) as f32 * self.inner.step_seconds() + scripted.horizon_s;
+        let (paths, times) = (&self.seen_paths, &self.seen_times);
+        let to_go = |p: Vec2| match times.time_to_goal(p, ends_at) {
+            Some(t) => t.is_finite().then_some(t * speed),
+            None => Some(paths.distance(p)).filter(|d| d.is_finite()),
+        };
         scripted.avoid_seeing_all(
             desired,
-            m.root_position,
-            m.root_velocity(),
-            radius + SEEING_ALL_MARGIN_M,
+            &self.inner.matcher,
+            radius,
             &self.boxes,
-            &self.seen_paths,
+            to_go,
             goal,
             &mut self.near_boxes,
         )

@@ -30,6 +30,21 @@ use glam::Vec2;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
+/// The `x` with `|slope * x + offset| < half` (a little wider, for rounding): an interval,
+/// everything when `slope` is zero and `|offset| < half`, else nothing.
+fn slab(slope: f32, offset: f32, half: f32) -> (f32, f32) {
+    const PAD: f32 = 1e-3;
+    if slope.abs() < 1e-6 {
+        return if offset.abs() < half + PAD {
+            (f32::NEG_INFINITY, f32::INFINITY)
+        } else {
+            (f32::INFINITY, f32::NEG_INFINITY)
+        };
+    }
+    let (u, v) = ((-half - offset) / slope, (half - offset) / slope);
+    (u.min(v) - PAD, u.max(v) + PAD)
+}
+
 /// Distances (in cells) within which the 4 cells around a point count as consistent.
 const CONSISTENT: f32 = 1.5;
 
@@ -117,8 +132,24 @@ impl PathField {
             if hi.x < 0.0 || hi.y < 0.0 || lo.x > hi.x || lo.y > hi.y {
                 continue;
             }
+            let (a, c) = (b.axis, b.center);
+            let reach = b.half_extents + Vec2::splat(radius);
             for y in lo.y as usize..=hi.y as usize {
-                for x in lo.x as usize..=hi.x as usize {
+                // Along the row, only the cells whose centres lie in the box grown by `radius`
+                // (a rectangle holding the rounded one) can be blocked: the centre's offsets
+                // along and across the box are linear in its x.
+                let dy = self.corner.y + (y as f32 + 0.5) * self.cell - c.y;
+                let (along, across) = (
+                    slab(a.x, dy * a.y - c.x * a.x, reach.x),
+                    slab(a.y, -dy * a.x - c.x * a.y, reach.y),
+                );
+                let (x0, x1) = (along.0.max(across.0), along.1.min(across.1));
+                let first = ((x0 - self.corner.x) / self.cell - 0.5).ceil().max(lo.x);
+                let last = ((x1 - self.corner.x) / self.cell - 0.5).floor().min(hi.x);
+                if first > last {
+                    continue;
+                }
+                for x in first as usize..=last as usize {
                     let i = y * n + x;
                     if !self.blocked[i] && b.distance(self.center(i)) < radius {
                         self.blocked[i] = true;
@@ -282,6 +313,34 @@ impl PathField {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn blocked_cells_are_exactly_those_within_the_radius_of_a_box() {
+        // The row-by-row marking against checking every cell, for boxes at every angle.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut field = PathField::new(Vec2::new(0.7, -0.3), 6.0, 0.3);
+        for _ in 0..50 {
+            let boxes: Vec<MovingBox> = (0..5)
+                .map(|_| MovingBox {
+                    center: Vec2::new(rng.random_range(-8.0..8.0), rng.random_range(-8.0..8.0)),
+                    axis: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::TAU)),
+                    half_extents: Vec2::new(
+                        rng.random_range(0.1..5.0),
+                        rng.random_range(0.05..0.3),
+                    ),
+                    velocity: Vec2::ZERO,
+                })
+                .collect();
+            let radius = rng.random_range(0.0..0.5);
+            field.mark_blocked(&boxes, radius);
+            let n = field.cells_per_side();
+            for i in 0..n * n {
+                let near = boxes.iter().any(|b| b.distance(field.center(i)) < radius);
+                assert_eq!(field.is_blocked(i), near, "cell {i}");
+            }
+        }
+    }
 
     fn wall(center: Vec2, along_x: bool, length: f32) -> MovingBox {
         MovingBox {

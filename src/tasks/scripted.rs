@@ -9,7 +9,6 @@ use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::motion::spring::{predict_position, predict_rotation};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
-use crate::tasks::path_field::PathField;
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 use std::cmp::Reverse;
@@ -38,6 +37,22 @@ pub struct ScriptedConfig {
     /// Obstacle task: what the planner sees when it teaches a policy (`ppo.teacher_coef`; see
     /// [`Sight`]). The baseline always plans on the sensor grid.
     pub teacher_sight: Sight,
+    /// `sampled` planner: how it predicts where a candidate takes the character (see
+    /// [`PlayOut`]).
+    pub play_out: PlayOut,
+}
+
+/// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
+/// character over `horizon_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlayOut {
+    /// Where the springs that build the candidate's query go: what the query asks for.
+    Springs,
+    /// Where the database goes: the frame the matcher would play for the candidate's query,
+    /// then that clip's own root motion. What the character would do if it kept asking, turns
+    /// it cannot make included.
+    Database,
 }
 
 /// `scripted.teacher_sight`: what the obstacle task's planner plans with.
@@ -78,6 +93,7 @@ impl Default for ScriptedConfig {
             horizon_s: 1.0,
             directions: 16,
             teacher_sight: Sight::Sensor,
+            play_out: PlayOut::Springs,
         }
     }
 }
@@ -97,6 +113,12 @@ impl ScriptedConfig {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
         }
+        if self.horizon_s > MAX_PLAY_OUT_S {
+            return Err(format!(
+                "scripted.horizon_s must be <= {MAX_PLAY_OUT_S}, got {}",
+                self.horizon_s
+            ));
+        }
         if self.directions < 4 {
             return Err(format!(
                 "scripted.directions must be >= 4, got {}",
@@ -108,16 +130,15 @@ impl ScriptedConfig {
 
     /// Steers the wanted velocity `desired` (world, towards the goal) around the boxes the
     /// sensor grid shows, re-planning every step as a game's local navigation would (see
-    /// [`Planner`]). `velocity` and `rotation` are the character's (world), `radius` its size;
-    /// the goal is seen through `goal_local` (character frame, x left, z forward). Cells
-    /// occupied in `cells` (now) or in `ahead` (where the boxes are going; may be all zero) are
-    /// avoided alike.
+    /// [`Planner`]). `character` plays the queries (its velocity and facing are the start of
+    /// every play-out), `radius` is its size; the goal is seen through `goal_local` (character
+    /// frame, x left, z forward). Cells occupied in `cells` (now) or in `ahead` (where the boxes
+    /// are going; may be all zero) are avoided alike.
     #[allow(clippy::too_many_arguments)]
     pub fn avoid(
         &self,
         desired: Vec3,
-        velocity: Vec3,
-        rotation: Quat,
+        character: &Matcher,
         radius: f32,
         grid: &SensorGrid,
         cells: &[f32],
@@ -129,12 +150,10 @@ impl ScriptedConfig {
             return desired;
         }
         let view = GridView { grid, cells, ahead };
+        let rotation = character.root_rotation;
         let local = match self.planner {
             Planner::Path => self.follow_path(&view, speed, goal_local),
-            Planner::Sampled => {
-                let v = rotation.inverse() * velocity;
-                self.sample(&view, Vec2::new(v.x, v.z), speed, radius, goal_local)
-            }
+            Planner::Sampled => self.sample(&view, character, speed, radius, goal_local),
         };
         rotation * Vec3::new(local.x, 0.0, local.y)
     }
@@ -187,12 +206,11 @@ impl ScriptedConfig {
     }
 
     /// [`Planner::Sampled`]: the candidate velocity (character frame) whose predicted root
-    /// path stays clear longest and ends nearest the goal. `velocity` is the character's
-    /// (character frame), `speed` the wanted speed.
+    /// path stays clear longest and ends nearest the goal; `speed` is the wanted speed.
     fn sample(
         &self,
         view: &GridView,
-        velocity: Vec2,
+        character: &Matcher,
         speed: f32,
         radius: f32,
         goal_local: Vec2,
@@ -253,7 +271,8 @@ impl ScriptedConfig {
         };
         // From half a second on the boxes are nearer where the look-ahead channel shows them
         // (1 s ahead by default).
-        self.pick(velocity, speed, to_go, |p, t| {
+        let play_out = self.play_out_in(character, character.root_rotation);
+        self.pick(speed, play_out, to_go, |p, t| {
             if touches(p, t >= 0.5) {
                 Probe::Hit
             } else if view.cell_of(p).is_none() {
@@ -264,44 +283,35 @@ impl ScriptedConfig {
         })
     }
 
-    /// The candidate velocity whose predicted root path (offsets from the character, in the
-    /// frame of `velocity`) stays clear longest, then ends with the least `to_go`: standing,
-    /// walking in every heading, and (wanted faster) the wanted `speed` too. `probe(p, t)`
-    /// says whether the character at offset `p` touches a box `t` s from now.
+    /// The candidate velocity whose predicted root path stays clear longest, then ends with
+    /// the least `to_go`: standing, walking in every heading, and (wanted faster) the wanted
+    /// `speed` too. `play_out(v, path)` writes where candidate `v` takes the character every
+    /// [`PLAY_OUT_DT`] s (offsets from it, in the candidates' frame); `probe(p, t)` says
+    /// whether the character at offset `p` touches a box `t` s from now.
     fn pick(
         &self,
-        velocity: Vec2,
         speed: f32,
+        mut play_out: impl FnMut(Vec2, &mut [Vec2]),
         to_go: impl Fn(Vec2) -> f32,
         probe: impl Fn(Vec2, f32) -> Probe,
     ) -> Vec2 {
-        const DT: f32 = 0.1;
-        let steps = (self.horizon_s / DT).round().max(1.0) as usize;
+        let steps = self.play_out_steps();
+        let mut path = [Vec2::ZERO; MAX_PLAY_OUT_STEPS];
         let walk = speed.min(self.walk_speed);
         let faster = if speed > walk + 1e-3 {
             self.directions
         } else {
             0
         };
-        let start = Vec3::new(velocity.x, 0.0, velocity.y);
         let mut best = (f32::INFINITY, Vec2::ZERO);
         for (s, headings) in [(0.0, 1), (walk, self.directions), (speed, faster)] {
             for k in 0..headings {
                 let v = Vec2::from_angle(k as f32 * std::f32::consts::TAU / headings as f32) * s;
-                let target = Vec3::new(v.x, 0.0, v.y);
+                play_out(v, &mut path[..steps]);
                 let mut end = Vec2::ZERO;
                 let mut hit = None;
-                for step in 1..=steps {
-                    let t = step as f32 * DT;
-                    let (x, _, _) = predict_position(
-                        Vec3::ZERO,
-                        start,
-                        Vec3::ZERO,
-                        target,
-                        self.velocity_halflife,
-                        t,
-                    );
-                    let p = Vec2::new(x.x, x.z);
+                for (step, &p) in path[..steps].iter().enumerate() {
+                    let t = (step + 1) as f32 * PLAY_OUT_DT;
                     match probe(p, t) {
                         Probe::Hit => {
                             hit = Some(t);
@@ -324,21 +334,71 @@ impl ScriptedConfig {
         best.1
     }
 
+    /// Play-out steps of [`PLAY_OUT_DT`] in `horizon_s`.
+    fn play_out_steps(&self) -> usize {
+        ((self.horizon_s / PLAY_OUT_DT).round() as usize).clamp(1, MAX_PLAY_OUT_STEPS)
+    }
+
+    /// `pick`'s play-out (see [`PlayOut`]) for `character`, with candidates in the frame that
+    /// `frame` turns into the world (the character's facing, or identity for world axes).
+    fn play_out_in<'a>(
+        &'a self,
+        character: &'a Matcher,
+        frame: Quat,
+    ) -> impl FnMut(Vec2, &mut [Vec2]) + 'a {
+        let to_frame = frame.inverse();
+        let start = to_frame * character.root_velocity();
+        let mut trajectory = [0f32; TRAJECTORY_DIM];
+        move |v, path| {
+            let target = Vec3::new(v.x, 0.0, v.y);
+            match self.play_out {
+                PlayOut::Springs => {
+                    for (step, p) in path.iter_mut().enumerate() {
+                        let t = (step + 1) as f32 * PLAY_OUT_DT;
+                        let (x, _, _) = predict_position(
+                            Vec3::ZERO,
+                            start,
+                            Vec3::ZERO,
+                            target,
+                            self.velocity_halflife,
+                            t,
+                        );
+                        *p = Vec2::new(x.x, x.z);
+                    }
+                }
+                PlayOut::Database => {
+                    trajectory_towards(character, frame * target, self, &mut trajectory);
+                    let db = &character.db;
+                    let playing = character
+                        .best_jump(&trajectory, false)
+                        .unwrap_or(character.frame);
+                    // After a jump the root carries on from where it is, moving as the new
+                    // clip moves it.
+                    let turn = to_frame * character.root_rotation;
+                    for (step, p) in path.iter_mut().enumerate() {
+                        let ahead = ((step + 1) as f32 * PLAY_OUT_DT * db.fps).round() as usize;
+                        let x = turn * db.root_offset(playing, ahead);
+                        *p = Vec2::new(x.x, x.z);
+                    }
+                }
+            }
+        }
+    }
+
     /// The sampled planner as it would plan if it saw every box exactly, not through the
-    /// sensor: the boxes where their velocities take them, and `paths` (solved for the goal)
-    /// for the way left. A yardstick for what sight costs the controllers (`mmrl bench
-    /// oracle`, and a privileged teacher), not a controller a game could have. Everything in
-    /// world coordinates; `near` is scratch space for the boxes close enough to matter, reused
-    /// between calls so that teaching allocates nothing.
+    /// sensor: the boxes where their velocities take them, and `to_go(p)` for the way left
+    /// from where a candidate ends (`None`: no way known). A yardstick for what sight costs
+    /// the controllers (`mmrl bench oracle`, and a privileged teacher), not a controller a game
+    /// could have. Everything in world coordinates; `near` is scratch space for the boxes
+    /// close enough to matter, reused between calls so that teaching allocates nothing.
     #[allow(clippy::too_many_arguments)]
     pub fn avoid_seeing_all(
         &self,
         desired: Vec3,
-        position: Vec3,
-        velocity: Vec3,
+        character: &Matcher,
         radius: f32,
         boxes: &[MovingBox],
-        paths: &PathField,
+        to_go: impl Fn(Vec2) -> Option<f32>,
         goal: Vec2,
         near: &mut Vec<MovingBox>,
     ) -> Vec3 {
@@ -346,24 +406,22 @@ impl ScriptedConfig {
         if speed < 1e-4 {
             return desired;
         }
-        let at = Vec2::new(position.x, position.z);
+        let at = Vec2::new(character.root_position.x, character.root_position.z);
         // Nothing farther than this can touch the character within the horizon.
         let box_speed = boxes
             .iter()
             .map(|b| b.velocity.length())
             .fold(0.0, f32::max);
-        let reach = self.horizon_s * (speed.max(velocity.length()) + box_speed) + radius;
+        let fastest = speed
+            .max(character.root_velocity().length())
+            .max(character.db.max_root_speed);
+        let reach = self.horizon_s * (fastest + box_speed) + radius;
         near.clear();
         near.extend(boxes.iter().filter(|b| b.distance(at) < reach));
-        let to_go = |p: Vec2| {
-            let d = paths.distance(at + p);
-            if d.is_finite() {
-                d
-            } else {
-                UNREACHABLE_COST + (at + p).distance(goal)
-            }
-        };
-        let v = self.pick(Vec2::new(velocity.x, velocity.z), speed, to_go, |p, t| {
+        let to_go =
+            |p: Vec2| to_go(at + p).unwrap_or_else(|| UNREACHABLE_COST + (at + p).distance(goal));
+        let play_out = self.play_out_in(character, Quat::IDENTITY);
+        let v = self.pick(speed, play_out, to_go, |p, t| {
             let hit = near.iter().any(|b| {
                 let later = MovingBox {
                     center: b.center + b.velocity * t,
@@ -404,6 +462,12 @@ enum Probe {
     /// Beyond what the planner sees: the candidate's play-out ends there, unhit.
     Unknown,
 }
+
+/// Time step (s) of the sampled planner's play-outs.
+pub const PLAY_OUT_DT: f32 = 0.1;
+/// Longest play-out (`scripted.horizon_s`), and its steps.
+const MAX_PLAY_OUT_S: f32 = 3.0;
+const MAX_PLAY_OUT_STEPS: usize = 30;
 
 /// Added to a candidate's cost when it runs into a box: more than any way round.
 const HIT_COST: f32 = 1000.0;
@@ -561,31 +625,69 @@ pub fn trajectory_towards(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::motion::database::Database;
+    use crate::motion::search::KdSearch;
+    use crate::motion::settings::MotionConfig;
+    use crate::tasks::path_field::PathField;
+    use std::sync::{Arc, OnceLock};
 
     const GRID: SensorGrid = SensorGrid {
         cells: 16,
         size: 6.0,
     };
 
+    const PLAY_OUTS: [PlayOut; 2] = [PlayOut::Springs, PlayOut::Database];
+
+    /// A character on the default synthetic database at the origin, facing +z, playing the
+    /// frame whose root moves most nearly at `velocity` (m/s, its frame).
+    fn character(velocity: Vec3) -> Matcher {
+        static DB: OnceLock<(Arc<Database>, Arc<KdSearch>)> = OnceLock::new();
+        let (db, search) = DB.get_or_init(|| {
+            let db = Arc::new(Database::load(&MotionConfig::default()).unwrap());
+            let search = Arc::new(KdSearch::new(&db));
+            (db, search)
+        });
+        let frame = *db
+            .searchable
+            .iter()
+            .min_by(|&&a, &&b| {
+                let off = |f: u32| (db.root_delta(f as usize).0 * db.fps - velocity).length();
+                off(a).total_cmp(&off(b))
+            })
+            .unwrap() as usize;
+        let mut m = Matcher::new(db.clone(), search.clone(), &MotionConfig::default());
+        m.reset(frame, Vec3::ZERO, Quat::IDENTITY);
+        m
+    }
+
     /// The planners' heading (character frame: x left, z forward) for a character walking
     /// forward at 1.3 m/s with the goal 5 m straight ahead, among `cells` (nothing ahead).
-    fn heading(planner: Planner, cells: &[f32]) -> Vec3 {
+    fn heading(planner: Planner, play_out: PlayOut, cells: &[f32]) -> Vec3 {
         let config = ScriptedConfig {
             planner,
+            play_out,
             ..ScriptedConfig::default()
         };
         let goal = Vec2::new(0.0, 5.0);
         let desired = Vec3::new(0.0, 0.0, config.run_speed);
         config.avoid(
             desired,
-            Vec3::Z * 1.3,
-            Quat::IDENTITY,
+            &character(Vec3::Z * 1.3),
             0.3,
             &GRID,
             cells,
             &[0.0; 256],
             goal,
         )
+    }
+
+    /// The planners, with each play-out of the sampled one.
+    fn planners() -> [(Planner, PlayOut); 3] {
+        [
+            (Planner::Path, PlayOut::Springs),
+            (Planner::Sampled, PlayOut::Springs),
+            (Planner::Sampled, PlayOut::Database),
+        ]
     }
 
     /// A wall across row `row` (cell centres at z = (row + 0.5) * 0.375 - 3), over columns
@@ -599,28 +701,31 @@ mod tests {
     }
 
     #[test]
-    fn on_open_ground_both_planners_head_for_the_goal() {
-        for planner in [Planner::Path, Planner::Sampled] {
-            let v = heading(planner, &[0.0; 256]);
+    fn on_open_ground_every_planner_heads_for_the_goal() {
+        for (planner, play_out) in planners() {
+            let v = heading(planner, play_out, &[0.0; 256]);
             let angle = v.x.atan2(v.z).to_degrees();
             assert!(
                 angle.abs() < 12.0,
-                "{planner:?}: {angle} degrees off the goal"
+                "{planner:?} {play_out:?}: {angle} degrees off the goal"
             );
             assert!(
                 v.length() > 1.3,
-                "{planner:?} should hurry on open ground: {v}"
+                "{planner:?} {play_out:?} should hurry on open ground: {v}"
             );
         }
     }
 
     #[test]
-    fn a_wall_ahead_sends_both_planners_round_its_open_end() {
+    fn a_wall_ahead_sends_every_planner_round_its_open_end() {
         // Row 10 is ~0.94 m ahead; columns 0..12 cover x in [-3, 1.5): the way round is left.
         let cells = wall(10, 0..12);
-        for planner in [Planner::Path, Planner::Sampled] {
-            let v = heading(planner, &cells);
-            assert!(v.x > 0.3 * v.length(), "{planner:?} should turn left: {v}");
+        for (planner, play_out) in planners() {
+            let v = heading(planner, play_out, &cells);
+            assert!(
+                v.x > 0.3 * v.length(),
+                "{planner:?} {play_out:?} should turn left: {v}"
+            );
         }
     }
 
@@ -636,48 +741,81 @@ mod tests {
         let goal = Vec2::new(0.0, 5.0);
         let mut paths = PathField::new(Vec2::ZERO, 10.0, 0.5);
         paths.compute(&[wall], 0.3, goal, None);
-        let config = ScriptedConfig::default();
-        let v = config.avoid_seeing_all(
-            Vec3::Z * config.run_speed,
-            Vec3::ZERO,
-            Vec3::Z * 1.3,
-            0.3,
-            &[wall],
-            &paths,
-            goal,
-            &mut Vec::new(),
-        );
-        assert!(v.x > 0.3 * v.length(), "should turn towards +x: {v}");
+        for play_out in PLAY_OUTS {
+            let config = ScriptedConfig {
+                play_out,
+                ..ScriptedConfig::default()
+            };
+            let v = config.avoid_seeing_all(
+                Vec3::Z * config.run_speed,
+                &character(Vec3::Z * 1.3),
+                0.3,
+                &[wall],
+                |p| Some(paths.distance(p)).filter(|d| d.is_finite()),
+                goal,
+                &mut Vec::new(),
+            );
+            assert!(
+                v.x > 0.3 * v.length(),
+                "{play_out:?}: should turn towards +x: {v}"
+            );
+        }
     }
 
     #[test]
     fn the_sampled_planner_does_not_walk_into_a_wall_it_cannot_pass() {
         // A wall across the whole grid 0.6 m ahead: whatever it does, not onwards.
-        let v = heading(Planner::Sampled, &wall(9, 0..16));
-        assert!(v.z < 0.2, "walks on into the wall: {v}");
+        for play_out in PLAY_OUTS {
+            let v = heading(Planner::Sampled, play_out, &wall(9, 0..16));
+            assert!(v.z < 0.2, "{play_out:?}: walks on into the wall: {v}");
+        }
     }
 
     #[test]
     fn the_sampled_planner_steps_out_of_the_way_of_a_box_that_is_coming() {
         // Nothing now, but the look-ahead channel has a wall over the character: standing or
         // walking on straight leaves it in the wall's way; it must leave the row.
-        let config = ScriptedConfig::default();
         let mut ahead = wall(8, 0..16);
         ahead[7 * 16..8 * 16].fill(1.0);
-        let v = config.avoid(
-            Vec3::Z * config.walk_speed,
-            Vec3::ZERO,
-            Quat::IDENTITY,
-            0.3,
-            &GRID,
-            &[0.0; 256],
-            &ahead,
-            Vec2::new(0.0, 2.5),
-        );
-        assert!(v.length() > 0.5, "stands in the way: {v}");
+        for play_out in PLAY_OUTS {
+            let config = ScriptedConfig {
+                play_out,
+                ..ScriptedConfig::default()
+            };
+            let v = config.avoid(
+                Vec3::Z * config.walk_speed,
+                &character(Vec3::ZERO),
+                0.3,
+                &GRID,
+                &[0.0; 256],
+                &ahead,
+                Vec2::new(0.0, 2.5),
+            );
+            assert!(v.length() > 0.5, "{play_out:?}: stands in the way: {v}");
+            assert!(
+                v.z.abs() > 0.7 * v.length(),
+                "{play_out:?}: does not leave the wall's row: {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_database_play_out_follows_the_clip_the_query_would_play() {
+        // Asked to carry on walking, the character plays on a walking clip: the play-out is
+        // that clip's root path, about 1.3 m forward in a second.
+        let config = ScriptedConfig {
+            play_out: PlayOut::Database,
+            ..ScriptedConfig::default()
+        };
+        let m = character(Vec3::Z * 1.3);
+        let mut path = [Vec2::ZERO; 10];
+        let mut play_out = config.play_out_in(&m, m.root_rotation);
+        play_out(Vec2::Y * 1.3, &mut path);
+        let end = path[9];
+        assert!(end.y > 1.0 && end.y < 1.6 && end.x.abs() < 0.3, "{end}");
         assert!(
-            v.z.abs() > 0.7 * v.length(),
-            "does not leave the wall's row: {v}"
+            path.windows(2).all(|w| w[1].y >= w[0].y),
+            "goes forward all along: {path:?}"
         );
     }
 }

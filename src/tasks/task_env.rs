@@ -60,8 +60,7 @@ impl TaskEnv {
                 let [x, z] = g.goal_in_root_frame();
                 scripted.avoid(
                     v,
-                    g.matcher.root_velocity(),
-                    g.matcher.root_rotation,
+                    &g.matcher,
                     e.inner.config.character_radius_m,
                     &e.grid,
                     e.sensor(),

@@ -36,10 +36,11 @@ fn run(cli: Cli) -> CliResult {
             } => cli::bench::reach(&config, episodes, seed, speed, json),
             BenchCommand::Oracle {
                 config,
+                sight,
                 episodes,
                 seed,
                 json,
-            } => cli::bench::oracle(&config, episodes, seed, json),
+            } => cli::bench::oracle(&config, &sight, episodes, seed, json),
             BenchCommand::Ppo { json } => cli::train::bench_ppo(json),
             BenchCommand::Train {
                 config,

@@ -158,7 +158,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
 ) {
     use glam::{Vec2, Vec3};
     use mmrl::tasks::boxes::MovingBox;
-    use mmrl::tasks::scripted::PlayOut;
+    use mmrl::tasks::scripted::{PlayOut, Sight};
     let task = default_obstacles();
     let mut env = obstacle_env(task);
     let mut obs = vec![0.0; env.observation_spec().size()];
@@ -170,19 +170,19 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     let world = |local: Vec2| at + left * local.x + forward * local.y;
     // The heading (character frame: x left) the planner takes towards `goal_local` among
     // `boxes`, the first time it plans in this episode.
-    let heading = |env: &mut ObstacleEnv, boxes: &[MovingBox], goal_local: Vec2| {
+    let heading = |env: &mut ObstacleEnv, boxes: &[MovingBox], goal_local: Vec2, sight: Sight| {
         env.reset(4, &mut vec![0.0; obs.len()]);
         env.boxes = boxes.to_vec();
         let goal = world(goal_local);
         env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
         let m = &env.inner.matcher;
         let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-        let v = env.velocity_seeing_all(scripted, desired);
+        let v = env.velocity_seeing(scripted, desired, sight);
         let local = rotation.inverse() * v;
         Vec2::new(local.x, local.z).normalize()
     };
     // Open ground: straight at the goal 8 m ahead.
-    let straight = heading(&mut env, &[], Vec2::new(0.0, 8.0));
+    let straight = heading(&mut env, &[], Vec2::new(0.0, 8.0), Sight::All);
     // Played out on the clips, the heading asked is whichever brings the clip the character
     // would play nearest the goal: from this start, up to ~35 degrees off the straight line.
     let straight_enough = match scripted.play_out {
@@ -202,12 +202,22 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
         half_extents: Vec2::new(11.5, 0.1),
         velocity: Vec2::ZERO,
     };
-    let round = heading(&mut env, &[wall], Vec2::new(0.0, 8.0));
+    let round = heading(&mut env, &[wall], Vec2::new(0.0, 8.0), Sight::All);
     assert!(
         round.x < -0.3 && round.y > 0.0,
         "{:?}: {round}",
         scripted.play_out
     );
+    // Seeing only what overlaps the sensor's square (3 m ahead), it does not know of the wall
+    // yet; once the wall reaches into the square, it does.
+    let unseen = heading(&mut env, &[wall], Vec2::new(0.0, 8.0), Sight::Range);
+    assert_eq!(unseen, straight, "{:?}", scripted.play_out);
+    let near_wall = MovingBox {
+        center: world(Vec2::new(8.5, 2.5)),
+        ..wall
+    };
+    let round_near = heading(&mut env, &[near_wall], Vec2::new(0.0, 8.0), Sight::Range);
+    assert!(round_near.x < -0.3, "{:?}: {round_near}", scripted.play_out);
     // A new goal in the same step: the way is solved again for it (8 m to the left, clear).
     env.inner.goal = {
         let g = world(Vec2::new(8.0, 0.0));
@@ -215,7 +225,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     };
     let m = &env.inner.matcher;
     let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-    let v = rotation.inverse() * env.velocity_seeing_all(scripted, desired);
+    let v = rotation.inverse() * env.velocity_seeing(scripted, desired, Sight::All);
     let to_new = Vec2::new(v.x, v.z).normalize();
     assert!(
         to_new.x > straight_enough,

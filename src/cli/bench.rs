@@ -229,17 +229,29 @@ pub fn reach(config: &ConfigArgs, episodes: usize, seed: u64, speed: f32, json: 
     Ok(())
 }
 
-/// The scripted controller with its planner seeing every box ([`Sight::All`]).
-pub fn oracle(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
+/// The scripted controller with its planner seeing the boxes themselves: `sight` is `all`
+/// ([`Sight::All`]) or `range` ([`Sight::Range`]).
+pub fn oracle(
+    config: &ConfigArgs,
+    sight: &str,
+    episodes: usize,
+    seed: u64,
+    json: bool,
+) -> CliResult {
     let exp = obstacle_experiment(config, "oracle", episodes)?;
     let (db, search) = load_database(&exp)?;
+    let sight = if sight == "range" {
+        Sight::Range
+    } else {
+        Sight::All
+    };
     let summary = run_baseline(
         db,
         search,
         &exp.motion,
         &exp.task,
         &exp.scripted,
-        Sight::All,
+        sight,
         episodes,
         seed,
     );

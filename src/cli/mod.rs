@@ -183,12 +183,16 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Obstacle task: the scripted controller's sampled planner when it sees every box exactly
-    /// (the whole area, true velocities) instead of through the sensor: what sight is worth to
-    /// a greedy planner on this character. Prints what `mmrl baseline` prints.
+    /// Obstacle task: the scripted controller's sampled planner when it sees the boxes exactly
+    /// (true places and velocities) instead of through the sensor's cells: what sight is worth
+    /// to it on this character. Prints what `mmrl baseline` prints.
     Oracle {
         #[command(flatten)]
         config: ConfigArgs,
+        /// `all`: every box in the area; `range`: those overlapping the sensor's square
+        /// (as `scripted.teacher_sight`).
+        #[arg(long, default_value = "all", value_parser = ["all", "range"])]
+        sight: String,
         #[arg(long, default_value_t = 200)]
         episodes: usize,
         #[arg(long, default_value_t = 7)]

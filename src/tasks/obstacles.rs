@@ -13,7 +13,7 @@ use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
 use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use crate::tasks::path_field::PathField;
-use crate::tasks::scripted::ScriptedConfig;
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::space_time::SpaceTimeField;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
@@ -67,7 +67,8 @@ pub struct ObstacleEnv {
     /// The time to the goal around the boxes as they move, near the character, solved with
     /// `seen_paths`.
     seen_times: SpaceTimeField,
-    /// Scratch space of that planner.
+    /// Scratch space of that planner: the boxes it sees, and those near enough to matter.
+    seen_boxes: Vec<MovingBox>,
     near_boxes: Vec<MovingBox>,
 }
 
@@ -100,6 +101,7 @@ impl ObstacleEnv {
                 SPACE_TIME_CELL_M,
                 SPACE_TIME_HORIZON_S,
             ),
+            seen_boxes: Vec::with_capacity(config.obstacle_count),
             near_boxes: Vec::with_capacity(config.obstacle_count),
         }
     }
@@ -226,32 +228,55 @@ impl ObstacleEnv {
         }
     }
 
-    /// The scripted planner's velocity (world) towards the wanted `desired` as if it saw every
-    /// box exactly (`scripted.teacher_sight = "all"`, `mmrl bench oracle`): a privileged
-    /// teacher and a yardstick, not a controller. Where a candidate ends is scored by the time
-    /// to the goal around the boxes as they move (a [`SpaceTimeField`] over the next
-    /// [`SPACE_TIME_HORIZON_S`] s near the character), beyond it by the way around them as
-    /// they stand. Both are solved again every [`PATH_REFRESH_STEPS`] steps (as the progress
-    /// reward's blocked cells are) and for a new goal.
-    pub fn velocity_seeing_all(&mut self, scripted: &ScriptedConfig, desired: Vec3) -> Vec3 {
+    /// The scripted planner's velocity (world) towards the wanted `desired` as if it saw the
+    /// boxes themselves (`sight`: every box, or those in the sensor's range; see [`Sight`]):
+    /// a privileged teacher (`scripted.teacher_sight`) and a yardstick (`mmrl bench oracle`),
+    /// not a controller. Where a candidate ends is scored by the time to the goal around the
+    /// boxes as they move (a [`SpaceTimeField`] over the next [`SPACE_TIME_HORIZON_S`] s near
+    /// the character), beyond it by the way around them as they stand. Seeing every box, both
+    /// are solved again every [`PATH_REFRESH_STEPS`] steps (as the progress reward's blocked
+    /// cells are) and for a new goal; seeing what is in range, every step.
+    pub fn velocity_seeing(
+        &mut self,
+        scripted: &ScriptedConfig,
+        desired: Vec3,
+        sight: Sight,
+    ) -> Vec3 {
         let radius = self.config().character_radius_m + SEEING_ALL_MARGIN_M;
         let goal = ground(self.inner.goal);
         let steps = self.inner.steps;
-        let stale = self.seen_paths_for.is_none_or(|(at, for_goal)| {
-            steps < at || steps >= at + PATH_REFRESH_STEPS || for_goal != goal
-        });
         let speed = scripted.run_speed;
+        let mut seen = std::mem::take(&mut self.seen_boxes);
+        seen.clear();
+        let m = &self.inner.matcher;
+        match sight {
+            Sight::Range => {
+                let at = ground(m.root_position);
+                let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
+                let half = self.grid.size / 2.0;
+                seen.extend(
+                    self.boxes
+                        .iter()
+                        .filter(|b| b.overlaps_square(at, forward.perp(), forward, half)),
+                );
+            }
+            _ => seen.extend_from_slice(&self.boxes),
+        }
+        let stale = sight == Sight::Range
+            || self.seen_paths_for.is_none_or(|(at, for_goal)| {
+                steps < at || steps >= at + PATH_REFRESH_STEPS || for_goal != goal
+            });
         if stale {
             let c = &self.inner.config;
             self.seen_paths.recenter(self.origin);
             self.seen_paths
-                .compute(&self.boxes, c.character_radius_m, goal, None);
+                .compute(&seen, c.character_radius_m, goal, None);
             self.seen_paths_for = Some((steps, goal));
             let paths = &self.seen_paths;
             self.seen_times.compute(
                 ground(self.inner.matcher.root_position),
                 speed,
-                &self.boxes,
+                &seen,
                 (self.origin, c.area_size / 2.0),
                 radius,
                 goal,
@@ -266,15 +291,17 @@ impl ObstacleEnv {
             Some(t) => t.is_finite().then_some(t * speed),
             None => Some(paths.distance(p)).filter(|d| d.is_finite()),
         };
-        scripted.avoid_seeing_all(
+        let v = scripted.avoid_seeing_all(
             desired,
             &self.inner.matcher,
             radius,
-            &self.boxes,
+            &seen,
             to_go,
             goal,
             &mut self.near_boxes,
-        )
+        );
+        self.seen_boxes = seen;
+        v
     }
 
     /// Whether the character's circle touches a box now.

@@ -65,6 +65,10 @@ pub enum Sight {
     /// planner: a privileged teacher (the policy still sees only its sensor), and the
     /// yardstick of `mmrl bench oracle`; not a controller a game could have.
     All,
+    /// The boxes that overlap the sensor's square now, exactly (true places, shapes and
+    /// velocities), re-planned every step: what the sensor covers without its cells, so a
+    /// teacher whose choices the policy's two channels (now and ahead) could explain.
+    Range,
 }
 
 /// `scripted.planner`: how the controller finds its way through the sensor grid.

@@ -54,7 +54,9 @@ impl TaskEnv {
         let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
         match self {
             TaskEnv::Goal(_) => v,
-            TaskEnv::Obstacles(e) if sight == Sight::All => e.velocity_seeing_all(scripted, v),
+            TaskEnv::Obstacles(e) if sight != Sight::Sensor => {
+                e.velocity_seeing(scripted, v, sight)
+            }
             TaskEnv::Obstacles(e) => {
                 let g = &e.inner;
                 let [x, z] = g.goal_in_root_frame();

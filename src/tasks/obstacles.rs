@@ -260,7 +260,8 @@ impl ObstacleEnv {
                         .filter(|b| b.overlaps_square(at, forward.perp(), forward, half)),
                 );
             }
-            _ => seen.extend_from_slice(&self.boxes),
+            // (Through the sensor the planner is `ScriptedConfig::avoid`, not this one.)
+            Sight::All | Sight::Sensor => seen.extend_from_slice(&self.boxes),
         }
         let stale = sight == Sight::Range
             || self.seen_paths_for.is_none_or(|(at, for_goal)| {

@@ -468,7 +468,7 @@ enum Probe {
 }
 
 /// Time step (s) of the sampled planner's play-outs.
-pub const PLAY_OUT_DT: f32 = 0.1;
+const PLAY_OUT_DT: f32 = 0.1;
 /// Longest play-out (`scripted.horizon_s`), and its steps.
 const MAX_PLAY_OUT_S: f32 = 3.0;
 const MAX_PLAY_OUT_STEPS: usize = 30;

@@ -125,7 +125,9 @@ impl SpaceTimeField {
                 b.advance(self.slice_s, bounce.0, bounce.1);
             }
         }
-        let at_goal = |i: usize, grid: &PathField| grid.center(i).distance(goal) < goal_radius;
+        let goal_radius_sq = goal_radius * goal_radius;
+        let at_goal =
+            |i: usize, grid: &PathField| grid.center(i).distance_squared(goal) < goal_radius_sq;
         let last = self.slices * cells;
         for i in 0..cells {
             if self.cost[last + i].is_finite() {

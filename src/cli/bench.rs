@@ -1,11 +1,11 @@
 //! `mmrl bench`: search and environment speed, measured in one run.
 
-use crate::cli::commands::{load_database, load_experiment, print_report};
+use crate::cli::commands::{load_database, load_experiment, print_report, report_scripted};
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
-use mmrl::tasks::baseline::{episode_seed, run_baseline};
+use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
@@ -239,22 +239,10 @@ pub fn oracle(
     json: bool,
 ) -> CliResult {
     let exp = obstacle_experiment(config, "oracle", episodes)?;
-    let (db, search) = load_database(&exp)?;
     let sight = if sight == "range" {
         Sight::Range
     } else {
         Sight::All
     };
-    let summary = run_baseline(
-        db,
-        search,
-        &exp.motion,
-        &exp.task,
-        &exp.scripted,
-        sight,
-        episodes,
-        seed,
-    );
-    print_report(&summary, json);
-    Ok(())
+    report_scripted(&exp, sight, episodes, seed, json)
 }

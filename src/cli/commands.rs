@@ -60,14 +60,26 @@ pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> 
     if episodes == 0 {
         return Err(CliError::input("--episodes must be >= 1"));
     }
-    let (db, search) = load_database(&exp)?;
+    report_scripted(&exp, Sight::Sensor, episodes, seed, json)
+}
+
+/// Runs the scripted controller planning with `sight` for `episodes` and prints its report
+/// (`mmrl baseline`, `mmrl bench oracle`).
+pub fn report_scripted(
+    exp: &Experiment,
+    sight: Sight,
+    episodes: usize,
+    seed: u64,
+    json: bool,
+) -> CliResult {
+    let (db, search) = load_database(exp)?;
     let summary = run_baseline(
         db,
         search,
         &exp.motion,
         &exp.task,
         &exp.scripted,
-        Sight::Sensor,
+        sight,
         episodes,
         seed,
     );

@@ -629,7 +629,7 @@ impl Database {
             joints: self.joint_count(),
             mirrored: self.clips.iter().any(|c| c.mirrored),
             speed_p50_m_per_s: speeds.get(speeds.len() / 2).copied().unwrap_or(0.0),
-            speed_max_m_per_s: speeds.last().copied().unwrap_or(0.0),
+            speed_max_m_per_s: self.max_root_speed,
             raw_foot_sliding_cm_per_s: self.raw_foot_sliding_cm_per_s,
             low_feet_moving_fraction: self.low_feet_moving_fraction,
         }

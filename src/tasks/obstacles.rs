@@ -246,23 +246,24 @@ impl ObstacleEnv {
         let goal = ground(self.inner.goal);
         let steps = self.inner.steps;
         let speed = scripted.run_speed;
-        let mut seen = std::mem::take(&mut self.seen_boxes);
-        seen.clear();
         let m = &self.inner.matcher;
-        match sight {
+        // Seeing every box, the boxes themselves; in range, a copy of those in the square.
+        let seen: &[MovingBox] = match sight {
             Sight::Range => {
                 let at = ground(m.root_position);
                 let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
                 let half = self.grid.size / 2.0;
-                seen.extend(
+                self.seen_boxes.clear();
+                self.seen_boxes.extend(
                     self.boxes
                         .iter()
                         .filter(|b| b.overlaps_square(at, forward.perp(), forward, half)),
                 );
+                &self.seen_boxes
             }
             // (Through the sensor the planner is `ScriptedConfig::avoid`, not this one.)
-            Sight::All | Sight::Sensor => seen.extend_from_slice(&self.boxes),
-        }
+            Sight::All | Sight::Sensor => &self.boxes,
+        };
         let stale = sight == Sight::Range
             || self.seen_paths_for.is_none_or(|(at, for_goal)| {
                 steps < at || steps >= at + PATH_REFRESH_STEPS || for_goal != goal
@@ -271,13 +272,13 @@ impl ObstacleEnv {
             let c = &self.inner.config;
             self.seen_paths.recenter(self.origin);
             self.seen_paths
-                .compute(&seen, c.character_radius_m, goal, None);
+                .compute(seen, c.character_radius_m, goal, None);
             self.seen_paths_for = Some((steps, goal));
             let paths = &self.seen_paths;
             self.seen_times.compute(
                 ground(self.inner.matcher.root_position),
                 speed,
-                &seen,
+                seen,
                 (self.origin, c.area_size / 2.0),
                 radius,
                 goal,
@@ -292,17 +293,7 @@ impl ObstacleEnv {
             Some(t) => t.is_finite().then_some(t * speed),
             None => Some(paths.distance(p)).filter(|d| d.is_finite()),
         };
-        let v = scripted.avoid_seeing_all(
-            desired,
-            &self.inner.matcher,
-            radius,
-            &seen,
-            to_go,
-            goal,
-            &mut self.near_boxes,
-        );
-        self.seen_boxes = seen;
-        v
+        scripted.avoid_seeing_all(desired, m, radius, seen, to_go, goal, &mut self.near_boxes)
     }
 
     /// Whether the character's circle touches a box now.

@@ -177,7 +177,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
         env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
         let m = &env.inner.matcher;
         let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-        let v = env.velocity_seeing(scripted, desired, sight);
+        let v = env.velocity_seeing(scripted, desired, sight, None);
         let local = rotation.inverse() * v;
         Vec2::new(local.x, local.z).normalize()
     };
@@ -225,7 +225,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     };
     let m = &env.inner.matcher;
     let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
-    let v = rotation.inverse() * env.velocity_seeing(scripted, desired, Sight::All);
+    let v = rotation.inverse() * env.velocity_seeing(scripted, desired, Sight::All, None);
     let to_new = Vec2::new(v.x, v.z).normalize();
     assert!(
         to_new.x > straight_enough,

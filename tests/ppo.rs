@@ -166,7 +166,7 @@ impl Env for TaughtPointMass {
         self.obs.copy_from_slice(obs);
         step
     }
-    fn teacher_action(&mut self, action: &mut [f32]) -> bool {
+    fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
         Self::teacher(&self.obs, action);
         true
     }

@@ -351,7 +351,8 @@ fn run_worker<E: Env>(
             out.values[k] = value[i];
             if ctx.teach {
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
-                let has = slot.env.teacher_action(teacher);
+                let policy_mean = &mean[i * ad..(i + 1) * ad];
+                let has = slot.env.teacher_action(policy_mean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
             }
 

@@ -235,12 +235,14 @@ impl ObstacleEnv {
     /// boxes as they move (a [`SpaceTimeField`] over the next [`SPACE_TIME_HORIZON_S`] s near
     /// the character), beyond it by the way around them as they stand. Seeing every box, both
     /// are solved again every [`PATH_REFRESH_STEPS`] steps (as the progress reward's blocked
-    /// cells are) and for a new goal; seeing what is in range, every step.
+    /// cells are) and for a new goal; seeing what is in range, every step. `policy_query`: the
+    /// taught policy's mean query, followed as `scripted.follow_policy` says.
     pub fn velocity_seeing(
         &mut self,
         scripted: &ScriptedConfig,
         desired: Vec3,
         sight: Sight,
+        policy_query: Option<&[f32]>,
     ) -> Vec3 {
         let radius = self.config().character_radius_m + SEEING_ALL_MARGIN_M;
         let goal = ground(self.inner.goal);
@@ -293,7 +295,8 @@ impl ObstacleEnv {
             Some(t) => t.is_finite().then_some(t * speed),
             None => Some(paths.distance(p)).filter(|d| d.is_finite()),
         };
-        scripted.avoid_seeing_all(desired, m, radius, seen, to_go, goal, &mut self.near_boxes)
+        let near = &mut self.near_boxes;
+        scripted.avoid_seeing_all(desired, m, radius, seen, to_go, goal, near, policy_query)
     }
 
     /// Whether the character's circle touches a box now.

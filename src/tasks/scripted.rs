@@ -40,6 +40,12 @@ pub struct ScriptedConfig {
     /// `sampled` planner: how it predicts where a candidate takes the character (see
     /// [`PlayOut`]).
     pub play_out: PlayOut,
+    /// Teaching: metres of cost a candidate pays per unit of distance (in normalized query
+    /// numbers) between its query and the policy's mean query, so that of dodges about as
+    /// good the teacher takes the one the policy leans to. A teacher that flips between a
+    /// left and a right dodge teaches a mean between them, straight on. 0: it ignores the
+    /// policy.
+    pub follow_policy: f32,
 }
 
 /// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
@@ -98,6 +104,7 @@ impl Default for ScriptedConfig {
             directions: 16,
             teacher_sight: Sight::Sensor,
             play_out: PlayOut::Springs,
+            follow_policy: 0.0,
         }
     }
 }
@@ -116,6 +123,12 @@ impl ScriptedConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
+        }
+        if !(self.follow_policy.is_finite() && self.follow_policy >= 0.0) {
+            return Err(format!(
+                "scripted.follow_policy must be >= 0, got {}",
+                self.follow_policy
+            ));
         }
         if self.horizon_s > MAX_PLAY_OUT_S {
             return Err(format!(
@@ -276,27 +289,35 @@ impl ScriptedConfig {
         // From half a second on the boxes are nearer where the look-ahead channel shows them
         // (1 s ahead by default).
         let play_out = self.play_out_in(character, character.root_rotation);
-        self.pick(speed, play_out, to_go, |p, t| {
-            if touches(p, t >= 0.5) {
-                Probe::Hit
-            } else if view.cell_of(p).is_none() {
-                Probe::Unknown
-            } else {
-                Probe::Clear
-            }
-        })
+        self.pick(
+            speed,
+            play_out,
+            to_go,
+            |_| 0.0,
+            |p, t| {
+                if touches(p, t >= 0.5) {
+                    Probe::Hit
+                } else if view.cell_of(p).is_none() {
+                    Probe::Unknown
+                } else {
+                    Probe::Clear
+                }
+            },
+        )
     }
 
     /// The candidate velocity whose predicted root path stays clear longest, then ends with
     /// the least `to_go`: standing, walking in every heading, and (wanted faster) the wanted
     /// `speed` too. `play_out(v, path)` writes where candidate `v` takes the character every
     /// [`PLAY_OUT_DT`] s (offsets from it, in the candidates' frame); `probe(p, t)` says
-    /// whether the character at offset `p` touches a box `t` s from now.
+    /// whether the character at offset `p` touches a box `t` s from now; `bias(v)` is added
+    /// to candidate `v`'s cost.
     fn pick(
         &self,
         speed: f32,
         mut play_out: impl FnMut(Vec2, &mut [Vec2]),
         to_go: impl Fn(Vec2) -> f32,
+        bias: impl Fn(Vec2) -> f32,
         probe: impl Fn(Vec2, f32) -> Probe,
     ) -> Vec2 {
         let steps = self.play_out_steps();
@@ -329,7 +350,7 @@ impl ScriptedConfig {
                     }
                 }
                 // A hit costs more than any way round, less the later it comes.
-                let cost = to_go(end) + hit.map_or(0.0, |t| HIT_COST - 100.0 * t);
+                let cost = to_go(end) + hit.map_or(0.0, |t| HIT_COST - 100.0 * t) + bias(v);
                 if cost < best.0 {
                     best = (cost, v);
                 }
@@ -395,6 +416,8 @@ impl ScriptedConfig {
     /// the controllers (`mmrl bench oracle`, and a privileged teacher), not a controller a game
     /// could have. Everything in world coordinates; `near` is scratch space for the boxes
     /// close enough to matter, reused between calls so that teaching allocates nothing.
+    /// `policy_query` (12 normalized numbers): the query the taught policy leans to, followed
+    /// as `follow_policy` says.
     #[allow(clippy::too_many_arguments)]
     pub fn avoid_seeing_all(
         &self,
@@ -405,6 +428,7 @@ impl ScriptedConfig {
         to_go: impl Fn(Vec2) -> Option<f32>,
         goal: Vec2,
         near: &mut Vec<MovingBox>,
+        policy_query: Option<&[f32]>,
     ) -> Vec3 {
         let speed = desired.length();
         if speed < 1e-4 {
@@ -424,8 +448,21 @@ impl ScriptedConfig {
         near.extend(boxes.iter().filter(|b| b.distance(at) < reach));
         let to_go =
             |p: Vec2| to_go(at + p).unwrap_or_else(|| UNREACHABLE_COST + (at + p).distance(goal));
+        let follow = |v: Vec2| match policy_query {
+            Some(policy) if self.follow_policy > 0.0 => {
+                let mut query = [0f32; TRAJECTORY_DIM];
+                trajectory_towards(character, Vec3::new(v.x, 0.0, v.y), self, &mut query);
+                let d2: f32 = query
+                    .iter()
+                    .zip(policy)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
+                self.follow_policy * d2.sqrt()
+            }
+            _ => 0.0,
+        };
         let play_out = self.play_out_in(character, Quat::IDENTITY);
-        let v = self.pick(speed, play_out, to_go, |p, t| {
+        let v = self.pick(speed, play_out, to_go, follow, |p, t| {
             let hit = near.iter().any(|b| {
                 let later = MovingBox {
                     center: b.center + b.velocity * t,
@@ -758,10 +795,66 @@ mod tests {
                 |p| Some(paths.distance(p)).filter(|d| d.is_finite()),
                 goal,
                 &mut Vec::new(),
+                None,
             );
             assert!(
                 v.x > 0.3 * v.length(),
                 "{play_out:?}: should turn towards +x: {v}"
+            );
+        }
+    }
+
+    #[test]
+    fn teaching_the_planner_takes_the_dodge_the_policy_leans_to_but_not_a_long_detour() {
+        let plan = |wall: MovingBox, follow_policy: f32, lean: f32, play_out: PlayOut| {
+            let goal = Vec2::new(0.0, 5.0);
+            let mut paths = PathField::new(Vec2::ZERO, 10.0, 0.5);
+            paths.compute(&[wall], 0.3, goal, None);
+            let config = ScriptedConfig {
+                play_out,
+                follow_policy,
+                ..ScriptedConfig::default()
+            };
+            let character = character(Vec3::Z * 1.3);
+            // The policy's query: walk 45 degrees to the side `lean` says (+1: +x).
+            let mut policy = [0f32; TRAJECTORY_DIM];
+            let leaning = Vec3::new(lean, 0.0, 1.0).normalize() * config.walk_speed;
+            trajectory_towards(&character, leaning, &config, &mut policy);
+            config.avoid_seeing_all(
+                Vec3::Z * config.run_speed,
+                &character,
+                0.3,
+                &[wall],
+                |p| Some(paths.distance(p)).filter(|d| d.is_finite()),
+                goal,
+                &mut Vec::new(),
+                Some(&policy),
+            )
+        };
+        // A wall 1 m ahead over x in [-1.5, 1.5]: either way round is as good.
+        let centred = MovingBox {
+            center: Vec2::new(0.0, 1.0),
+            axis: Vec2::X,
+            half_extents: Vec2::new(1.5, 0.1),
+            velocity: Vec2::ZERO,
+        };
+        // Over x in [-3.5, 0.5]: the way round towards -x is ~6 m longer.
+        let off_centre = MovingBox {
+            center: Vec2::new(-1.5, 1.0),
+            ..centred
+        };
+        for play_out in PLAY_OUTS {
+            for lean in [1.0, -1.0] {
+                let v = plan(centred, 0.1, lean, play_out);
+                assert!(
+                    v.x * lean > 0.3 * v.length(),
+                    "{play_out:?}: should go round the side the policy leans to ({lean}): {v}"
+                );
+            }
+            let v = plan(off_centre, 0.03, -1.0, play_out);
+            assert!(
+                v.x > 0.3 * v.length(),
+                "{play_out:?}: should go the short way, not the policy's: {v}"
             );
         }
     }

@@ -50,12 +50,23 @@ impl TaskEnv {
     /// The scripted controller's wanted velocity: to the goal, around the obstacles it sees
     /// (through the sensor, or all of them).
     pub fn scripted_velocity(&mut self, scripted: &ScriptedConfig, sight: Sight) -> Vec3 {
+        self.scripted_velocity_near(scripted, sight, None)
+    }
+
+    /// [`Self::scripted_velocity`], which (seeing the boxes themselves) follows the query
+    /// `policy_query` as `scripted.follow_policy` says.
+    pub fn scripted_velocity_near(
+        &mut self,
+        scripted: &ScriptedConfig,
+        sight: Sight,
+        policy_query: Option<&[f32]>,
+    ) -> Vec3 {
         let g = self.goal_env();
         let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
         match self {
             TaskEnv::Goal(_) => v,
             TaskEnv::Obstacles(e) if sight != Sight::Sensor => {
-                e.velocity_seeing(scripted, v, sight)
+                e.velocity_seeing(scripted, v, sight, policy_query)
             }
             TaskEnv::Obstacles(e) => {
                 let g = &e.inner;
@@ -139,10 +150,11 @@ impl Env for TaughtEnv {
         self.env.set_training_progress(fraction)
     }
 
-    fn teacher_action(&mut self, action: &mut [f32]) -> bool {
+    fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
+        let sight = self.teacher.teacher_sight;
         let v = self
             .env
-            .scripted_velocity(&self.teacher, self.teacher.teacher_sight);
+            .scripted_velocity_near(&self.teacher, sight, Some(policy_mean));
         trajectory_towards(&self.env.goal_env().matcher, v, &self.teacher, action);
         true
     }

@@ -42,6 +42,14 @@ fn config_errors_name_the_key_and_exit_2() {
         "{err}"
     );
 
+    // A teacher on the sensor cannot follow the policy: said, not silently ignored.
+    let (code, _, err) = mmrl(&["db", "--set", "scripted.follow_policy=0.1"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("scripted.follow_policy") && err.lines().count() == 1,
+        "{err}"
+    );
+
     let (code, _, err) = mmrl(&["db", "--config", "/no/such/config.toml"]);
     assert_eq!(code, 2);
     assert!(err.contains("/no/such/config.toml"), "{err}");

@@ -40,11 +40,11 @@ pub struct ScriptedConfig {
     /// `sampled` planner: how it predicts where a candidate takes the character (see
     /// [`PlayOut`]).
     pub play_out: PlayOut,
-    /// Teaching: metres of cost a candidate pays per unit of distance (in normalized query
-    /// numbers) between its query and the policy's mean query, so that of dodges about as
-    /// good the teacher takes the one the policy leans to. A teacher that flips between a
-    /// left and a right dodge teaches a mean between them, straight on. 0: it ignores the
-    /// policy.
+    /// Teaching, seeing the boxes (`teacher_sight` all or range): metres of cost a candidate
+    /// pays per unit of distance (in normalized query numbers) between its query and the
+    /// policy's mean query, so that of dodges about as good the teacher takes the one the
+    /// policy leans to. A teacher that flips between a left and a right dodge teaches a mean
+    /// between them, straight on. 0: it ignores the policy.
     pub follow_policy: f32,
 }
 
@@ -129,6 +129,13 @@ impl ScriptedConfig {
                 "scripted.follow_policy must be >= 0, got {}",
                 self.follow_policy
             ));
+        }
+        if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {
+            return Err(
+                "scripted.follow_policy needs scripted.teacher_sight = \"all\" or \"range\" \
+                 (the teacher on the sensor does not follow the policy)"
+                    .into(),
+            );
         }
         if self.horizon_s > MAX_PLAY_OUT_S {
             return Err(format!(

@@ -81,6 +81,11 @@ impl MovingBox {
     }
 }
 
+/// Samples per side of a cell with [`SensorGrid::rasterize_coverage`].
+pub const COVERAGE_SAMPLES: usize = 4;
+const SAMPLE_BITS: u32 = (1 << (COVERAGE_SAMPLES * COVERAGE_SAMPLES)) - 1;
+const OVERLAP_BIT: u32 = 1 << (COVERAGE_SAMPLES * COVERAGE_SAMPLES);
+
 /// The character's view of the boxes: `cells x cells` occupancy over a square of `size` metres
 /// centred on the character, in its frame (rows run forward along +z, columns along +x).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,6 +117,42 @@ impl SensorGrid {
         forward: Vec2,
         out: &mut [f32],
     ) {
+        self.rasterize_with(boxes, ahead_s, position, forward, out, false);
+    }
+
+    /// [`Self::rasterize`], but each cell holds the fraction of it the boxes cover, measured
+    /// on [`COVERAGE_SAMPLES`]² points, and at least one sample's worth where a box overlaps it
+    /// at all: where in the cell an edge lies, which a binary cell leaves to within its width.
+    pub fn rasterize_coverage(
+        &self,
+        boxes: &[MovingBox],
+        ahead_s: f32,
+        position: Vec2,
+        forward: Vec2,
+        out: &mut [f32],
+    ) {
+        self.rasterize_with(boxes, ahead_s, position, forward, out, true);
+        let samples = (COVERAGE_SAMPLES * COVERAGE_SAMPLES) as f32;
+        for c in &mut out[..self.cells * self.cells] {
+            // While rasterizing, a cell holds its covered samples' bits (exact in an f32).
+            let bits = *c as u32;
+            *c = if bits == 0 {
+                0.0
+            } else {
+                ((bits & SAMPLE_BITS).count_ones() as f32).max(1.0) / samples
+            };
+        }
+    }
+
+    fn rasterize_with(
+        &self,
+        boxes: &[MovingBox],
+        ahead_s: f32,
+        position: Vec2,
+        forward: Vec2,
+        out: &mut [f32],
+        coverage: bool,
+    ) {
         out[..self.cells * self.cells].fill(0.0);
         // Character frame: +z = forward, +x = left of forward (x = z rotated by -90 degrees).
         let left = Vec2::new(forward.y, -forward.x);
@@ -129,9 +170,28 @@ impl SensorGrid {
                 for col in 0..self.cells {
                     let c = self.cell_center(row, col);
                     let world = position + left * c.x + forward * c.y;
-                    if b.overlaps_square(world, left, forward, half_cell) {
-                        out[row * self.cells + col] = 1.0;
+                    if !b.overlaps_square(world, left, forward, half_cell) {
+                        continue;
                     }
+                    let cell = &mut out[row * self.cells + col];
+                    if !coverage {
+                        *cell = 1.0;
+                        continue;
+                    }
+                    // Bit k of the samples (row-major, k < 16) for each sample inside the box,
+                    // and bit 16 for "overlapped".
+                    let mut bits = *cell as u32 | OVERLAP_BIT;
+                    let step = 2.0 * half_cell / COVERAGE_SAMPLES as f32;
+                    for k in 0..COVERAGE_SAMPLES * COVERAGE_SAMPLES {
+                        let offset = Vec2::new(
+                            ((k % COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell,
+                            ((k / COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell,
+                        );
+                        if b.contains(world + left * offset.x + forward * offset.y) {
+                            bits |= 1 << k;
+                        }
+                    }
+                    *cell = bits as f32;
                 }
             }
         }
@@ -254,6 +314,48 @@ mod tests {
             .flat_map(|row| (12..=14).map(move |col| (row, col)))
             .collect();
         assert_eq!(occupied, expected);
+    }
+
+    #[test]
+    fn the_coverage_grid_holds_the_covered_fraction_of_each_cell() {
+        let grid = SensorGrid {
+            cells: 16,
+            size: 6.0,
+        };
+        // The walls of the test above, facing +x. Samples sit at 1/8, 3/8, 5/8, 7/8 of a
+        // 0.375 m cell. The wall over [1.85, 2.35] m ahead: row 12 [1.5, 1.875] is touched
+        // but holds no sample (its last is at 1.828): one sample's worth, 1/16; row 13 is
+        // covered; row 14 [2.25, 2.625] holds one row of samples (2.297): 4/16. The 10 cm
+        // wall over [-1.1, -1.0] holds row 5's first row of samples (-1.078): 4/16.
+        let wall = unit_box(Vec2::new(2.1, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
+        let thin = unit_box(
+            Vec2::new(-1.05, 0.0),
+            std::f32::consts::FRAC_PI_2,
+            10.0,
+            0.1,
+        );
+        let mut cells = vec![0.0; 256];
+        grid.rasterize_coverage(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
+        for row in 0..16 {
+            let expected = match row {
+                12 => 1.0 / 16.0,
+                13 => 1.0,
+                14 | 5 => 0.25,
+                _ => 0.0,
+            };
+            for col in 0..16 {
+                assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
+            }
+        }
+        // Two boxes in one cell count their union once: the same wall twice changes nothing.
+        let mut twice = vec![0.0; 256];
+        grid.rasterize_coverage(&[wall, wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut twice);
+        assert_eq!(twice, cells);
+        // Occupied exactly where the binary grid says so.
+        let mut binary = vec![0.0; 256];
+        grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut binary);
+        let occupied = |g: &[f32]| g.iter().map(|&c| c > 0.0).collect::<Vec<_>>();
+        assert_eq!(occupied(&cells), occupied(&binary));
     }
 
     #[test]

@@ -161,12 +161,22 @@ impl ObstacleEnv {
         let m = &self.inner.matcher;
         let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
         let at = ground(m.root_position);
-        self.grid
-            .rasterize(&self.boxes, 0.0, at, forward, &mut self.current);
+        let raster = if self.config().sensor_coverage {
+            SensorGrid::rasterize_coverage
+        } else {
+            SensorGrid::rasterize
+        };
+        raster(&self.grid, &self.boxes, 0.0, at, forward, &mut self.current);
         if self.config().sensor_channels == 2 {
             let ahead = self.config().sensor_second_channel_s;
-            self.grid
-                .rasterize(&self.boxes, ahead, at, forward, &mut self.second);
+            raster(
+                &self.grid,
+                &self.boxes,
+                ahead,
+                at,
+                forward,
+                &mut self.second,
+            );
         }
     }
 

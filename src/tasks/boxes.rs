@@ -262,24 +262,26 @@ mod tests {
         assert!(c.velocity.y > 0.0 && c.center.y == -20.0);
     }
 
-    #[test]
-    fn the_sensor_grid_sees_in_the_character_frame() {
+    /// The 16 x 16 sensor over 6 m, and two walls across the path of a character at the
+    /// origin facing +x (world). Rows are 0.375 m: row r covers [0.375 r - 3, 0.375 (r + 1) - 3].
+    /// The wall spans [1.85, 2.35] m ahead, so rows 12 [1.5, 1.875], 13 [1.875, 2.25] and 14
+    /// [2.25, 2.625] overlap it, in every column. The 10 cm wall spans [-1.1, -1.0]: inside
+    /// row 5 [-1.125, -0.75] but clear of its centre (-0.9375), which a centre-sampling grid
+    /// would miss.
+    fn grid_and_walls() -> (SensorGrid, MovingBox, MovingBox) {
         let grid = SensorGrid {
             cells: 16,
             size: 6.0,
         };
-        // A wall 2.1 m in front of a character facing +x (world), across its path, spanning
-        // [1.85, 2.35] m ahead. Rows are 0.375 m: row r covers [0.375 r - 3, 0.375 (r + 1) - 3],
-        // so rows 12 [1.5, 1.875], 13 [1.875, 2.25] and 14 [2.25, 2.625] overlap it, in every column.
-        let wall = unit_box(Vec2::new(2.1, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
-        // A 10 cm wall 1.05 m behind, [-1.1, -1.0]: inside row 5 [-1.125, -0.75] but clear of its
-        // centre (-0.9375), which a centre-sampling grid would miss.
-        let thin = unit_box(
-            Vec2::new(-1.05, 0.0),
-            std::f32::consts::FRAC_PI_2,
-            10.0,
-            0.1,
-        );
+        let across = std::f32::consts::FRAC_PI_2;
+        let wall = unit_box(Vec2::new(2.1, 0.0), across, 10.0, 0.5);
+        let thin = unit_box(Vec2::new(-1.05, 0.0), across, 10.0, 0.1);
+        (grid, wall, thin)
+    }
+
+    #[test]
+    fn the_sensor_grid_sees_in_the_character_frame() {
+        let (grid, wall, thin) = grid_and_walls();
         let mut cells = vec![0.0; 256];
         grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
         for row in 0..16 {
@@ -318,22 +320,12 @@ mod tests {
 
     #[test]
     fn the_coverage_grid_holds_the_covered_fraction_of_each_cell() {
-        let grid = SensorGrid {
-            cells: 16,
-            size: 6.0,
-        };
-        // The walls of the test above, facing +x. Samples sit at 1/8, 3/8, 5/8, 7/8 of a
-        // 0.375 m cell. The wall over [1.85, 2.35] m ahead: row 12 [1.5, 1.875] is touched
-        // but holds no sample (its last is at 1.828): one sample's worth, 1/16; row 13 is
-        // covered; row 14 [2.25, 2.625] holds one row of samples (2.297): 4/16. The 10 cm
-        // wall over [-1.1, -1.0] holds row 5's first row of samples (-1.078): 4/16.
-        let wall = unit_box(Vec2::new(2.1, 0.0), std::f32::consts::FRAC_PI_2, 10.0, 0.5);
-        let thin = unit_box(
-            Vec2::new(-1.05, 0.0),
-            std::f32::consts::FRAC_PI_2,
-            10.0,
-            0.1,
-        );
+        // Samples sit at 1/8, 3/8, 5/8, 7/8 of a 0.375 m cell. The wall over [1.85, 2.35] m
+        // ahead: row 12 [1.5, 1.875] is touched but holds no sample (its last is at 1.828):
+        // one sample's worth, 1/16; row 13 is covered; row 14 [2.25, 2.625] holds one row of
+        // samples (2.297): 4/16. The 10 cm wall over [-1.1, -1.0] holds row 5's first row of
+        // samples (-1.078): 4/16.
+        let (grid, wall, thin) = grid_and_walls();
         let mut cells = vec![0.0; 256];
         grid.rasterize_coverage(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
         for row in 0..16 {

@@ -158,6 +158,13 @@ impl SensorGrid {
         let left = Vec2::new(forward.y, -forward.x);
         let half_cell = 0.5 * self.size / self.cells as f32;
         let reach = self.size * std::f32::consts::FRAC_1_SQRT_2;
+        // Coverage: where each sample sits from its cell's centre (world axes).
+        let step = 2.0 * half_cell / COVERAGE_SAMPLES as f32;
+        let samples: [Vec2; COVERAGE_SAMPLES * COVERAGE_SAMPLES] = std::array::from_fn(|k| {
+            let x = ((k % COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell;
+            let z = ((k / COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell;
+            left * x + forward * z
+        });
         for b in boxes {
             let b = MovingBox {
                 center: b.center + b.velocity * ahead_s,
@@ -181,13 +188,8 @@ impl SensorGrid {
                     // Bit k of the samples (row-major, k < 16) for each sample inside the box,
                     // and bit 16 for "overlapped".
                     let mut bits = *cell as u32 | OVERLAP_BIT;
-                    let step = 2.0 * half_cell / COVERAGE_SAMPLES as f32;
-                    for k in 0..COVERAGE_SAMPLES * COVERAGE_SAMPLES {
-                        let offset = Vec2::new(
-                            ((k % COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell,
-                            ((k / COVERAGE_SAMPLES) as f32 + 0.5) * step - half_cell,
-                        );
-                        if b.contains(world + left * offset.x + forward * offset.y) {
+                    for (k, &offset) in samples.iter().enumerate() {
+                        if b.contains(world + offset) {
                             bits |= 1 << k;
                         }
                     }
@@ -279,21 +281,27 @@ mod tests {
         (grid, wall, thin)
     }
 
+    /// Every cell of each row of the 16 x 16 `cells` holds `expected(row)`.
+    fn assert_rows(cells: &[f32], expected: impl Fn(usize) -> f32) {
+        for row in 0..16 {
+            for col in 0..16 {
+                assert_eq!(cells[row * 16 + col], expected(row), "row {row} col {col}");
+            }
+        }
+    }
+
     #[test]
     fn the_sensor_grid_sees_in_the_character_frame() {
         let (grid, wall, thin) = grid_and_walls();
         let mut cells = vec![0.0; 256];
         grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
-        for row in 0..16 {
-            let expected = if (12..=14).contains(&row) || row == 5 {
+        assert_rows(&cells, |row| {
+            if (12..=14).contains(&row) || row == 5 {
                 1.0
             } else {
                 0.0
-            };
-            for col in 0..16 {
-                assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
             }
-        }
+        });
         // Looking 1 s ahead: a wall at 1.6 m moving away at 0.5 m/s shows where the first wall is.
         let moving = MovingBox {
             velocity: Vec2::new(0.5, 0.0),
@@ -328,17 +336,12 @@ mod tests {
         let (grid, wall, thin) = grid_and_walls();
         let mut cells = vec![0.0; 256];
         grid.rasterize_coverage(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
-        for row in 0..16 {
-            let expected = match row {
-                12 => 1.0 / 16.0,
-                13 => 1.0,
-                14 | 5 => 0.25,
-                _ => 0.0,
-            };
-            for col in 0..16 {
-                assert_eq!(cells[row * 16 + col], expected, "row {row} col {col}");
-            }
-        }
+        assert_rows(&cells, |row| match row {
+            12 => 1.0 / 16.0,
+            13 => 1.0,
+            14 | 5 => 0.25,
+            _ => 0.0,
+        });
         // Two boxes in one cell count their union once: the same wall twice changes nothing.
         let mut twice = vec![0.0; 256];
         grid.rasterize_coverage(&[wall, wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut twice);

@@ -31,6 +31,14 @@ pub struct EpisodeSummary {
     /// Obstacle task: the fraction of box layouts drawn again because the goal was walled off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub layout_resample_rate: Option<f32>,
+    /// Obstacle task: the fraction of collisions in which the character moved towards the box
+    /// at least as fast as the box moved towards it (it walked into the box rather than being
+    /// run over).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collisions_walked_into: Option<f32>,
+    /// Obstacle task: the character's mean ground speed at the moment of a collision (m/s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_collision_speed_m_per_s: Option<f32>,
 }
 
 impl EpisodeSummary {
@@ -50,6 +58,8 @@ impl EpisodeSummary {
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
             mean_body_lowering_cm: 0.0,
             layout_resample_rate: None,
+            collisions_walked_into: None,
+            mean_collision_speed_m_per_s: None,
         }
     }
 }
@@ -106,6 +116,10 @@ pub fn run_episodes(
     summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
     if let TaskEnv::Obstacles(e) = &env {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
+        let c = &e.collisions;
+        let per_collision = |x: f64| (c.count > 0).then(|| (x / c.count as f64) as f32);
+        summary.collisions_walked_into = per_collision(c.walked_into as f64);
+        summary.mean_collision_speed_m_per_s = per_collision(c.speed_sum);
     }
     summary
 }

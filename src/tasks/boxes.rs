@@ -39,6 +39,13 @@ impl MovingBox {
         l.max(Vec2::ZERO).length()
     }
 
+    /// The point of the box nearest to `p` (`p` itself inside).
+    #[inline]
+    pub fn closest_point(&self, p: Vec2) -> Vec2 {
+        let l = self.local(p).clamp(-self.half_extents, self.half_extents);
+        self.center + self.axis * l.x - self.axis.perp() * l.y
+    }
+
     /// Whether a circle touches the box.
     #[inline]
     pub fn touches_circle(&self, center: Vec2, radius: f32) -> bool {
@@ -246,6 +253,16 @@ mod tests {
         assert!(r.touches_circle(Vec2::new(0.0, 2.2), 0.3));
         assert!(!r.touches_circle(Vec2::new(2.2, 0.0), 0.3));
         assert!((r.distance(Vec2::new(1.5, 0.0)) - 1.0).abs() < 1e-6);
+        // The nearest points: on the long side, at a corner, the point itself inside.
+        let near = |b: &MovingBox, p: Vec2, want: Vec2| {
+            let got = b.closest_point(p);
+            assert!(got.distance(want) < 1e-6, "{p} -> {got}, want {want}");
+        };
+        near(&b, Vec2::new(0.0, 0.7), Vec2::new(0.0, 0.5));
+        near(&b, Vec2::new(2.2, -0.7), Vec2::new(2.0, -0.5));
+        near(&b, Vec2::new(1.0, 0.2), Vec2::new(1.0, 0.2));
+        near(&r, Vec2::new(1.5, 0.0), Vec2::new(0.5, 0.0));
+        near(&r, Vec2::new(-1.0, 3.0), Vec2::new(-0.5, 2.0));
     }
 
     #[test]

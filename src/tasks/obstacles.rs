@@ -44,6 +44,31 @@ pub fn ground(p: Vec3) -> Vec2 {
     Vec2::new(p.x, p.z)
 }
 
+/// How the collisions so far happened, to tell a character that walks into boxes from one
+/// that boxes run over.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CollisionStats {
+    pub count: u64,
+    /// Those in which the character closed the gap faster than the box did: its speed towards
+    /// the point of contact was at least the box's.
+    pub walked_into: u64,
+    /// Sum over collisions of the character's ground speed at contact (m/s).
+    pub speed_sum: f64,
+}
+
+impl CollisionStats {
+    /// Records the first frame of contact between a character at `p` moving at `velocity` and
+    /// `hit`.
+    fn record(&mut self, p: Vec2, velocity: Vec2, hit: &MovingBox) {
+        let towards_box = (hit.closest_point(p) - p).normalize_or_zero();
+        self.count += 1;
+        if velocity.dot(towards_box) >= -hit.velocity.dot(towards_box) {
+            self.walked_into += 1;
+        }
+        self.speed_sum += velocity.length() as f64;
+    }
+}
+
 pub struct ObstacleEnv {
     pub inner: GoalEnv,
     pub boxes: Vec<MovingBox>,
@@ -56,6 +81,8 @@ pub struct ObstacleEnv {
     /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
     pub layouts: u64,
     pub layouts_resampled: u64,
+    /// Collisions so far, and how they happened: see [`CollisionStats`].
+    pub collisions: CollisionStats,
     /// Boxes in the next layouts: `obstacle_count`, or fewer early in a training curriculum.
     pub box_count: usize,
     /// Path distances to the goal around the boxes, for the progress reward.
@@ -92,6 +119,7 @@ impl ObstacleEnv {
             second: vec![0.0; cells * cells],
             layouts: 0,
             layouts_resampled: 0,
+            collisions: CollisionStats::default(),
             box_count: config.obstacle_count,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
@@ -352,14 +380,20 @@ impl Env for ObstacleEnv {
         let radius = self.config().character_radius_m;
         let origin = self.origin;
         let boxes = &mut self.boxes;
+        let stats = &mut self.collisions;
         let mut collision = false;
+        let mut last = ground(self.inner.matcher.root_position);
         // Boxes move and collisions are checked every frame, not only every step.
         self.inner.play_with(action, |event| {
             let p = ground(event.root_position);
             for b in boxes.iter_mut() {
                 b.advance(dt, origin, half);
-                collision |= b.touches_circle(p, radius);
+                if !collision && b.touches_circle(p, radius) {
+                    collision = true;
+                    stats.record(p, (p - last) / dt, b);
+                }
             }
+            last = p;
         });
         self.sense();
         let distance = self.inner.distance_to_goal();
@@ -367,5 +401,37 @@ impl Env for ObstacleEnv {
         let step = self.inner.judge(distance, progress_distance, collision);
         self.observe(obs);
         step
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn collisions_tell_walking_into_a_box_from_being_run_over() {
+        // A wall along x whose near side is 0.3 m ahead (+z) of a character at the origin.
+        let wall = |velocity: Vec2| MovingBox {
+            center: Vec2::new(0.0, 0.5),
+            axis: Vec2::X,
+            half_extents: Vec2::new(2.0, 0.2),
+            velocity,
+        };
+        let mut stats = CollisionStats::default();
+        // Walking at 1.4 m/s into a still wall.
+        stats.record(Vec2::ZERO, Vec2::new(0.0, 1.4), &wall(Vec2::ZERO));
+        // Standing while the wall comes at 0.4 m/s.
+        stats.record(Vec2::ZERO, Vec2::ZERO, &wall(Vec2::new(0.0, -0.4)));
+        // Walking away at 0.3 m/s from a wall that comes faster, at 0.45 m/s.
+        stats.record(
+            Vec2::ZERO,
+            Vec2::new(0.0, -0.3),
+            &wall(Vec2::new(0.0, -0.45)),
+        );
+        // Walking along the wall (no speed towards it) while it drifts sideways.
+        stats.record(Vec2::ZERO, Vec2::new(1.0, 0.0), &wall(Vec2::new(0.3, 0.0)));
+        assert_eq!(stats.count, 4);
+        assert_eq!(stats.walked_into, 2, "the first and the last (0 >= 0)");
+        assert!((stats.speed_sum - (1.4 + 0.0 + 0.3 + 1.0)).abs() < 1e-6);
     }
 }

@@ -200,9 +200,22 @@ fn bench_oracle_plays_the_obstacle_task_seeing_every_box_and_refuses_the_goal_ta
         .map(|k| v[k].as_f64().unwrap())
         .sum();
     assert!((ends - 1.0).abs() < 1e-6, "{v}");
+    // The collision breakdown is there exactly when something was hit.
+    if v["collision_rate"].as_f64().unwrap() > 0.0 {
+        let walked_into = v["collisions_walked_into"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&walked_into), "{v}");
+        assert!(
+            v["mean_collision_speed_m_per_s"].as_f64().unwrap() >= 0.0,
+            "{v}"
+        );
+    } else {
+        assert!(v.get("collisions_walked_into").is_none(), "{v}");
+    }
     // One box in 40 x 40 m: seeing it, the planner reaches every goal.
     let v = run(&["--set", "task.obstacle_count=1"]);
     assert_eq!(v["success_rate"], 1.0, "{v}");
+    assert!(v.get("collisions_walked_into").is_none(), "{v}");
+    assert!(v.get("mean_collision_speed_m_per_s").is_none(), "{v}");
 
     let (code, _, err) = mmrl(&["bench", "oracle", "--config", "configs/goal.toml"]);
     assert_eq!(code, 2, "{err}");

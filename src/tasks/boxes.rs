@@ -88,7 +88,7 @@ impl MovingBox {
     }
 }
 
-/// Samples per side of a cell with [`SensorGrid::rasterize_coverage`].
+/// Samples per side of a cell of a [`SensorGrid`] with `coverage`.
 pub const COVERAGE_SAMPLES: usize = 4;
 const SAMPLE_BITS: u32 = (1 << (COVERAGE_SAMPLES * COVERAGE_SAMPLES)) - 1;
 const OVERLAP_BIT: u32 = 1 << (COVERAGE_SAMPLES * COVERAGE_SAMPLES);
@@ -99,6 +99,11 @@ const OVERLAP_BIT: u32 = 1 << (COVERAGE_SAMPLES * COVERAGE_SAMPLES);
 pub struct SensorGrid {
     pub cells: usize,
     pub size: f32,
+    /// Each cell holds the fraction of it the boxes cover, measured on [`COVERAGE_SAMPLES`]²
+    /// points, and at least one sample's worth where a box overlaps it at all: where in the
+    /// cell an edge lies, which a binary cell leaves to within its width. `false`: 1 for any
+    /// overlap.
+    pub coverage: bool,
 }
 
 impl SensorGrid {
@@ -112,10 +117,11 @@ impl SensorGrid {
         )
     }
 
-    /// Writes 1 for cells that overlap a box, else 0, for a character at `position` whose
-    /// facing turns +z into `forward` (unit, world). Overlap, not "the cell's centre is inside",
-    /// so a wall thinner than a cell is never missed. The boxes are taken where their velocity
-    /// puts them `ahead_s` seconds from now (0: where they are; bounces are not foreseen).
+    /// Writes 1 for cells that overlap a box, else 0 (with `coverage`, the covered fraction),
+    /// for a character at `position` whose facing turns +z into `forward` (unit, world).
+    /// Overlap, not "the cell's centre is inside", so a wall thinner than a cell is never
+    /// missed. The boxes are taken where their velocity puts them `ahead_s` seconds from now
+    /// (0: where they are; bounces are not foreseen).
     pub fn rasterize(
         &self,
         boxes: &[MovingBox],
@@ -123,42 +129,6 @@ impl SensorGrid {
         position: Vec2,
         forward: Vec2,
         out: &mut [f32],
-    ) {
-        self.rasterize_with(boxes, ahead_s, position, forward, out, false);
-    }
-
-    /// [`Self::rasterize`], but each cell holds the fraction of it the boxes cover, measured
-    /// on [`COVERAGE_SAMPLES`]² points, and at least one sample's worth where a box overlaps it
-    /// at all: where in the cell an edge lies, which a binary cell leaves to within its width.
-    pub fn rasterize_coverage(
-        &self,
-        boxes: &[MovingBox],
-        ahead_s: f32,
-        position: Vec2,
-        forward: Vec2,
-        out: &mut [f32],
-    ) {
-        self.rasterize_with(boxes, ahead_s, position, forward, out, true);
-        let samples = (COVERAGE_SAMPLES * COVERAGE_SAMPLES) as f32;
-        for c in &mut out[..self.cells * self.cells] {
-            // While rasterizing, a cell holds its covered samples' bits (exact in an f32).
-            let bits = *c as u32;
-            *c = if bits == 0 {
-                0.0
-            } else {
-                ((bits & SAMPLE_BITS).count_ones() as f32).max(1.0) / samples
-            };
-        }
-    }
-
-    fn rasterize_with(
-        &self,
-        boxes: &[MovingBox],
-        ahead_s: f32,
-        position: Vec2,
-        forward: Vec2,
-        out: &mut [f32],
-        coverage: bool,
     ) {
         out[..self.cells * self.cells].fill(0.0);
         // Character frame: +z = forward, +x = left of forward (x = z rotated by -90 degrees).
@@ -188,7 +158,7 @@ impl SensorGrid {
                         continue;
                     }
                     let cell = &mut out[row * self.cells + col];
-                    if !coverage {
+                    if !self.coverage {
                         *cell = 1.0;
                         continue;
                     }
@@ -202,6 +172,18 @@ impl SensorGrid {
                     }
                     *cell = bits as f32;
                 }
+            }
+        }
+        if self.coverage {
+            let samples = (COVERAGE_SAMPLES * COVERAGE_SAMPLES) as f32;
+            for c in &mut out[..self.cells * self.cells] {
+                // While rasterizing, a cell held its covered samples' bits (exact in an f32).
+                let bits = *c as u32;
+                *c = if bits == 0 {
+                    0.0
+                } else {
+                    ((bits & SAMPLE_BITS).count_ones() as f32).max(1.0) / samples
+                };
             }
         }
     }
@@ -291,6 +273,7 @@ mod tests {
         let grid = SensorGrid {
             cells: 16,
             size: 6.0,
+            coverage: false,
         };
         let across = std::f32::consts::FRAC_PI_2;
         let wall = unit_box(Vec2::new(2.1, 0.0), across, 10.0, 0.5);
@@ -350,9 +333,13 @@ mod tests {
         // one sample's worth, 1/16; row 13 is covered; row 14 [2.25, 2.625] holds one row of
         // samples (2.297): 4/16. The 10 cm wall over [-1.1, -1.0] holds row 5's first row of
         // samples (-1.078): 4/16.
-        let (grid, wall, thin) = grid_and_walls();
+        let (binary_grid, wall, thin) = grid_and_walls();
+        let grid = SensorGrid {
+            coverage: true,
+            ..binary_grid
+        };
         let mut cells = vec![0.0; 256];
-        grid.rasterize_coverage(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
+        grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut cells);
         assert_rows(&cells, |row| match row {
             12 => 1.0 / 16.0,
             13 => 1.0,
@@ -361,11 +348,11 @@ mod tests {
         });
         // Two boxes in one cell count their union once: the same wall twice changes nothing.
         let mut twice = vec![0.0; 256];
-        grid.rasterize_coverage(&[wall, wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut twice);
+        grid.rasterize(&[wall, wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut twice);
         assert_eq!(twice, cells);
         // Occupied exactly where the binary grid says so.
         let mut binary = vec![0.0; 256];
-        grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut binary);
+        binary_grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut binary);
         let occupied = |g: &[f32]| g.iter().map(|&c| c > 0.0).collect::<Vec<_>>();
         assert_eq!(occupied(&cells), occupied(&binary));
     }

@@ -114,6 +114,7 @@ impl ObstacleEnv {
             grid: SensorGrid {
                 cells,
                 size: config.sensor_size_m,
+                coverage: config.sensor_coverage,
             },
             current: vec![0.0; cells * cells],
             second: vec![0.0; cells * cells],
@@ -189,22 +190,12 @@ impl ObstacleEnv {
         let m = &self.inner.matcher;
         let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
         let at = ground(m.root_position);
-        let raster = if self.config().sensor_coverage {
-            SensorGrid::rasterize_coverage
-        } else {
-            SensorGrid::rasterize
-        };
-        raster(&self.grid, &self.boxes, 0.0, at, forward, &mut self.current);
+        self.grid
+            .rasterize(&self.boxes, 0.0, at, forward, &mut self.current);
         if self.config().sensor_channels == 2 {
             let ahead = self.config().sensor_second_channel_s;
-            raster(
-                &self.grid,
-                &self.boxes,
-                ahead,
-                at,
-                forward,
-                &mut self.second,
-            );
+            self.grid
+                .rasterize(&self.boxes, ahead, at, forward, &mut self.second);
         }
     }
 

@@ -682,6 +682,7 @@ mod tests {
     const GRID: SensorGrid = SensorGrid {
         cells: 16,
         size: 6.0,
+        coverage: false,
     };
 
     const PLAY_OUTS: [PlayOut; 2] = [PlayOut::Springs, PlayOut::Database];

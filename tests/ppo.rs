@@ -405,6 +405,14 @@ fn config_validation_names_keys() {
         policy.validate().unwrap_err(),
         "policy.hidden_sizes[1] must be >= 1, got 0"
     );
+    let policy = PolicyConfig {
+        mixture_components: 0,
+        ..PolicyConfig::default()
+    };
+    assert_eq!(
+        policy.validate().unwrap_err(),
+        "policy.mixture_components must be in [1, 16], got 0"
+    );
     let mut policy = PolicyConfig::default();
     policy.encoder.conv2_stride = 0;
     assert_eq!(
@@ -610,6 +618,112 @@ fn nan_observation_stops_training_and_keeps_the_checkpoint() {
     assert!(action.iter().all(|a| a.is_finite()));
     let rows = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     assert_eq!(rows.lines().count(), 1 + 2);
+}
+
+/// The point mass with a teacher of two minds: each state it pushes to +0.8 or -0.8 on both
+/// axes, at random.
+struct TwoWayPointMass {
+    env: PointMass,
+    coin: rand_chacha::ChaCha8Rng,
+}
+
+impl Env for TwoWayPointMass {
+    fn observation_spec(&self) -> ObservationSpec {
+        self.env.observation_spec()
+    }
+    fn action_size(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.env.reset(seed, obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        self.env.step(action, obs)
+    }
+    fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
+        let side = if self.coin.random::<bool>() {
+            0.8
+        } else {
+            -0.8
+        };
+        action.fill(side);
+        true
+    }
+}
+
+#[test]
+fn a_mixture_policy_holds_both_answers_of_a_two_way_teacher() {
+    let make = |i: usize| TwoWayPointMass {
+        env: PointMass::new(),
+        coin: rand_chacha::ChaCha8Rng::seed_from_u64(i as u64),
+    };
+    // The deterministic action's mean distance (per number, squared) to the teacher's nearer
+    // answer, and its mean absolute value, over 200 observations.
+    let probe = |policy: &mut LoadedPolicy| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (mut to_answer, mut size, mut a) = (0.0, 0.0, [0f32; 2]);
+        for _ in 0..200 {
+            let obs: [f32; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            policy.act(&obs, &mut a);
+            let gap = |side: f32| a.iter().map(|x| (x - side).powi(2)).sum::<f32>() / 2.0;
+            to_answer += gap(0.8).min(gap(-0.8)) as f64 / 200.0;
+            size += a.iter().map(|x| x.abs()).sum::<f32>() as f64 / 400.0;
+        }
+        (to_answer, size)
+    };
+    let mut run = Run::point_mass(15, 1);
+    // Strong enough that the teacher, not the reward, sets the policy's means.
+    run.ppo.teacher_coef = 20.0;
+    let mut single = run
+        .train(tempfile::tempdir().unwrap().path(), false, &make)
+        .unwrap();
+    run.policy.mixture_components = 2;
+    let dir = tempfile::tempdir().unwrap();
+    let mut mixture = run.train(dir.path(), false, &make).unwrap();
+    let (single_gap, single_size) = probe(&mut single.policy);
+    let (mixture_gap, mixture_size) = probe(&mut mixture.policy);
+    println!(
+        "two-way teacher: single Gaussian {single_gap:.3} from an answer (|a| {single_size:.3}); \
+         mixture of 2 {mixture_gap:.3} (|a| {mixture_size:.3})"
+    );
+    // One Gaussian learns the average of the answers, 0; the mixture one of them (the
+    // reward still pulls each a little toward the goal). Measured: 0.56 and 0.061.
+    assert!(single_size < 0.25, "single Gaussian |a| {single_size}");
+    assert!(mixture_size > 0.6, "mixture |a| {mixture_size}");
+    assert!(
+        mixture_gap < 0.15 && mixture_gap < 0.3 * single_gap,
+        "from an answer: mixture {mixture_gap}, single {single_gap}"
+    );
+    // A mixture checkpoint acts as the trained policy does.
+    let mut loaded = load_policy(dir.path()).unwrap();
+    assert_eq!(loaded.meta.architecture.policy.mixture_components, 2);
+    let (mut a, mut b) = ([0f32; 2], [0f32; 2]);
+    mixture.policy.act(&[0.3, -0.2, 0.1, 0.0], &mut a);
+    loaded.act(&[0.3, -0.2, 0.1, 0.0], &mut b);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_mixture_policy_rates_its_own_actions_as_the_rollout_did() {
+    // One epoch, one minibatch: the loss sees the rollout's parameters, so the probability
+    // ratio of every action is 1 if the loss's log-density matches the one the rollout wrote.
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Run::point_mass(1, 1);
+    run.ppo.epochs = 1;
+    run.ppo.minibatch_size = run.ppo.batch_size();
+    run.policy.mixture_components = 3;
+    run.policy.init_log_std = -1.5; // narrow components, so they overlap little
+    run.train(dir.path(), false, &point_mass).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let column = |name: &str| -> f64 {
+        row[header.iter().position(|h| *h == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    assert!(column("approx_kl").abs() < 1e-6, "{text}");
+    assert_eq!(column("clip_fraction"), 0.0, "{text}");
 }
 
 #[test]

@@ -396,7 +396,8 @@ impl LoadedPolicy {
         self.meta.architecture.action_size
     }
 
-    /// Writes the mean action for the raw observation `obs` into `action`. The observation is
+    /// Writes the deterministic action (the mean; of a mixture, the most probable
+    /// component's) for the raw observation `obs` into `action`. The observation is
     /// normalized with the saved statistics first. Panics if the lengths are wrong.
     pub fn act(&mut self, obs: &[f32], action: &mut [f32]) {
         assert_eq!(obs.len(), self.normalized.len(), "observation length");
@@ -574,11 +575,15 @@ impl fmt::Display for InspectReport {
         let a = &self.architecture;
         writeln!(
             f,
-            "network     obs {} (state {}, grid {:?}), action {}, hidden {:?} {:?}",
+            "network     obs {} (state {}, grid {:?}), action {}{}, hidden {:?} {:?}",
             a.observation.size(),
             a.observation.state,
             a.observation.grid,
             a.action_size,
+            match a.policy.mixture_components {
+                1 => String::new(),
+                k => format!(" (a mixture of {k} Gaussians)"),
+            },
             a.policy.hidden_sizes,
             a.policy.activation
         )?;

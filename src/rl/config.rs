@@ -54,6 +54,11 @@ pub struct PolicyConfig {
     pub activation: Activation,
     /// Initial value of the state-independent log standard deviation of every action dimension.
     pub init_log_std: f32,
+    /// Gaussians in the policy's action distribution. 1: one Gaussian around the mean. Above
+    /// 1: a mixture, each component with its own mean and a learned weight (all share the
+    /// std), so the policy can hold two answers (dodge left, dodge right) instead of their
+    /// average; its deterministic action is the most probable component's mean.
+    pub mixture_components: usize,
     /// Encoder for grid observations (ignored when the observation has no grid).
     pub encoder: EncoderConfig,
 }
@@ -64,6 +69,7 @@ impl Default for PolicyConfig {
             hidden_sizes: vec![32, 32],
             activation: Activation::Tanh,
             init_log_std: -0.5,
+            mixture_components: 1,
             encoder: EncoderConfig::default(),
         }
     }
@@ -204,6 +210,10 @@ impl PolicyConfig {
         let s = self.init_log_std;
         check(s.is_finite() && (-5.0..=2.0).contains(&s), || {
             format!("policy.init_log_std must be in [-5, 2], got {s}")
+        })?;
+        let k = self.mixture_components;
+        check((1..=16).contains(&k), || {
+            format!("policy.mixture_components must be in [1, 16], got {k}")
         })?;
         self.encoder.validate()
     }

@@ -1,6 +1,7 @@
 //! The actor-critic networks.
 //!
-//! - [`GaussianPolicy`]: MLP trunk -> action mean, plus a state-independent learned log-std.
+//! - [`GaussianPolicy`]: MLP trunk -> action mean, plus a state-independent learned log-std;
+//!   or K means and K mixture weights (`policy.mixture_components`), sharing the log-std.
 //! - [`ValueNet`]: an MLP of the same shape -> scalar value. No weights are shared with the
 //!   policy.
 //! - [`ConvEncoder`]: for observations that carry a grid (`[channels, h, w]` first, then the
@@ -15,7 +16,7 @@
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
-use burn::tensor::activation::relu;
+use burn::tensor::activation::{log_softmax, relu};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -244,24 +245,57 @@ fn body(
     Ok((encoder, trunk, width))
 }
 
-/// Diagonal Gaussian policy: `a ~ N(mean(obs), exp(log_std)^2)`.
+/// Diagonal Gaussian policy: `a ~ N(mean(obs), exp(log_std)^2)`; with
+/// `policy.mixture_components` K > 1, a mixture of K such Gaussians:
+/// `a ~ sum_k w_k(obs) N(mean_k(obs), exp(log_std)^2)`, one std shared by all components.
 #[derive(Module, Debug)]
 pub struct GaussianPolicy {
     pub encoder: Option<ConvEncoder>,
     pub trunk: Mlp,
+    /// `[width, K * action]`: the components' means, component-major.
     pub mean: Linear,
+    /// `[width, K]`: the mixture weights' logits (absent for a single Gaussian).
+    pub mode_logits: Option<Linear>,
     pub log_std: Param<Tensor<1>>,
 }
 
 impl GaussianPolicy {
-    /// `[batch, obs]` (normalized) -> action mean `[batch, action]`.
+    /// `[batch, obs]` (normalized) -> the components' means `[batch, K * action]` and, for a
+    /// mixture, the log mixture weights `[batch, K]`.
+    pub fn heads(&self, obs: Tensor<2>) -> (Tensor<2>, Option<Tensor<2>>) {
+        let h = self.trunk.forward(trunk_input(&self.encoder, obs));
+        let log_weights = self
+            .mode_logits
+            .as_ref()
+            .map(|l| log_softmax(l.forward(h.clone()), 1));
+        (self.mean.forward(h), log_weights)
+    }
+
+    /// `[batch, obs]` (normalized) -> the deterministic action `[batch, action]`: the mean,
+    /// or of a mixture the most probable component's mean.
     pub fn forward(&self, obs: Tensor<2>) -> Tensor<2> {
-        self.mean
-            .forward(self.trunk.forward(trunk_input(&self.encoder, obs)))
+        let (means, log_weights) = self.heads(obs);
+        let Some(log_weights) = log_weights else {
+            return means;
+        };
+        let ([batch, k], a) = (log_weights.dims(), self.action_size());
+        let best = log_weights
+            .argmax(1)
+            .reshape([batch, 1, 1])
+            .expand([batch, 1, a]);
+        means
+            .reshape([batch, k, a])
+            .gather(1, best)
+            .reshape([batch, a])
     }
 
     pub fn action_size(&self) -> usize {
         self.log_std.dims()[0]
+    }
+
+    /// K: 1 for a single Gaussian.
+    pub fn components(&self) -> usize {
+        self.mean.weight.dims()[1] / self.action_size()
     }
 
     /// The learned log standard deviations, one per action dimension.
@@ -311,12 +345,17 @@ impl PolicyConfig {
     ) -> Result<ActorCritic, String> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (encoder, trunk, width) = body(spec, self, &mut rng, device)?;
-        let mean = linear(width, action_size, 0.01, &mut rng, device);
+        let k = self.mixture_components;
+        let mean = linear(width, k * action_size, 0.01, &mut rng, device);
+        // Equal weights at the start (a zero weight); the components' means start apart by
+        // their orthogonal rows.
+        let mode_logits = (k > 1).then(|| linear(width, k, 0.0, &mut rng, device));
         let log_std = vec![self.init_log_std; action_size];
         let policy = GaussianPolicy {
             encoder,
             trunk,
             mean,
+            mode_logits,
             log_std: Param::from_data(TensorData::new(log_std, [action_size]), device),
         };
         let (encoder, trunk, width) = body(spec, self, &mut rng, device)?;

@@ -26,7 +26,9 @@
 //!    ([`Env::teacher_action`], e.g. a scripted controller), and the loss adds
 //!    `coef * mean((mean action - teacher action)^2)`: DAgger-style imitation on the policy's
 //!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training
-//!    (0: constant).
+//!    (0: constant). A mixture policy (`policy.mixture_components` > 1) fits it
+//!    winner-takes-all: the nearest component's squared difference plus the cross-entropy of
+//!    the weights on that component.
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -264,6 +266,8 @@ struct RolloutCtx<'a> {
     obs_norm: &'a ObsNormalizer,
     std: Vec<f32>,
     log_std_sum: f32,
+    /// Gaussians in the policy (1: no mixture).
+    components: usize,
     gamma: f64,
     steps: usize,
     seed: u64,
@@ -277,6 +281,39 @@ fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
         None => Ok(()),
         Some(i) => Err(format!("{what} of env {env} (element {i} = {})", values[i])),
     }
+}
+
+/// The component whose cumulative weight first exceeds `u` (uniform in [0, 1)).
+fn draw_component(log_weights: &[f32], u: f32) -> usize {
+    let mut cumulative = 0.0;
+    for (c, lw) in log_weights.iter().enumerate() {
+        cumulative += lw.exp();
+        if u < cumulative {
+            return c;
+        }
+    }
+    log_weights.len() - 1 // rounding: the weights sum to just under 1
+}
+
+/// `log sum_k w_k exp(-|(a - mean_k) / std|^2 / 2)`: a mixture's log-density of `action`
+/// without the `- sum(log std) - d/2 ln(2 pi)` its components share. `means` is
+/// `[K * act]`, `log_weights` `[K]`. A running log-sum-exp, so no buffer.
+fn mixture_log_prob(action: &[f32], means: &[f32], log_weights: &[f32], inv_std: &[f32]) -> f32 {
+    let ad = action.len();
+    let (mut max, mut sum) = (f32::NEG_INFINITY, 0f32);
+    for (c, lw) in log_weights.iter().enumerate() {
+        let sq: f32 = (0..ad)
+            .map(|j| ((action[j] - means[c * ad + j]) * inv_std[j]).powi(2))
+            .sum();
+        let term = lw - 0.5 * sq;
+        if term > max {
+            sum = sum * (max - term).exp() + 1.0;
+            max = term;
+        } else {
+            sum += (term - max).exp();
+        }
+    }
+    max + sum.ln()
 }
 
 /// Steps one worker's envs for a whole rollout.
@@ -296,15 +333,15 @@ fn run_worker<E: Env>(
     let mut batch = vec![0f32; n * od];
     let mut truncated: Vec<usize> = Vec::new(); // sample indices k
     let mut final_obs: Vec<f32> = Vec::new();
-    let forward = |rows: &[f32], rows_n: usize| -> (Vec<f32>, Vec<f32>) {
+    let kc = ctx.components;
+    let inv_std: Vec<f32> = ctx.std.iter().map(|s| 1.0 / s).collect();
+    let to_vec = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().expect("f32");
+    // -> the components' means `[rows, K * act]`, log mixture weights `[rows, K]` (empty for
+    // one Gaussian) and values `[rows]`.
+    let forward = |rows: &[f32], rows_n: usize| -> (Vec<f32>, Vec<f32>, Vec<f32>) {
         let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [rows_n, od]), &ctx.device);
-        let mean = ctx
-            .model
-            .policy
-            .forward(x.clone())
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32");
+        let (means, log_weights) = ctx.model.policy.heads(x.clone());
+        let log_weights = log_weights.map(to_vec).unwrap_or_default();
         let value = ctx
             .model
             .value
@@ -312,7 +349,7 @@ fn run_worker<E: Env>(
             .into_data()
             .try_into_vec::<f32>()
             .expect("f32");
-        (mean, value)
+        (to_vec(means), log_weights, value)
     };
     let value_only = |rows: Vec<f32>, rows_n: usize| -> Vec<f32> {
         let x = Tensor::<2>::from_data(TensorData::new(rows, [rows_n, od]), &ctx.device);
@@ -333,25 +370,41 @@ fn run_worker<E: Env>(
             batch[i * od..(i + 1) * od].copy_from_slice(row);
             report.obs_moments.push(ctx.obs_norm.state(&slot.obs));
         }
-        let (mean, value) = forward(&batch, n);
+        let (means, log_weights, value) = forward(&batch, n);
 
         truncated.clear();
         final_obs.clear();
         for (i, slot) in slots.iter_mut().enumerate() {
             let k = i * ctx.steps + t;
-            // a = mean + std * eps;  log pi(a) = -|eps|^2/2 - sum(log std) - d/2 ln(2 pi)
+            // A mixture first draws its component c ~ w; then a = mean_c + std * eps.
+            let means_i = &means[i * kc * ad..(i + 1) * kc * ad];
+            let (log_weights_i, c) = if kc == 1 {
+                (&[][..], 0)
+            } else {
+                let lw = &log_weights[i * kc..(i + 1) * kc];
+                (lw, draw_component(lw, slot.rng.random()))
+            };
+            let mean = &means_i[c * ad..(c + 1) * ad];
             let action = &mut out.actions[k * ad..(k + 1) * ad];
             let mut sq = 0f32;
             for j in 0..ad {
                 let eps: f32 = slot.rng.sample(StandardNormal);
-                action[j] = mean[i * ad + j] + ctx.std[j] * eps;
+                action[j] = mean[j] + ctx.std[j] * eps;
                 sq += eps * eps;
             }
-            out.logprobs[k] = -0.5 * sq - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
+            // log pi(a) = -|eps|^2/2 - sum(log std) - d/2 ln(2 pi) for one Gaussian.
+            out.logprobs[k] = if kc == 1 {
+                -0.5 * sq - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI
+            } else {
+                mixture_log_prob(action, means_i, log_weights_i, &inv_std)
+                    - ctx.log_std_sum
+                    - 0.5 * ad as f32 * LOG_2PI
+            };
             out.values[k] = value[i];
             if ctx.teach {
+                // The teacher sees where the policy leans: the drawn component's mean.
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
-                let policy_mean = &mean[i * ad..(i + 1) * ad];
+                let policy_mean = mean;
                 let has = slot.env.teacher_action(policy_mean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
             }
@@ -570,14 +623,37 @@ pub fn chunk_gradients(
     let returns = tensor1(&mb.returns[rows.clone()], device);
     let old_values = tensor1(&mb.values[rows.clone()], device);
 
-    // New log-probabilities of the taken actions, and the entropy, of N(mean, exp(log_std)^2).
-    let mean = model.policy.forward(obs.clone());
+    // New log-probabilities of the taken actions, and the entropy, of N(mean, exp(log_std)^2)
+    // or of the mixture sum_k w_k N(mean_k, exp(log_std)^2).
+    let kc = model.policy.components();
+    let (means, log_weights) = model.policy.heads(obs.clone());
+    let means = means.reshape([n, kc, ad]);
     let log_std = model.policy.log_std.val();
-    let z = (actions - mean.clone()) * log_std.clone().neg().exp().unsqueeze::<2>();
-    let new_logprob = z.square().sum_dim(1).squeeze_dim::<1>(1).mul_scalar(-0.5)
-        - log_std.clone().sum()
-        - 0.5 * ad as f32 * LOG_2PI;
-    let entropy = (log_std + 0.5 * (1.0 + LOG_2PI)).sum(); // the same for every state
+    let z = (actions.unsqueeze_dim::<3>(1) - means.clone())
+        * log_std.clone().neg().exp().unsqueeze::<3>();
+    // -|z_k|^2 / 2 per component, `[n, K]`.
+    let half_sq = z.square().sum_dim(2).reshape([n, kc]).mul_scalar(-0.5);
+    let shared = log_std.clone().sum() + 0.5 * ad as f32 * LOG_2PI;
+    let gaussian_entropy = (log_std + 0.5 * (1.0 + LOG_2PI)).sum(); // the same for every state
+    let (new_logprob, entropy_term) = match &log_weights {
+        None => (
+            half_sq.reshape([n]) - shared,
+            gaussian_entropy * (n as f32 * scale),
+        ),
+        Some(lw) => {
+            // log sum_k exp(log w_k - |z_k|^2 / 2), shifted by its (constant) max.
+            let terms = half_sq + lw.clone();
+            let max = terms.clone().max_dim(1).detach();
+            let lse = (terms - max.clone()).exp().sum_dim(1).log() + max;
+            // The mixture's entropy has no closed form: this is its upper bound, the
+            // components' entropy plus the mixture weights' (the state's mean).
+            let weights_entropy = -(lw.clone().exp() * lw.clone()).sum();
+            (
+                lse.reshape([n]) - shared,
+                gaussian_entropy * (n as f32 * scale) + weights_entropy * scale,
+            )
+        }
+    };
 
     // Clipped surrogate objective.
     let log_ratio = new_logprob - old_logprob;
@@ -598,13 +674,16 @@ pub fn chunk_gradients(
     };
     let value_loss = v_loss.sum() * (0.5 * scale);
 
-    let entropy_term = entropy.clone() * (n as f32 * scale);
     let mut loss =
         policy_loss.clone() - entropy_term.clone() * c.ent_coef + value_loss.clone() * c.vf_coef;
 
     // Teacher term: squared difference between the policy's mean and the teacher's action,
     // averaged over the minibatch and the action's dimensions (states without a teacher
-    // action add 0).
+    // action add 0). A mixture learns it winner-takes-all: only the component nearest the
+    // teacher moves to it, and the weights learn (cross-entropy) which component that was,
+    // so a teacher that dodges left in some states and right in others like them trains two
+    // components instead of their average. The reported `teacher_loss` is, in both cases, the
+    // deterministic action's squared difference (the most probable component's).
     let teacher_loss = if c.teacher_coef > 0.0 {
         let teacher = tensor2(
             &mb.teacher_actions[rows.start * ad..rows.end * ad],
@@ -612,10 +691,23 @@ pub fn chunk_gradients(
             device,
         );
         let mask = tensor1(&mb.teacher_mask[rows], device);
-        let sq = (mean - teacher).square().sum_dim(1).squeeze_dim::<1>(1);
-        let teacher_loss = (sq * mask).sum() * (scale / ad as f32);
-        loss = loss + teacher_loss.clone() * c.teacher_coef;
-        teacher_loss.detach()
+        let sq = (means - teacher.unsqueeze_dim::<3>(1))
+            .square()
+            .sum_dim(2)
+            .reshape([n, kc])
+            .div_scalar(ad as f32);
+        let (fit, reported) = match log_weights {
+            None => (sq.clone(), sq.detach()),
+            Some(lw) => {
+                let (nearest, winner) = sq.clone().min_dim_with_indices(1);
+                let cross_entropy = -lw.clone().gather(1, winner);
+                let reported = sq.detach().gather(1, lw.detach().argmax(1));
+                (nearest + cross_entropy, reported)
+            }
+        };
+        let masked = |t: Tensor<2>| (t.reshape([n]) * mask.clone()).sum() * scale;
+        loss = loss + masked(fit) * c.teacher_coef;
+        masked(reported)
     } else {
         Tensor::zeros([1], device)
     };
@@ -1036,6 +1128,7 @@ impl<E: Env> Ppo<E> {
             obs_norm: &self.obs_norm,
             std: log_std.iter().map(|l| l.exp()).collect(),
             log_std_sum: log_std.iter().sum(),
+            components: model.policy.components(),
             gamma: self.cfg.gamma,
             steps: self.cfg.rollout_steps,
             seed: self.seed,
@@ -1226,6 +1319,24 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mixture_density_and_draws() {
+        // Two components in 1-D, weights 0.25 / 0.75, std 0.5, at a = 1:
+        // z = (1 - 0) / 0.5 = 2 and (1 - 1) / 0.5 = 0.
+        let (w, inv_std) = ([0.25f32.ln(), 0.75f32.ln()], [2.0]);
+        let got = mixture_log_prob(&[1.0], &[0.0, 1.0], &w, &inv_std);
+        let want = (0.25 * (-2.0f32).exp() + 0.75).ln();
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+        // Either order of the components gives the same density.
+        let swapped = mixture_log_prob(&[1.0], &[1.0, 0.0], &[w[1], w[0]], &inv_std);
+        assert!((swapped - want).abs() < 1e-6);
+        // One component: the Gaussian's -z^2/2.
+        assert!((mixture_log_prob(&[1.0], &[0.0], &[0.0], &inv_std) + 2.0).abs() < 1e-6);
+        assert_eq!(draw_component(&w, 0.2), 0);
+        assert_eq!(draw_component(&w, 0.3), 1);
+        assert_eq!(draw_component(&w, 0.999_999_9), 1);
+    }
 
     #[test]
     fn gae_bootstraps_truncation_but_not_termination() {

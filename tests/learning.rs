@@ -99,15 +99,22 @@ fn ppo_learns_to_reach_goals_among_boxes() {
 
 /// The smoke test above with the scripted controller as teacher (`ppo.teacher_coef`), seeing
 /// what `teacher_sight` says, playing its candidates out as `play_out` says and following the
-/// policy's query as `follow_policy` says.
-fn taught_policy_learns_to_dodge(teacher_sight: &str, play_out: &str, follow_policy: f32) {
+/// policy's query as `follow_policy` says, teaching a policy of `mixture_components`
+/// Gaussians.
+fn taught_policy_learns_to_dodge(
+    teacher_sight: &str,
+    play_out: &str,
+    follow_policy: f32,
+    mixture_components: usize,
+) {
     let exp = Experiment::from_toml_str(
         &format!(
             "[task]\nkind = \"obstacles\"\ngoal_range_m = 4.0\nmax_steps = 60\nobstacle_count = 15\narea_size = 16.0\n\
              [ppo]\ntotal_steps = 60000\nnum_envs = 8\nrollout_steps = 64\nlearning_rate = 0.002\nthreads = 2\n\
              teacher_coef = 1.0\nteacher_fraction = 1.0\n\
              [scripted]\nteacher_sight = \"{teacher_sight}\"\nplay_out = \"{play_out}\"\n\
-             follow_policy = {follow_policy:?}\n"
+             follow_policy = {follow_policy:?}\n\
+             [policy]\nmixture_components = {mixture_components}\n"
         ),
         "smoke",
         &[],
@@ -139,12 +146,12 @@ fn taught_policy_learns_to_dodge(teacher_sight: &str, play_out: &str, follow_pol
 
 #[test]
 fn taught_policy_learns_to_dodge_boxes_on_a_tiny_budget() {
-    taught_policy_learns_to_dodge("sensor", "springs", 0.0);
+    taught_policy_learns_to_dodge("sensor", "springs", 0.0, 1);
 }
 
 #[test]
 fn taught_by_a_planner_that_sees_every_box_the_policy_learns_to_dodge_on_a_tiny_budget() {
     // As configs/obstacles.toml teaches: seeing every box, candidates played out on the clips,
-    // of dodges about as good the one the policy leans to.
-    taught_policy_learns_to_dodge("all", "database", 0.03);
+    // of dodges about as good the one the policy leans to, a mixture of 4 Gaussians.
+    taught_policy_learns_to_dodge("all", "database", 0.03, 4);
 }

@@ -123,7 +123,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Evaluate a checkpoint's deterministic policy (mean action; of a mixture, the likeliest component's) on its task.
+    /// Evaluate a checkpoint's deterministic policy (mean action; of a mixture, the likeliest
+    /// component's) on its task.
     Eval {
         #[arg(long, value_name = "DIR")]
         checkpoint: PathBuf,

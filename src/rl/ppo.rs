@@ -393,19 +393,17 @@ fn run_worker<E: Env>(
                 sq += eps * eps;
             }
             // log pi(a) = -|eps|^2/2 - sum(log std) - d/2 ln(2 pi) for one Gaussian.
-            out.logprobs[k] = if kc == 1 {
-                -0.5 * sq - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI
+            let density = if kc == 1 {
+                -0.5 * sq
             } else {
                 mixture_log_prob(action, means_i, log_weights_i, &inv_std)
-                    - ctx.log_std_sum
-                    - 0.5 * ad as f32 * LOG_2PI
             };
+            out.logprobs[k] = density - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
             out.values[k] = value[i];
             if ctx.teach {
                 // The teacher sees where the policy leans: the drawn component's mean.
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
-                let policy_mean = mean;
-                let has = slot.env.teacher_action(policy_mean, teacher);
+                let has = slot.env.teacher_action(mean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
             }
 

@@ -136,21 +136,31 @@ fn ppo_learns_the_point_mass() {
     );
 }
 
-/// The point mass with a teacher: a PD controller on the observed offset and velocity.
-struct TaughtPointMass {
+/// The point mass with a teacher, `teach(observation, action)`.
+struct TaughtPointMass<T> {
     env: PointMass,
     obs: [f32; 4],
+    teach: T,
 }
 
-impl TaughtPointMass {
-    fn teacher(obs: &[f32], action: &mut [f32]) {
-        for j in 0..2 {
-            action[j] = (2.0 * obs[j] - 0.8 * obs[2 + j]).clamp(-1.0, 1.0);
+impl<T> TaughtPointMass<T> {
+    fn new(teach: T) -> Self {
+        Self {
+            env: PointMass::new(),
+            obs: [0.0; 4],
+            teach,
         }
     }
 }
 
-impl Env for TaughtPointMass {
+/// A PD controller on the observed offset and velocity.
+fn pd_teacher(obs: &[f32], action: &mut [f32]) {
+    for j in 0..2 {
+        action[j] = (2.0 * obs[j] - 0.8 * obs[2 + j]).clamp(-1.0, 1.0);
+    }
+}
+
+impl<T: FnMut(&[f32], &mut [f32]) + Send> Env for TaughtPointMass<T> {
     fn observation_spec(&self) -> ObservationSpec {
         self.env.observation_spec()
     }
@@ -167,17 +177,14 @@ impl Env for TaughtPointMass {
         step
     }
     fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
-        Self::teacher(&self.obs, action);
+        (self.teach)(&self.obs, action);
         true
     }
 }
 
 #[test]
 fn teacher_term_pulls_the_policy_mean_to_the_teacher() {
-    let taught = |_: usize| TaughtPointMass {
-        env: PointMass::new(),
-        obs: [0.0; 4],
-    };
+    let taught = |_: usize| TaughtPointMass::new(pd_teacher);
     // Mean squared difference from the teacher over states of 50 teacher-driven episodes.
     let gap = |policy: &mut LoadedPolicy| {
         let mut env = taught(0);
@@ -187,7 +194,7 @@ fn teacher_term_pulls_the_policy_mean_to_the_teacher() {
             env.reset(2_000_000 + episode, &mut obs);
             loop {
                 policy.act(&obs, &mut a);
-                TaughtPointMass::teacher(&obs, &mut t);
+                pd_teacher(&obs, &mut t);
                 sum += a
                     .iter()
                     .zip(&t)
@@ -620,42 +627,14 @@ fn nan_observation_stops_training_and_keeps_the_checkpoint() {
     assert_eq!(rows.lines().count(), 1 + 2);
 }
 
-/// The point mass with a teacher of two minds: each state it pushes to +0.8 or -0.8 on both
-/// axes, at random.
-struct TwoWayPointMass {
-    env: PointMass,
-    coin: rand_chacha::ChaCha8Rng,
-}
-
-impl Env for TwoWayPointMass {
-    fn observation_spec(&self) -> ObservationSpec {
-        self.env.observation_spec()
-    }
-    fn action_size(&self) -> usize {
-        2
-    }
-    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        self.env.reset(seed, obs);
-    }
-    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
-        self.env.step(action, obs)
-    }
-    fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
-        let side = if self.coin.random::<bool>() {
-            0.8
-        } else {
-            -0.8
-        };
-        action.fill(side);
-        true
-    }
-}
-
 #[test]
 fn a_mixture_policy_holds_both_answers_of_a_two_way_teacher() {
-    let make = |i: usize| TwoWayPointMass {
-        env: PointMass::new(),
-        coin: rand_chacha::ChaCha8Rng::seed_from_u64(i as u64),
+    // A teacher of two minds: each state it pushes to +0.8 or -0.8 on both axes, at random.
+    let make = |i: usize| {
+        let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
+        TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
+            action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
+        })
     };
     // The deterministic action's mean distance (per number, squared) to the teacher's nearer
     // answer, and its mean absolute value, over 200 observations.

@@ -265,9 +265,8 @@ struct RolloutCtx<'a> {
     model: &'a ActorCritic,
     obs_norm: &'a ObsNormalizer,
     std: Vec<f32>,
+    inv_std: Vec<f32>,
     log_std_sum: f32,
-    /// Gaussians in the policy (1: no mixture).
-    components: usize,
     gamma: f64,
     steps: usize,
     seed: u64,
@@ -281,6 +280,11 @@ fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
         None => Ok(()),
         Some(i) => Err(format!("{what} of env {env} (element {i} = {})", values[i])),
     }
+}
+
+/// A tensor's values, row-major, on the host.
+fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().expect("f32")
 }
 
 /// The component whose cumulative weight first exceeds `u` (uniform in [0, 1)).
@@ -333,32 +337,18 @@ fn run_worker<E: Env>(
     let mut batch = vec![0f32; n * od];
     let mut truncated: Vec<usize> = Vec::new(); // sample indices k
     let mut final_obs: Vec<f32> = Vec::new();
-    let kc = ctx.components;
-    let inv_std: Vec<f32> = ctx.std.iter().map(|s| 1.0 / s).collect();
-    let to_vec = |t: Tensor<2>| t.into_data().try_into_vec::<f32>().expect("f32");
+    let kc = ctx.model.policy.components();
     // -> the components' means `[rows, K * act]`, log mixture weights `[rows, K]` (empty for
     // one Gaussian) and values `[rows]`.
     let forward = |rows: &[f32], rows_n: usize| -> (Vec<f32>, Vec<f32>, Vec<f32>) {
         let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [rows_n, od]), &ctx.device);
         let (means, log_weights) = ctx.model.policy.heads(x.clone());
-        let log_weights = log_weights.map(to_vec).unwrap_or_default();
-        let value = ctx
-            .model
-            .value
-            .forward(x)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32");
-        (to_vec(means), log_weights, value)
+        let log_weights = log_weights.map(host).unwrap_or_default();
+        (host(means), log_weights, host(ctx.model.value.forward(x)))
     };
     let value_only = |rows: Vec<f32>, rows_n: usize| -> Vec<f32> {
         let x = Tensor::<2>::from_data(TensorData::new(rows, [rows_n, od]), &ctx.device);
-        ctx.model
-            .value
-            .forward(x)
-            .into_data()
-            .try_into_vec::<f32>()
-            .expect("f32")
+        host(ctx.model.value.forward(x))
     };
 
     for t in 0..ctx.steps {
@@ -396,7 +386,7 @@ fn run_worker<E: Env>(
             let density = if kc == 1 {
                 -0.5 * sq
             } else {
-                mixture_log_prob(action, means_i, log_weights_i, &inv_std)
+                mixture_log_prob(action, means_i, log_weights_i, &ctx.inv_std)
             };
             out.logprobs[k] = density - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
             out.values[k] = value[i];
@@ -633,25 +623,20 @@ pub fn chunk_gradients(
     let half_sq = z.square().sum_dim(2).reshape([n, kc]).mul_scalar(-0.5);
     let shared = log_std.clone().sum() + 0.5 * ad as f32 * LOG_2PI;
     let gaussian_entropy = (log_std + 0.5 * (1.0 + LOG_2PI)).sum(); // the same for every state
-    let (new_logprob, entropy_term) = match &log_weights {
-        None => (
-            half_sq.reshape([n]) - shared,
-            gaussian_entropy * (n as f32 * scale),
-        ),
+    let mut entropy_term = gaussian_entropy * (n as f32 * scale);
+    let density = match &log_weights {
+        None => half_sq,
         Some(lw) => {
             // log sum_k exp(log w_k - |z_k|^2 / 2), shifted by its (constant) max.
             let terms = half_sq + lw.clone();
             let max = terms.clone().max_dim(1).detach();
-            let lse = (terms - max.clone()).exp().sum_dim(1).log() + max;
             // The mixture's entropy has no closed form: this is its upper bound, the
             // components' entropy plus the mixture weights' (the state's mean).
-            let weights_entropy = -(lw.clone().exp() * lw.clone()).sum();
-            (
-                lse.reshape([n]) - shared,
-                gaussian_entropy * (n as f32 * scale) + weights_entropy * scale,
-            )
+            entropy_term = entropy_term - (lw.clone().exp() * lw.clone()).sum() * scale;
+            (terms - max.clone()).exp().sum_dim(1).log() + max
         }
     };
+    let new_logprob = density.reshape([n]) - shared;
 
     // Clipped surrogate objective.
     let log_ratio = new_logprob - old_logprob;
@@ -1125,8 +1110,8 @@ impl<E: Env> Ppo<E> {
             model: &model,
             obs_norm: &self.obs_norm,
             std: log_std.iter().map(|l| l.exp()).collect(),
+            inv_std: log_std.iter().map(|l| (-l).exp()).collect(),
             log_std_sum: log_std.iter().sum(),
-            components: model.policy.components(),
             gamma: self.cfg.gamma,
             steps: self.cfg.rollout_steps,
             seed: self.seed,

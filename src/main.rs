@@ -22,6 +22,13 @@ fn run(cli: Cli) -> CliResult {
                 queries,
                 json,
             } => cli::bench::search(&config, queries, json),
+            BenchCommand::Imitation {
+                config,
+                states,
+                epochs,
+                noise,
+                json,
+            } => cli::bench::imitation(&config, states, epochs, noise, json),
             BenchCommand::Env {
                 config,
                 seconds,

@@ -224,6 +224,45 @@ fn bench_oracle_plays_the_obstacle_task_seeing_every_box_and_refuses_the_goal_ta
 }
 
 #[test]
+fn bench_imitation_fits_the_teacher_and_says_when_too_few_states_were_collected() {
+    let (code, out, err) = mmrl(&[
+        "bench",
+        "imitation",
+        "--config",
+        "configs/obstacles.toml",
+        "--states",
+        "3000",
+        "--epochs",
+        "2",
+        "--json",
+        "--set",
+        "task.obstacle_count=20",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["epochs"].as_array().unwrap().len(), 2, "{v}");
+    assert_eq!(v["mixture_components"], 4, "{v}");
+    let states = v["train_states"].as_u64().unwrap() + v["held_out_states"].as_u64().unwrap();
+    assert!(states >= 3000, "{v}");
+    let loss = v["epochs"][1]["held_out_loss"].as_f64().unwrap();
+    let nearest = v["epochs"][1]["held_out_nearest_loss"].as_f64().unwrap();
+    assert!(loss.is_finite() && nearest <= loss + 1e-9, "{v}");
+
+    // 100 states are one episode per env: none is held out.
+    let (code, _, err) = mmrl(&[
+        "bench",
+        "imitation",
+        "--config",
+        "configs/obstacles.toml",
+        "--states",
+        "100",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--states"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
 fn a_closed_output_pipe_ends_quietly() {
     // `mmrl db | head -1`: the reader is gone before the report is written.
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mmrl"))

@@ -769,3 +769,77 @@ fn bench_update_throughput() {
     println!("{report}");
     println!("{}", serde_json::to_string(&report).unwrap());
 }
+
+#[test]
+fn fitting_the_teacher_tells_a_learnable_teacher_from_one_its_observation_cannot_explain() {
+    use mmrl::rl::imitation::{fit_teacher, FitTeacherOptions};
+    let opts = FitTeacherOptions {
+        states: 8_000,
+        epochs: 15,
+        minibatch_size: 256,
+        noise_std: 0.3,
+        threads: 1,
+        ..FitTeacherOptions::default()
+    };
+    let envs = |n: usize| (0..n).map(|_| TaughtPointMass::new(pd_teacher)).collect();
+    let pd = fit_teacher::<TaughtPointMass<_>>(envs(4), &PolicyConfig::default(), &opts).unwrap();
+    let last = *pd.epochs.last().unwrap();
+    println!(
+        "PD teacher: held-out loss {:.4} -> {:.4} (train {:.4}), {} / {} states",
+        pd.initial.held_out_loss,
+        last.held_out_loss,
+        last.train_loss,
+        pd.train_states,
+        pd.held_out_states
+    );
+    assert_eq!(pd.epochs.len(), 15);
+    // Every 5th episode is held out.
+    let share = pd.held_out_states as f64 / (pd.train_states + pd.held_out_states) as f64;
+    assert!((0.1..0.3).contains(&share), "held-out share {share}");
+    // A teacher that is a function of the observation is fitted, on unseen episodes too.
+    assert!(
+        last.held_out_loss < 0.1 * pd.initial.held_out_loss,
+        "PD teacher: held-out {} from {}",
+        last.held_out_loss,
+        pd.initial.held_out_loss
+    );
+
+    // A coin-flipping teacher (+0.8 or -0.8 on both axes): no network can predict it, so the
+    // deterministic action stays at least the average's 0.64 away, while a mixture of 2 holds
+    // both answers (its nearest component near one of them).
+    let coins = |n: usize| {
+        (0..n)
+            .map(|i| {
+                let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
+                TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
+                    action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
+                })
+            })
+            .collect::<Vec<_>>()
+    };
+    let single = fit_teacher(coins(4), &PolicyConfig::default(), &opts).unwrap();
+    let mixture_cfg = PolicyConfig {
+        mixture_components: 2,
+        ..PolicyConfig::default()
+    };
+    let mixture = fit_teacher(coins(4), &mixture_cfg, &opts).unwrap();
+    let (s, m) = (
+        *single.epochs.last().unwrap(),
+        *mixture.epochs.last().unwrap(),
+    );
+    println!(
+        "coin teacher: single held-out {:.3}; mixture held-out {:.3}, nearest component {:.3}",
+        s.held_out_loss, m.held_out_loss, m.held_out_nearest_loss
+    );
+    assert!(s.held_out_loss > 0.6, "single Gaussian {}", s.held_out_loss);
+    assert!(
+        m.held_out_loss > 0.6,
+        "mixture's likeliest {}",
+        m.held_out_loss
+    );
+    assert!(
+        m.held_out_nearest_loss < 0.1,
+        "mixture's nearest component {}",
+        m.held_out_nearest_loss
+    );
+}

@@ -5,12 +5,13 @@ use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
 use mmrl::rl::env::{Done, Env};
+use mmrl::rl::imitation::{fit_teacher, FitTeacherOptions};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::{trajectory_towards, Sight};
-use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -245,4 +246,53 @@ pub fn oracle(
         Sight::All
     };
     report_scripted(&exp, sight, episodes, seed, json)
+}
+
+/// `mmrl bench imitation`: [`fit_teacher`] on the config's taught envs and network.
+pub fn imitation(
+    config: &ConfigArgs,
+    states: usize,
+    epochs: usize,
+    noise: Option<f32>,
+    json: bool,
+) -> CliResult {
+    let exp = load_experiment(config)?;
+    if exp.task.kind == TaskKind::PointMass {
+        return Err(CliError::input(
+            "bench imitation needs a motion task (task.kind = \"goal\" or \"obstacles\")",
+        ));
+    }
+    let noise_std = noise.unwrap_or(exp.policy.init_log_std.exp());
+    if !(noise_std.is_finite() && noise_std >= 0.0) {
+        return Err(CliError::input(format!(
+            "--noise must be >= 0, got {noise_std}"
+        )));
+    }
+    let opts = FitTeacherOptions {
+        states,
+        epochs,
+        minibatch_size: exp.ppo.minibatch_size,
+        learning_rate: exp.ppo.learning_rate,
+        max_grad_norm: exp.ppo.max_grad_norm,
+        noise_std,
+        seed: exp.experiment.seed,
+        threads: exp.ppo.threads,
+        normalize_obs: exp.ppo.normalize_obs,
+        ..FitTeacherOptions::default()
+    };
+    let (db, search) = load_database(&exp)?;
+    let envs = (0..exp.ppo.num_envs)
+        .map(|_| TaughtEnv {
+            env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
+            teacher: exp.scripted,
+        })
+        .collect();
+    let report = fit_teacher(envs, &exp.policy, &opts)
+        .map_err(|why| CliError::input(format!("bench imitation: {why} (raise --states)")))?;
+    if json {
+        print_report(&report, true);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
 }

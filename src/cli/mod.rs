@@ -201,6 +201,24 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// How closely the config's policy network fits its teacher without PPO: states
+    /// collected with the (noisy) teacher driving, a regression onto its answers, and the
+    /// loss on training and held-out episodes after every epoch.
+    Imitation {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// States to collect (every 5th episode held out).
+        #[arg(long, default_value_t = 50_000)]
+        states: usize,
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Noise added to the teacher's actions while it drives (default: the config's
+        /// initial policy std, `exp(policy.init_log_std)`).
+        #[arg(long)]
+        noise: Option<f32>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Task steps per second with the scripted controller, one thread, search included.
     Env {
         #[command(flatten)]

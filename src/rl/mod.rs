@@ -9,6 +9,7 @@
 //! - [`checkpoint`]: saving, loading ([`load_policy`]) and [`inspect`].
 //! - [`point_mass`]: a tiny built-in env for tests.
 //! - [`bench`]: update throughput.
+//! - [`imitation`]: how closely the network can fit its teacher, without PPO.
 //! - [`backend`]: the device choice.
 
 pub mod activation;
@@ -18,6 +19,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod imitation;
 pub mod init;
 pub mod networks;
 pub mod normalizer;

@@ -283,7 +283,7 @@ fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
 }
 
 /// A tensor's values, row-major, on the host.
-fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().expect("f32")
 }
 

@@ -27,8 +27,9 @@ fn run(cli: Cli) -> CliResult {
                 states,
                 epochs,
                 noise,
+                mirror,
                 json,
-            } => cli::bench::imitation(&config, states, epochs, noise, json),
+            } => cli::bench::imitation(&config, states, epochs, noise, mirror, json),
             BenchCommand::Env {
                 config,
                 seconds,

@@ -171,6 +171,22 @@ fn assert_mirror_is_exact(db: &Database, step: usize) {
         }
     }
     assert!(worst < 1e-3, "mirrored joints off by {worst} m");
+    // ... and so are their features: `Normalization::mirror_part` of the original's.
+    let mut worst = 0f32;
+    for (o, m) in originals.iter().zip(&mirrored) {
+        for k in (0..o.end - o.start).step_by(step) {
+            let mut f = db.features[o.start + k];
+            let (pose, trajectory) = f.split_at_mut(POSE_DIM);
+            db.normalization.mirror_part(0, pose);
+            db.normalization.mirror_part(POSE_DIM, trajectory);
+            let g = db.features[m.start + k];
+            worst = (0..FEATURE_DIM).fold(worst, |w, d| w.max((f[d] - g[d]).abs()));
+        }
+    }
+    assert!(
+        worst < 1e-3,
+        "mirrored features off by {worst} (normalized)"
+    );
 }
 
 #[test]

@@ -254,6 +254,7 @@ pub fn imitation(
     states: usize,
     epochs: usize,
     noise: Option<f32>,
+    mirror: bool,
     json: bool,
 ) -> CliResult {
     let exp = load_experiment(config)?;
@@ -278,6 +279,7 @@ pub fn imitation(
         seed: exp.experiment.seed,
         threads: exp.ppo.threads,
         normalize_obs: exp.ppo.normalize_obs,
+        mirror,
         ..FitTeacherOptions::default()
     };
     let (db, search) = load_database(&exp)?;
@@ -288,7 +290,7 @@ pub fn imitation(
         })
         .collect();
     let report = fit_teacher(envs, &exp.policy, &opts)
-        .map_err(|why| CliError::input(format!("bench imitation: {why} (raise --states)")))?;
+        .map_err(|why| CliError::input(format!("bench imitation --states {states}: {why}")))?;
     if json {
         print_report(&report, true);
     } else {

@@ -216,6 +216,9 @@ pub enum BenchCommand {
         /// initial policy std, `exp(policy.init_log_std)`).
         #[arg(long)]
         noise: Option<f32>,
+        /// Also train on the mirror image of every training state (left and right swapped).
+        #[arg(long)]
+        mirror: bool,
         #[arg(long)]
         json: bool,
     },

@@ -108,6 +108,53 @@ impl Normalization {
     }
 }
 
+/// Mirrors a raw feature left to right (across the character's YZ plane, x -> -x): the feet
+/// trade places and every lateral component changes sign. The feature of a mirrored clip's
+/// frame is the mirror of its original's.
+pub fn mirror_raw(f: &mut Feature) {
+    for (left, right) in [(0, 3), (6, 9)] {
+        for k in 0..3 {
+            f.swap(left + k, right + k);
+        }
+    }
+    for x in [0, 3, 6, 9, 12] {
+        f[x] = -f[x];
+    }
+    for x in (15..FEATURE_DIM).step_by(2) {
+        f[x] = -f[x];
+    }
+}
+
+impl Normalization {
+    /// Mirrors (as [`mirror_raw`]) the normalized pose part (`offset` 0, [`POSE_DIM`] numbers)
+    /// or trajectory part (`offset` [`POSE_DIM`], [`TRAJECTORY_DIM`] numbers) in place.
+    ///
+    /// ```
+    /// use mmrl::motion::features::{Normalization, POSE_DIM};
+    /// use mmrl::motion::settings::FeatureWeights;
+    /// let frames = [[1.0f32; 27], [3.0; 27]];
+    /// let n = Normalization::fit(&frames, &FeatureWeights::default());
+    /// let mut query = n.normalize(&frames[0])[POSE_DIM..].to_vec();
+    /// let before = query.clone();
+    /// n.mirror_part(POSE_DIM, &mut query);
+    /// n.mirror_part(POSE_DIM, &mut query);
+    /// assert!(query.iter().zip(&before).all(|(a, b)| (a - b).abs() < 1e-5));
+    /// ```
+    pub fn mirror_part(&self, offset: usize, values: &mut [f32]) {
+        assert!(
+            (offset, values.len()) == (0, POSE_DIM)
+                || (offset, values.len()) == (POSE_DIM, TRAJECTORY_DIM),
+            "mirror_part takes the pose part or the trajectory part"
+        );
+        let mut f = self.mean;
+        f[offset..offset + values.len()].copy_from_slice(values);
+        self.denormalize_part(0, &mut f);
+        mirror_raw(&mut f);
+        self.normalize_part(0, &mut f);
+        values.copy_from_slice(&f[offset..offset + values.len()]);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

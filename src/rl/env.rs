@@ -78,4 +78,10 @@ pub trait Env: Send {
     fn teacher_action(&mut self, _policy_mean: &[f32], _action: &mut [f32]) -> bool {
         false
     }
+    /// Mirrors an observation and an action left to right in place, as the task's symmetry
+    /// maps them, for data augmentation: the mirrored action is what mirrors the original's
+    /// effect in the mirrored state. False: the task is not symmetric (nothing is changed).
+    fn mirror(&self, _obs: &mut [f32], _action: &mut [f32]) -> bool {
+        false
+    }
 }

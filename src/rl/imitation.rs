@@ -14,6 +14,7 @@
 //!    minibatch step ([`minibatch_step`]) with only the teacher term (PPO's and the value's
 //!    coefficients at zero), for `epochs` passes, observations normalized with the statistics
 //!    of all collected states.
+//!    With `mirror`, every training state's mirror image ([`Env::mirror`]) is added too.
 //! 3. **Measure**, after every epoch, the mean squared difference per action number on
 //!    training states and on held-out ones, of the deterministic action (as `teacher_loss`)
 //!    and, for a mixture, of the component nearest the teacher.
@@ -55,6 +56,8 @@ pub struct FitTeacherOptions {
     pub threads: usize,
     /// Normalize the state part of observations (as `ppo.normalize_obs`).
     pub normalize_obs: bool,
+    /// Add the mirror ([`Env::mirror`]) of every training state, with the mirrored answer.
+    pub mirror: bool,
 }
 
 impl Default for FitTeacherOptions {
@@ -70,6 +73,7 @@ impl Default for FitTeacherOptions {
             seed: 0,
             threads: 0,
             normalize_obs: true,
+            mirror: false,
         }
     }
 }
@@ -90,7 +94,9 @@ pub struct FitTeacherEpoch {
 pub struct FitTeacherReport {
     pub options: FitTeacherOptions,
     pub mixture_components: usize,
+    /// Training states, mirrored copies included.
     pub train_states: usize,
+    pub mirrored_states: usize,
     pub held_out_states: usize,
     /// Episodes the noisy teacher finished while collecting, and the share it reached the goal.
     pub episodes: usize,
@@ -106,9 +112,10 @@ impl fmt::Display for FitTeacherReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{} training and {} held-out states from {} episodes of the teacher with noise {} \
+            "{} training ({} of them mirrored) and {} held-out states from {} episodes of the teacher with noise {} \
              (success {:.3}); collected in {:.0} s, fitted in {:.0} s",
             self.train_states,
+            self.mirrored_states,
             self.held_out_states,
             self.episodes,
             self.options.noise_std,
@@ -149,6 +156,7 @@ struct Dataset {
     obs: Vec<f32>,
     teacher: Vec<f32>,
     held_out: Vec<bool>,
+    mirrored: usize,
     episodes: usize,
     successes: usize,
 }
@@ -161,6 +169,7 @@ impl Dataset {
             obs: vec![],
             teacher: vec![],
             held_out: vec![],
+            mirrored: 0,
             episodes: 0,
             successes: 0,
         }
@@ -174,6 +183,7 @@ impl Dataset {
         self.obs.extend_from_slice(&other.obs);
         self.teacher.extend_from_slice(&other.teacher);
         self.held_out.extend_from_slice(&other.held_out);
+        self.mirrored += other.mirrored;
         self.episodes += other.episodes;
         self.successes += other.successes;
     }
@@ -239,7 +249,7 @@ pub fn fit_teacher<E: Env>(
         (0..data.len()).partition(|&i| !data.held_out[i]);
     if train.is_empty() || held_out.is_empty() {
         return Err(format!(
-            "{} states gave {} training and {} held-out states: collect more",
+            "{} states gave {} training and {} held-out states: collect more states",
             data.len(),
             train.len(),
             held_out.len()
@@ -301,6 +311,7 @@ pub fn fit_teacher<E: Env>(
         options: opts.clone(),
         mixture_components: policy.mixture_components,
         train_states: train.len(),
+        mirrored_states: data.mirrored,
         held_out_states: held_out.len(),
         episodes: data.episodes,
         success_rate: data.successes as f64 / data.episodes.max(1) as f64,
@@ -320,7 +331,7 @@ fn collect<E: Env>(
     opts: &FitTeacherOptions,
 ) -> Result<Dataset, String> {
     let mut data = Dataset::new(obs_dim, act_dim);
-    let mut obs = vec![0f32; obs_dim];
+    let (mut obs, mut mirrored_obs) = (vec![0f32; obs_dim], vec![0f32; obs_dim]);
     let (mut answer, mut previous, mut action) = (
         vec![0f32; act_dim],
         vec![0f32; act_dim],
@@ -335,10 +346,21 @@ fn collect<E: Env>(
             if !env.teacher_action(&previous, &mut answer) {
                 return Err("the env has no teacher (`ppo.teacher_coef` needs one too)".into());
             }
+            let held_out = episode % opts.held_out_every as u64 == opts.held_out_every as u64 - 1;
             data.obs.extend_from_slice(&obs);
             data.teacher.extend_from_slice(&answer);
-            data.held_out
-                .push(episode % opts.held_out_every as u64 == opts.held_out_every as u64 - 1);
+            data.held_out.push(held_out);
+            if opts.mirror && !held_out {
+                mirrored_obs.copy_from_slice(&obs);
+                action.copy_from_slice(&answer);
+                if !env.mirror(&mut mirrored_obs, &mut action) {
+                    return Err("the task is not mirror-symmetric (`motion.mirror` off?)".into());
+                }
+                data.obs.extend_from_slice(&mirrored_obs);
+                data.teacher.extend_from_slice(&action);
+                data.held_out.push(false);
+                data.mirrored += 1;
+            }
             for (a, &t) in action.iter_mut().zip(&answer) {
                 *a = t + opts.noise_std * rng.sample::<f32, _>(StandardNormal);
             }

@@ -272,4 +272,17 @@ impl Env for GoalEnv {
         self.observe(obs);
         step
     }
+
+    /// Symmetric when the database holds every clip's mirror (`motion.mirror`): the pose
+    /// features and the query mirror as the database's features do, the goal's x changes sign.
+    fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
+        let db = &self.matcher.db;
+        if !db.clips.iter().any(|c| c.mirrored) {
+            return false;
+        }
+        db.normalization.mirror_part(0, &mut obs[..POSE_DIM]);
+        obs[POSE_DIM] = -obs[POSE_DIM];
+        db.normalization.mirror_part(POSE_DIM, action);
+        true
+    }
 }

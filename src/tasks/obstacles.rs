@@ -355,6 +355,19 @@ impl Env for ObstacleEnv {
         self.observe(obs);
     }
 
+    /// The goal task's mirror, and each sensor grid's columns (x in the character frame)
+    /// reversed.
+    fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
+        let cells = self.config().sensor_cells;
+        let grid = self.config().sensor_channels * cells * cells;
+        let (grids, state) = obs.split_at_mut(grid);
+        if !self.inner.mirror(state, action) {
+            return false;
+        }
+        grids.chunks_mut(cells).for_each(|row| row.reverse());
+        true
+    }
+
     fn set_training_progress(&mut self, fraction: f32) {
         let c = self.config();
         let ramp = if c.obstacle_curriculum > 0.0 {
@@ -424,5 +437,73 @@ mod tests {
         assert_eq!(stats.count, 4);
         assert_eq!(stats.walked_into, 2, "the first and the last (0 >= 0)");
         assert!((stats.speed_sum - (1.4 + 0.0 + 0.3 + 1.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
+        let motion = MotionConfig::default();
+        let db = Arc::new(Database::load(&motion).unwrap());
+        let search = Arc::new(KdSearch::new(&db));
+        let task = TaskConfig {
+            kind: crate::tasks::TaskKind::Obstacles,
+            ..TaskConfig::default()
+        };
+        let mut env = ObstacleEnv::new(db, search, &motion, &task);
+        env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
+        let (at, facing) = (
+            env.inner.matcher.root_position,
+            env.inner.matcher.root_rotation,
+        );
+        // A point (or direction) given in the character's frame, in the world, and mirrored.
+        let world = |x: f32, z: f32| ground(at + facing * Vec3::new(x, 0.0, z));
+        let turn = |x: f32, z: f32| ground(facing * Vec3::new(x, 0.0, z));
+        let layout = |side: f32| {
+            vec![
+                // Ahead and to the right (or left), drifting across.
+                MovingBox {
+                    center: world(side * 1.13, 1.71),
+                    axis: turn(side * 0.6, 0.8),
+                    half_extents: Vec2::new(1.07, 0.23),
+                    velocity: turn(side * -0.31, -0.12),
+                },
+                // Behind, on the other side.
+                MovingBox {
+                    center: world(side * -2.2, -0.9),
+                    axis: turn(0.0, 1.0),
+                    half_extents: Vec2::new(0.81, 0.17),
+                    velocity: turn(0.0, 0.27),
+                },
+            ]
+        };
+        let size = env.observation_spec().size();
+        let observe = |env: &mut ObstacleEnv, side: f32| {
+            env.boxes = layout(side);
+            env.inner.goal = at + facing * Vec3::new(side * 3.3, 0.0, 4.1);
+            env.sense();
+            let mut obs = vec![0.0; size];
+            env.observe(&mut obs);
+            obs
+        };
+        let seen = observe(&mut env, 1.0);
+        let seen_mirrored = observe(&mut env, -1.0);
+        let grid = 2 * 16 * 16;
+        // The boxes show on both channels, left of centre in one view and right in the other.
+        let right_half = |obs: &[f32]| (0..grid).filter(|&i| i % 16 >= 8 && obs[i] > 0.0).count();
+        assert!(right_half(&seen) > 0 && right_half(&seen_mirrored) > 0);
+        assert_ne!(seen[..grid], seen_mirrored[..grid]);
+
+        let mut mirrored = seen.clone();
+        let mut action: Vec<f32> = (0..TRAJECTORY_DIM).map(|i| i as f32 * 0.1 - 0.5).collect();
+        let original_action = action.clone();
+        assert!(env.mirror(&mut mirrored, &mut action));
+        assert_eq!(mirrored[..grid], seen_mirrored[..grid], "grids");
+        let goal = grid + crate::motion::features::POSE_DIM;
+        assert!((mirrored[goal] + seen[goal]).abs() < 1e-6);
+        assert!((mirrored[goal] - seen_mirrored[goal]).abs() < 1e-4);
+        assert!((mirrored[goal + 1] - seen_mirrored[goal + 1]).abs() < 1e-4);
+        // A mirror twice is the identity.
+        assert!(env.mirror(&mut mirrored, &mut action));
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
+        assert!(close(&mirrored, &seen) && close(&action, &original_action));
     }
 }

@@ -119,6 +119,13 @@ impl Env for TaskEnv {
             e.set_training_progress(fraction);
         }
     }
+
+    fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
+        match self {
+            TaskEnv::Goal(e) => e.mirror(obs, action),
+            TaskEnv::Obstacles(e) => e.mirror(obs, action),
+        }
+    }
 }
 
 /// A task env taught by the scripted controller: its [`Env::teacher_action`] is what the
@@ -148,6 +155,10 @@ impl Env for TaughtEnv {
 
     fn set_training_progress(&mut self, fraction: f32) {
         self.env.set_training_progress(fraction)
+    }
+
+    fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
+        self.env.mirror(obs, action)
     }
 
     fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {

@@ -154,13 +154,15 @@ impl<T> TaughtPointMass<T> {
 }
 
 /// A PD controller on the observed offset and velocity.
-fn pd_teacher(obs: &[f32], action: &mut [f32]) {
+fn pd_teacher(obs: &[f32], action: &mut [f32]) -> bool {
     for j in 0..2 {
         action[j] = (2.0 * obs[j] - 0.8 * obs[2 + j]).clamp(-1.0, 1.0);
     }
+    true
 }
 
-impl<T: FnMut(&[f32], &mut [f32]) + Send> Env for TaughtPointMass<T> {
+/// The point mass, taught by `T` (which writes its action and says whether it had one).
+impl<T: FnMut(&[f32], &mut [f32]) -> bool + Send> Env for TaughtPointMass<T> {
     fn observation_spec(&self) -> ObservationSpec {
         self.env.observation_spec()
     }
@@ -177,7 +179,13 @@ impl<T: FnMut(&[f32], &mut [f32]) + Send> Env for TaughtPointMass<T> {
         step
     }
     fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
-        (self.teach)(&self.obs, action);
+        (self.teach)(&self.obs, action)
+    }
+    /// The point mass is symmetric in x: the offset's and the velocity's x, and the push's.
+    fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
+        obs[0] = -obs[0];
+        obs[2] = -obs[2];
+        action[0] = -action[0];
         true
     }
 }
@@ -634,6 +642,7 @@ fn a_mixture_policy_holds_both_answers_of_a_two_way_teacher() {
         let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
         TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
             action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
+            true
         })
     };
     // The deterministic action's mean distance (per number, squared) to the teacher's nearer
@@ -813,6 +822,7 @@ fn fitting_the_teacher_tells_a_learnable_teacher_from_one_its_observation_cannot
                 let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
                 TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
                     action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
+                    true
                 })
             })
             .collect::<Vec<_>>()
@@ -842,4 +852,57 @@ fn fitting_the_teacher_tells_a_learnable_teacher_from_one_its_observation_cannot
         "mixture's nearest component {}",
         m.held_out_nearest_loss
     );
+}
+
+#[test]
+fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
+    // The teacher answers only right of the goal (x offset > 0): push (2 x, 0.6), a rule
+    // that is its own mirror image.
+    fn rule(obs: &[f32], action: &mut [f32]) {
+        action[0] = (2.0 * obs[0]).clamp(-1.0, 1.0);
+        action[1] = 0.6;
+    }
+    let half = |_: usize| {
+        TaughtPointMass::new(|obs: &[f32], action: &mut [f32]| {
+            rule(obs, action);
+            obs[0] > 0.0
+        })
+    };
+    // Mean squared difference per number from the rule, left of the goal.
+    let gap_left = |policy: &mut LoadedPolicy| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut sum, mut a, mut t) = (0.0, [0f32; 2], [0f32; 2]);
+        for _ in 0..200 {
+            let obs = [
+                rng.random_range(-1.0..-0.05),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+            ];
+            policy.act(&obs, &mut a);
+            rule(&obs, &mut t);
+            sum += a.iter().zip(&t).map(|(x, y)| (x - y).powi(2)).sum::<f32>() as f64 / 400.0;
+        }
+        sum
+    };
+    let mut run = Run::point_mass(15, 1);
+    run.ppo.teacher_coef = 20.0;
+    let mut plain = run
+        .train(tempfile::tempdir().unwrap().path(), false, &half)
+        .unwrap();
+    run.ppo.teacher_mirror = true;
+    let mut mirrored = run
+        .train(tempfile::tempdir().unwrap().path(), false, &half)
+        .unwrap();
+    let (plain_gap, mirrored_gap) = (gap_left(&mut plain.policy), gap_left(&mut mirrored.policy));
+    println!("left of the goal, from the rule: plain {plain_gap:.4}, mirrored {mirrored_gap:.4}");
+    assert!(
+        mirrored_gap < 0.3 * plain_gap,
+        "mirrored {mirrored_gap}, plain {plain_gap}"
+    );
+
+    // A task with no mirror is refused up front, naming the key.
+    let err = run.train(tempfile::tempdir().unwrap().path(), false, &point_mass);
+    let err = err.err().expect("no mirror, no run").to_string();
+    assert!(err.contains("ppo.teacher_mirror"), "{err}");
 }

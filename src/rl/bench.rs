@@ -322,8 +322,7 @@ fn synthetic_minibatch(
         advantages: normal(rng),
         returns: normal(rng),
         values: normal(rng),
-        teacher_actions: Vec::new(),
-        teacher_mask: Vec::new(),
+        ..Minibatch::default()
     }
 }
 

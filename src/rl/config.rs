@@ -118,6 +118,11 @@ pub struct PpoConfig {
     /// training, after which PPO alone improves on what was imitated. Above 1 the weight
     /// never reaches 0 (2: half of it is left at the end); 0 keeps it constant.
     pub teacher_fraction: f64,
+    /// Fit the teacher on each state's mirror image too ([`crate::rl::env::Env::mirror`]),
+    /// with the mirrored answer: twice the imitation data, and a policy taught that a dodge
+    /// to the left in one state is a dodge to the right in its mirror. The env must be
+    /// mirror-symmetric.
+    pub teacher_mirror: bool,
 }
 
 impl Default for PpoConfig {
@@ -143,6 +148,7 @@ impl Default for PpoConfig {
             target_kl: None,
             teacher_coef: 0.0,
             teacher_fraction: 0.5,
+            teacher_mirror: false,
         }
     }
 }

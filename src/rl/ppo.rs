@@ -28,7 +28,9 @@
 //!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training
 //!    (0: constant). A mixture policy (`policy.mixture_components` > 1) fits it
 //!    winner-takes-all: the nearest component's squared difference plus the cross-entropy of
-//!    the weights on that component.
+//!    the weights on that component. With `ppo.teacher_mirror` the rollout also stores each
+//!    state's mirror image ([`Env::mirror`]) with the mirrored teacher action, and the term is
+//!    the mean over both.
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -163,6 +165,10 @@ pub struct Rollout {
     pub teacher_actions: Vec<f32>,
     /// 1 where the env had a teacher action.
     pub teacher_mask: Vec<f32>,
+    /// With `ppo.teacher_mirror`: each state's mirror image (normalized), `[k, obs_dim]`, and
+    /// the mirror of its teacher action, `[k, act_dim]`.
+    pub mirrored_obs: Vec<f32>,
+    pub mirrored_teacher_actions: Vec<f32>,
 }
 
 impl Rollout {
@@ -185,6 +191,8 @@ impl Rollout {
             returns: vec![0.0; n],
             teacher_actions: vec![0.0; n * act_dim],
             teacher_mask: vec![0.0; n],
+            mirrored_obs: vec![0.0; n * obs_dim],
+            mirrored_teacher_actions: vec![0.0; n * act_dim],
         }
     }
 
@@ -204,6 +212,10 @@ impl Rollout {
             &mut self.last_values[..],
         );
         let (mut teach, mut mask) = (&mut self.teacher_actions[..], &mut self.teacher_mask[..]);
+        let (mut m_obs, mut m_teach) = (
+            &mut self.mirrored_obs[..],
+            &mut self.mirrored_teacher_actions[..],
+        );
         let mut out = Vec::with_capacity(counts.len());
         for &n in counts {
             let (o, o_rest) = obs.split_at_mut(n * t * od);
@@ -217,6 +229,9 @@ impl Rollout {
             let (ta, ta_rest) = teach.split_at_mut(n * t * ad);
             let (tm, tm_rest) = mask.split_at_mut(n * t);
             (teach, mask) = (ta_rest, tm_rest);
+            let (mo, mo_rest) = m_obs.split_at_mut(n * t * od);
+            let (mt, mt_rest) = m_teach.split_at_mut(n * t * ad);
+            (m_obs, m_teach) = (mo_rest, mt_rest);
             out.push(RolloutSlice {
                 obs: o,
                 actions: a,
@@ -228,6 +243,8 @@ impl Rollout {
                 last_values: lv,
                 teacher_actions: ta,
                 teacher_mask: tm,
+                mirrored_obs: mo,
+                mirrored_teacher_actions: mt,
             });
             (obs, act, lp, val, rew, done, boot, last) = (
                 o_rest, a_rest, l_rest, v_rest, r_rest, d_rest, b_rest, lv_rest,
@@ -249,6 +266,8 @@ struct RolloutSlice<'a> {
     last_values: &'a mut [f32],
     teacher_actions: &'a mut [f32],
     teacher_mask: &'a mut [f32],
+    mirrored_obs: &'a mut [f32],
+    mirrored_teacher_actions: &'a mut [f32],
 }
 
 /// What a worker reports besides the buffer contents.
@@ -273,6 +292,8 @@ struct RolloutCtx<'a> {
     device: Device,
     /// Ask the envs for teacher actions.
     teach: bool,
+    /// ... and mirror each state and its teacher action.
+    mirror: bool,
 }
 
 fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
@@ -337,6 +358,7 @@ fn run_worker<E: Env>(
     let mut batch = vec![0f32; n * od];
     let mut truncated: Vec<usize> = Vec::new(); // sample indices k
     let mut final_obs: Vec<f32> = Vec::new();
+    let mut mirrored_raw = vec![0f32; if ctx.mirror { od } else { 0 }];
     let kc = ctx.model.policy.components();
     // -> the components' means `[rows, K * act]`, log mixture weights `[rows, K]` (empty for
     // one Gaussian) and values `[rows]`.
@@ -395,6 +417,18 @@ fn run_worker<E: Env>(
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
                 let has = slot.env.teacher_action(mean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
+                if ctx.mirror && has {
+                    mirrored_raw.copy_from_slice(&slot.obs);
+                    let answer = &mut out.mirrored_teacher_actions[k * ad..(k + 1) * ad];
+                    answer.copy_from_slice(teacher);
+                    // (An env that cannot mirror this state gives the state itself.)
+                    if !slot.env.mirror(&mut mirrored_raw, answer) {
+                        mirrored_raw.copy_from_slice(&slot.obs);
+                        answer.copy_from_slice(teacher);
+                    }
+                    let row = &mut out.mirrored_obs[k * od..(k + 1) * od];
+                    ctx.obs_norm.normalize(&mirrored_raw, row);
+                }
             }
 
             let step = slot.env.step(action, &mut slot.obs);
@@ -504,6 +538,9 @@ pub struct Minibatch {
     /// Empty unless the update has a teacher term.
     pub teacher_actions: Vec<f32>,
     pub teacher_mask: Vec<f32>,
+    /// Empty unless the teacher term also fits mirror images (`ppo.teacher_mirror`).
+    pub mirrored_obs: Vec<f32>,
+    pub mirrored_teacher_actions: Vec<f32>,
 }
 
 impl Minibatch {
@@ -516,8 +553,8 @@ impl Minibatch {
     }
 
     /// Gathers rows `idx` of the rollout (buffers are reused), the teacher's actions only
-    /// with `teach`.
-    fn gather(&mut self, r: &Rollout, idx: &[usize], teach: bool) {
+    /// with `teach`, and the mirror images only with `mirror` too.
+    fn gather(&mut self, r: &Rollout, idx: &[usize], teach: bool, mirror: bool) {
         let (od, ad) = (r.obs_dim, r.act_dim);
         self.obs_dim = od;
         self.act_dim = ad;
@@ -529,6 +566,8 @@ impl Minibatch {
         self.values.clear();
         self.teacher_actions.clear();
         self.teacher_mask.clear();
+        self.mirrored_obs.clear();
+        self.mirrored_teacher_actions.clear();
         for &k in idx {
             self.obs.extend_from_slice(&r.obs[k * od..(k + 1) * od]);
             self.actions
@@ -541,6 +580,12 @@ impl Minibatch {
                 self.teacher_actions
                     .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
                 self.teacher_mask.push(r.teacher_mask[k]);
+            }
+            if teach && mirror {
+                self.mirrored_obs
+                    .extend_from_slice(&r.mirrored_obs[k * od..(k + 1) * od]);
+                self.mirrored_teacher_actions
+                    .extend_from_slice(&r.mirrored_teacher_actions[k * ad..(k + 1) * ad]);
             }
         }
         // Advantage normalization (unbiased std, as torch's `.std()`).
@@ -667,29 +712,23 @@ pub fn chunk_gradients(
     // so a teacher that dodges left in some states and right in others like them trains two
     // components instead of their average. The reported `teacher_loss` is, in both cases, the
     // deterministic action's squared difference (the most probable component's).
+    // With mirror images (`ppo.teacher_mirror`), the term is the mean over the states and
+    // their mirrors.
     let teacher_loss = if c.teacher_coef > 0.0 {
-        let teacher = tensor2(
-            &mb.teacher_actions[rows.start * ad..rows.end * ad],
-            ad,
-            device,
-        );
-        let mask = tensor1(&mb.teacher_mask[rows], device);
-        let sq = (means - teacher.unsqueeze_dim::<3>(1))
-            .square()
-            .sum_dim(2)
-            .reshape([n, kc])
-            .div_scalar(ad as f32);
-        let (fit, reported) = match log_weights {
-            None => (sq.clone(), sq.detach()),
-            Some(lw) => {
-                let (nearest, winner) = sq.clone().min_dim_with_indices(1);
-                let cross_entropy = -lw.clone().gather(1, winner);
-                let reported = sq.detach().gather(1, lw.detach().argmax(1));
-                (nearest + cross_entropy, reported)
-            }
-        };
+        let rows_of = |v: &[f32]| tensor2(&v[rows.start * ad..rows.end * ad], ad, device);
+        let mask = tensor1(&mb.teacher_mask[rows.clone()], device);
         let masked = |t: Tensor<2>| (t.reshape([n]) * mask.clone()).sum() * scale;
-        loss = loss + masked(fit) * c.teacher_coef;
+        let (fit, reported) = teacher_fit(means, log_weights, rows_of(&mb.teacher_actions));
+        if mb.mirrored_obs.is_empty() {
+            loss = loss + masked(fit) * c.teacher_coef;
+        } else {
+            let obs = tensor2(&mb.mirrored_obs[rows.start * od..rows.end * od], od, device);
+            let (means, log_weights) = model.policy.heads(obs);
+            let means = means.reshape([n, kc, ad]);
+            let (mirrored_fit, _) =
+                teacher_fit(means, log_weights, rows_of(&mb.mirrored_teacher_actions));
+            loss = loss + (masked(fit) + masked(mirrored_fit)) * (0.5 * c.teacher_coef);
+        }
         masked(reported)
     } else {
         Tensor::zeros([1], device)
@@ -728,6 +767,32 @@ pub fn chunk_gradients(
         teacher_loss: stats[6] as f64,
     };
     (GradientsParams::from_grads(loss.backward(), model), stats)
+}
+
+/// The teacher term's per-state fit `[n, 1]` of the components' means `[n, K, act]` to the
+/// teacher's actions `[n, act]` (one Gaussian: the squared difference per action number; a
+/// mixture: the nearest component's plus the weights' cross-entropy on it), and the reported
+/// squared difference of the most probable component `[n, 1]` (no gradient).
+fn teacher_fit(
+    means: Tensor<3>,
+    log_weights: Option<Tensor<2>>,
+    teacher: Tensor<2>,
+) -> (Tensor<2>, Tensor<2>) {
+    let [n, kc, ad] = means.dims();
+    let sq = (means - teacher.unsqueeze_dim::<3>(1))
+        .square()
+        .sum_dim(2)
+        .reshape([n, kc])
+        .div_scalar(ad as f32);
+    match log_weights {
+        None => (sq.clone(), sq.detach()),
+        Some(lw) => {
+            let (nearest, winner) = sq.clone().min_dim_with_indices(1);
+            let cross_entropy = -lw.clone().gather(1, winner);
+            let reported = sq.detach().gather(1, lw.detach().argmax(1));
+            (nearest + cross_entropy, reported)
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -981,6 +1046,11 @@ impl<E: Env> Ppo<E> {
         policy.validate().map_err(RlError::Config)?;
         cfg.validate().map_err(RlError::Config)?;
         let (spec, act) = check_specs(&envs)?;
+        if cfg.teacher_mirror && !envs[0].mirror(&mut vec![0.0; spec.size()], &mut vec![0.0; act]) {
+            return Err(RlError::Config(
+                "ppo.teacher_mirror needs a mirror-symmetric task (a motion task with motion.mirror = true)".into(),
+            ));
+        }
         let model = policy
             .init(spec, act, seed, &backend::train_device())
             .map_err(RlError::Config)?;
@@ -1117,6 +1187,7 @@ impl<E: Env> Ppo<E> {
             seed: self.seed,
             device: backend::device(),
             teach: self.teacher_coef() > 0.0,
+            mirror: self.teacher_coef() > 0.0 && self.cfg.teacher_mirror,
         };
         let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
         for slot in &mut self.slots {
@@ -1205,6 +1276,7 @@ impl<E: Env> Ppo<E> {
                     &self.rollout,
                     &self.indices[m * mb_size..(m + 1) * mb_size],
                     coefs.teacher_coef > 0.0,
+                    coefs.teacher_coef > 0.0 && self.cfg.teacher_mirror,
                 );
                 let step = minibatch_step(
                     model,

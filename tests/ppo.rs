@@ -902,7 +902,9 @@ fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
     );
 
     // A task with no mirror is refused up front, naming the key.
-    let err = run.train(tempfile::tempdir().unwrap().path(), false, &point_mass);
-    let err = err.err().expect("no mirror, no run").to_string();
+    let Err(err) = run.train(tempfile::tempdir().unwrap().path(), false, &point_mass) else {
+        panic!("a task with no mirror trained with ppo.teacher_mirror");
+    };
+    let err = err.to_string();
     assert!(err.contains("ppo.teacher_mirror"), "{err}");
 }

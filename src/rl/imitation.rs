@@ -41,7 +41,7 @@ use super::ppo::{episode_seed, host, minibatch_step, LossCoefs, Minibatch};
 /// What to collect and how to fit.
 #[derive(Debug, Clone, Serialize)]
 pub struct FitTeacherOptions {
-    /// States to collect, over all envs.
+    /// Steps to take, over all envs (states where the teacher has no answer are not kept).
     pub states: usize,
     pub epochs: usize,
     pub minibatch_size: usize,
@@ -247,6 +247,12 @@ pub fn fit_teacher<E: Env>(
     }
     let (train, held_out): (Vec<usize>, Vec<usize>) =
         (0..data.len()).partition(|&i| !data.held_out[i]);
+    if data.len() == 0 {
+        return Err(format!(
+            "the teacher answered in none of {} steps",
+            opts.states
+        ));
+    }
     if train.is_empty() || held_out.is_empty() {
         return Err(format!(
             "{} states gave {} training and {} held-out states: collect more states",
@@ -255,8 +261,15 @@ pub fn fit_teacher<E: Env>(
             held_out.len()
         ));
     }
-    // Training states measured: as many as are held out, so both losses are alike in noise.
-    let train_probe: Vec<usize> = train.iter().copied().take(held_out.len()).collect();
+    // Training states measured: as many as are held out, spread over all of them, so both
+    // losses are alike in noise.
+    let stride = (train.len() / held_out.len()).max(1);
+    let train_probe: Vec<usize> = train
+        .iter()
+        .copied()
+        .step_by(stride)
+        .take(held_out.len())
+        .collect();
 
     // 2. Fit with the teacher term alone.
     let start = Instant::now();
@@ -343,14 +356,18 @@ fn collect<E: Env>(
         env.reset(episode_seed(opts.seed, i, episode), &mut obs);
         previous.fill(0.0);
         for _ in 0..per_env {
-            if !env.teacher_action(&previous, &mut answer) {
-                return Err("the env has no teacher (`ppo.teacher_coef` needs one too)".into());
+            // A state without an answer is not kept; the character then drifts on noise.
+            let has = env.teacher_action(&previous, &mut answer);
+            if !has {
+                answer.fill(0.0);
             }
             let held_out = episode % opts.held_out_every as u64 == opts.held_out_every as u64 - 1;
-            data.obs.extend_from_slice(&obs);
-            data.teacher.extend_from_slice(&answer);
-            data.held_out.push(held_out);
-            if opts.mirror && !held_out {
+            if has {
+                data.obs.extend_from_slice(&obs);
+                data.teacher.extend_from_slice(&answer);
+                data.held_out.push(held_out);
+            }
+            if has && opts.mirror && !held_out {
                 mirrored_obs.copy_from_slice(&obs);
                 action.copy_from_slice(&answer);
                 if !env.mirror(&mut mirrored_obs, &mut action) {
@@ -361,9 +378,7 @@ fn collect<E: Env>(
                 data.held_out.push(false);
                 data.mirrored += 1;
             }
-            for (a, &t) in action.iter_mut().zip(&answer) {
-                *a = t + opts.noise_std * rng.sample::<f32, _>(StandardNormal);
-            }
+            drive(&mut action, &answer, opts.noise_std, &mut rng);
             previous.copy_from_slice(&answer);
             let step = env.step(&action, &mut obs);
             if step.done != Done::No {
@@ -376,6 +391,13 @@ fn collect<E: Env>(
         }
     }
     Ok(data)
+}
+
+/// The teacher's answer with exploration noise.
+fn drive(action: &mut [f32], answer: &[f32], noise_std: f32, rng: &mut ChaCha8Rng) {
+    for (a, &t) in action.iter_mut().zip(answer) {
+        *a = t + noise_std * rng.sample::<f32, _>(StandardNormal);
+    }
 }
 
 /// The minibatch of `rows`: observations and teacher actions; PPO's fields are zero, so its

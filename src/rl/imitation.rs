@@ -237,13 +237,12 @@ pub fn fit_teacher<E: Env>(
     let mut stats = RunningMeanStd::new(spec.state);
     stats.update(&moments);
     let norm = ObsNormalizer::from_stats(opts.normalize_obs, offset, stats);
-    let mut obs = vec![0f32; data.obs.len()];
-    for (raw, out) in data
-        .obs
-        .chunks(data.obs_dim)
-        .zip(obs.chunks_mut(data.obs_dim))
-    {
-        norm.normalize(raw, out);
+    // Normalized in place: the raw observations are not needed again.
+    let mut obs = std::mem::take(&mut data.obs);
+    let mut raw = vec![0f32; data.obs_dim];
+    for row in obs.chunks_mut(data.obs_dim) {
+        raw.copy_from_slice(row);
+        norm.normalize(&raw, row);
     }
     let (train, held_out): (Vec<usize>, Vec<usize>) =
         (0..data.len()).partition(|&i| !data.held_out[i]);

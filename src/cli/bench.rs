@@ -284,9 +284,14 @@ pub fn imitation(
     };
     let (db, search) = load_database(&exp)?;
     let envs = (0..exp.ppo.num_envs)
-        .map(|_| TaughtEnv {
-            env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
-            teacher: exp.scripted,
+        .map(|_| {
+            TaughtEnv::new(
+                db.clone(),
+                search.clone(),
+                &exp.motion,
+                &exp.task,
+                exp.scripted,
+            )
         })
         .collect();
     let report = fit_teacher(envs, &exp.policy, &opts)

@@ -58,9 +58,14 @@ fn run_training(
         TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
         _ => {
             let (db, search) = load_database(exp)?;
-            rl::train(&setup, &|_| TaughtEnv {
-                env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
-                teacher: exp.scripted,
+            rl::train(&setup, &|_| {
+                TaughtEnv::new(
+                    db.clone(),
+                    search.clone(),
+                    &exp.motion,
+                    &exp.task,
+                    exp.scripted,
+                )
             })?
         }
     };

@@ -61,6 +61,8 @@ pub struct GoalEnv {
     /// Set by [`GoalEnv::track_poses`]: builds full poses every frame (off the training path).
     pub output: Option<PoseOutput>,
     motion: MotionConfig,
+    /// The database holds every clip's mirror, so the task is left-right symmetric.
+    symmetric: bool,
 }
 
 impl GoalEnv {
@@ -70,7 +72,9 @@ impl GoalEnv {
         motion: &MotionConfig,
         config: &TaskConfig,
     ) -> Self {
+        let symmetric = db.clips.iter().any(|c| c.mirrored);
         Self {
+            symmetric,
             matcher: Matcher::new(db, search, motion),
             config: config.clone(),
             goal: Vec3::ZERO,
@@ -276,10 +280,10 @@ impl Env for GoalEnv {
     /// Symmetric when the database holds every clip's mirror (`motion.mirror`): the pose
     /// features and the query mirror as the database's features do, the goal's x changes sign.
     fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
-        let db = &self.matcher.db;
-        if !db.clips.iter().any(|c| c.mirrored) {
+        if !self.symmetric {
             return false;
         }
+        let db = &self.matcher.db;
         db.normalization.mirror_part(0, &mut obs[..POSE_DIM]);
         obs[POSE_DIM] = -obs[POSE_DIM];
         db.normalization.mirror_part(POSE_DIM, action);

@@ -136,6 +136,22 @@ pub struct TaughtEnv {
     pub teacher: ScriptedConfig,
 }
 
+impl TaughtEnv {
+    /// The task of `config.kind`, taught by the scripted controller `teacher`.
+    pub fn new(
+        db: Arc<Database>,
+        search: Arc<KdSearch>,
+        motion: &MotionConfig,
+        config: &TaskConfig,
+        teacher: ScriptedConfig,
+    ) -> Self {
+        Self {
+            env: TaskEnv::new(db, search, motion, config),
+            teacher,
+        }
+    }
+}
+
 impl Env for TaughtEnv {
     fn observation_spec(&self) -> ObservationSpec {
         self.env.observation_spec()

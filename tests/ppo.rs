@@ -635,16 +635,18 @@ fn nan_observation_stops_training_and_keeps_the_checkpoint() {
     assert_eq!(rows.lines().count(), 1 + 2);
 }
 
+/// A teacher of two minds: each state it pushes to +0.8 or -0.8 on both axes, at random.
+fn coin_teacher(seed: u64) -> TaughtPointMass<impl FnMut(&[f32], &mut [f32]) -> bool + Send> {
+    let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
+        action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
+        true
+    })
+}
+
 #[test]
 fn a_mixture_policy_holds_both_answers_of_a_two_way_teacher() {
-    // A teacher of two minds: each state it pushes to +0.8 or -0.8 on both axes, at random.
-    let make = |i: usize| {
-        let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
-        TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
-            action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
-            true
-        })
-    };
+    let make = |i: usize| coin_teacher(i as u64);
     // The deterministic action's mean distance (per number, squared) to the teacher's nearer
     // answer, and its mean absolute value, over 200 observations.
     let probe = |policy: &mut LoadedPolicy| {
@@ -816,17 +818,7 @@ fn fitting_the_teacher_tells_a_learnable_teacher_from_one_its_observation_cannot
     // A coin-flipping teacher (+0.8 or -0.8 on both axes): no network can predict it, so the
     // deterministic action stays at least the average's 0.64 away, while a mixture of 2 holds
     // both answers (its nearest component near one of them).
-    let coins = |n: usize| {
-        (0..n)
-            .map(|i| {
-                let mut coin = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
-                TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
-                    action.fill(if coin.random::<bool>() { 0.8 } else { -0.8 });
-                    true
-                })
-            })
-            .collect::<Vec<_>>()
-    };
+    let coins = |n: usize| (0..n as u64).map(coin_teacher).collect::<Vec<_>>();
     let single = fit_teacher(coins(4), &PolicyConfig::default(), &opts).unwrap();
     let mixture_cfg = PolicyConfig {
         mixture_components: 2,

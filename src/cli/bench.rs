@@ -1,6 +1,8 @@
 //! `mmrl bench`: search and environment speed, measured in one run.
 
-use crate::cli::commands::{load_database, load_experiment, print_report, report_scripted};
+use crate::cli::commands::{
+    load_database, load_experiment, print_report, report_scripted, taught_env,
+};
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce};
@@ -11,7 +13,7 @@ use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::{trajectory_towards, Sight};
-use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
+use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -284,15 +286,7 @@ pub fn imitation(
     };
     let (db, search) = load_database(&exp)?;
     let envs = (0..exp.ppo.num_envs)
-        .map(|_| {
-            TaughtEnv::new(
-                db.clone(),
-                search.clone(),
-                &exp.motion,
-                &exp.task,
-                exp.scripted,
-            )
-        })
+        .map(|_| taught_env(&exp, &db, &search))
         .collect();
     let report = fit_teacher(envs, &exp.policy, &opts)
         .map_err(|why| CliError::input(format!("bench imitation --states {states}: {why}")))?;

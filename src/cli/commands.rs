@@ -6,6 +6,7 @@ use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::scripted::Sight;
+use mmrl::tasks::task_env::TaughtEnv;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -25,6 +26,17 @@ pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<KdSearch>),
     let db = Arc::new(Database::load(&exp.motion)?);
     let search = Arc::new(KdSearch::new(&db));
     Ok((db, search))
+}
+
+/// The config's task, taught by its scripted controller (`[scripted]`).
+pub fn taught_env(exp: &Experiment, db: &Arc<Database>, search: &Arc<KdSearch>) -> TaughtEnv {
+    TaughtEnv::new(
+        db.clone(),
+        search.clone(),
+        &exp.motion,
+        &exp.task,
+        exp.scripted,
+    )
 }
 
 /// Prints `report` as pretty JSON, or as `key: value` lines for people. A closed pipe

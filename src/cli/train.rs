@@ -1,12 +1,12 @@
 //! The learning commands: train, eval, inspect, and the training benchmarks.
 
-use crate::cli::commands::{load_database, load_experiment, print_report};
+use crate::cli::commands::{load_database, load_experiment, print_report, taught_env};
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes, EpisodeSummary};
-use mmrl::tasks::task_env::{TaskEnv, TaughtEnv};
+use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
 use std::path::{Path, PathBuf};
 
@@ -58,15 +58,7 @@ fn run_training(
         TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
         _ => {
             let (db, search) = load_database(exp)?;
-            rl::train(&setup, &|_| {
-                TaughtEnv::new(
-                    db.clone(),
-                    search.clone(),
-                    &exp.motion,
-                    &exp.task,
-                    exp.scripted,
-                )
-            })?
+            rl::train(&setup, &|_| taught_env(exp, &db, &search))?
         }
     };
     Ok(summary)

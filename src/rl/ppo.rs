@@ -165,15 +165,16 @@ pub struct Rollout {
     pub teacher_actions: Vec<f32>,
     /// 1 where the env had a teacher action.
     pub teacher_mask: Vec<f32>,
-    /// With `ppo.teacher_mirror`: each state's mirror image (normalized), `[k, obs_dim]`, and
-    /// the mirror of its teacher action, `[k, act_dim]`.
+    /// With `ppo.teacher_mirror` (else empty): each state's mirror image (normalized),
+    /// `[k, obs_dim]`, and the mirror of its teacher action, `[k, act_dim]`.
     pub mirrored_obs: Vec<f32>,
     pub mirrored_teacher_actions: Vec<f32>,
 }
 
 impl Rollout {
-    fn new(envs: usize, steps: usize, obs_dim: usize, act_dim: usize) -> Self {
+    fn new(envs: usize, steps: usize, obs_dim: usize, act_dim: usize, mirror: bool) -> Self {
         let n = envs * steps;
+        let mirrored = if mirror { n } else { 0 };
         Self {
             envs,
             steps,
@@ -191,8 +192,8 @@ impl Rollout {
             returns: vec![0.0; n],
             teacher_actions: vec![0.0; n * act_dim],
             teacher_mask: vec![0.0; n],
-            mirrored_obs: vec![0.0; n * obs_dim],
-            mirrored_teacher_actions: vec![0.0; n * act_dim],
+            mirrored_obs: vec![0.0; mirrored * obs_dim],
+            mirrored_teacher_actions: vec![0.0; mirrored * act_dim],
         }
     }
 
@@ -216,6 +217,8 @@ impl Rollout {
             &mut self.mirrored_obs[..],
             &mut self.mirrored_teacher_actions[..],
         );
+        // Rows per sample of the mirror buffers: as the others, or 0 when they are empty.
+        let (mirror_od, mirror_ad) = if m_obs.is_empty() { (0, 0) } else { (od, ad) };
         let mut out = Vec::with_capacity(counts.len());
         for &n in counts {
             let (o, o_rest) = obs.split_at_mut(n * t * od);
@@ -229,8 +232,8 @@ impl Rollout {
             let (ta, ta_rest) = teach.split_at_mut(n * t * ad);
             let (tm, tm_rest) = mask.split_at_mut(n * t);
             (teach, mask) = (ta_rest, tm_rest);
-            let (mo, mo_rest) = m_obs.split_at_mut(n * t * od);
-            let (mt, mt_rest) = m_teach.split_at_mut(n * t * ad);
+            let (mo, mo_rest) = m_obs.split_at_mut(n * t * mirror_od);
+            let (mt, mt_rest) = m_teach.split_at_mut(n * t * mirror_ad);
             (m_obs, m_teach) = (mo_rest, mt_rest);
             out.push(RolloutSlice {
                 obs: o,
@@ -1081,7 +1084,13 @@ impl<E: Env> Ppo<E> {
             reward_scaler: RewardScaler::new(cfg.normalize_reward),
             slots,
             update_rng: rng_for(seed, 0),
-            rollout: Rollout::new(cfg.num_envs, cfg.rollout_steps, spec.size(), act),
+            rollout: Rollout::new(
+                cfg.num_envs,
+                cfg.rollout_steps,
+                spec.size(),
+                act,
+                cfg.teacher_mirror,
+            ),
             minibatch: Minibatch::default(),
             indices: (0..cfg.batch_size()).collect(),
             updates: 0,
@@ -1396,7 +1405,7 @@ mod tests {
     #[test]
     fn gae_bootstraps_truncation_but_not_termination() {
         // One env, 3 steps: step 0 terminated, step 1 ordinary, step 2 last of the rollout.
-        let mut r = Rollout::new(1, 3, 1, 1);
+        let mut r = Rollout::new(1, 3, 1, 1, false);
         r.values = vec![1.0, 2.0, 3.0];
         r.rewards = vec![1.0, 0.5, 0.25];
         r.dones = vec![1.0, 0.0, 0.0];

@@ -900,3 +900,75 @@ fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
     let err = err.to_string();
     assert!(err.contains("ppo.teacher_mirror"), "{err}");
 }
+
+/// The point mass whose teacher writes down each state and the lean it was shown.
+struct LeanRecorder {
+    env: PointMass,
+    obs: [f32; 4],
+    shown: std::sync::Arc<std::sync::Mutex<Vec<([f32; 4], [f32; 2])>>>,
+}
+
+impl Env for LeanRecorder {
+    fn observation_spec(&self) -> ObservationSpec {
+        self.env.observation_spec()
+    }
+    fn action_size(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.env.reset(seed, obs);
+        self.obs.copy_from_slice(obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let step = self.env.step(action, obs);
+        self.obs.copy_from_slice(obs);
+        step
+    }
+    fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
+        let lean = [policy_mean[0], policy_mean[1]];
+        self.shown.lock().unwrap().push((self.obs, lean));
+        action.copy_from_slice(&lean);
+        true
+    }
+}
+
+#[test]
+fn the_teacher_is_shown_the_drawn_or_the_likeliest_component() {
+    use mmrl::rl::TeacherFollows;
+    // Of the rollout's states, the share in which the teacher was shown the deterministic
+    // action (the most probable component's mean). A tiny learning rate and raw observations
+    // keep the saved policy the rollout's, so it can be asked again.
+    let share_shown_likeliest = |follows: TeacherFollows| {
+        let shown = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let make = |_: usize| LeanRecorder {
+            env: PointMass::new(),
+            obs: [0.0; 4],
+            shown: shown.clone(),
+        };
+        let mut run = Run::point_mass(1, 1);
+        run.ppo.teacher_coef = 1.0;
+        run.ppo.teacher_follows = follows;
+        run.ppo.learning_rate = 1e-30;
+        run.ppo.normalize_obs = false;
+        run.policy.mixture_components = 4;
+        run.policy.init_log_std = -1.0;
+        let mut trained = run
+            .train(tempfile::tempdir().unwrap().path(), false, &make)
+            .unwrap();
+        let shown = shown.lock().unwrap();
+        assert_eq!(shown.len(), run.ppo.batch_size());
+        let mut a = [0f32; 2];
+        let same = shown.iter().filter(|(obs, lean)| {
+            trained.policy.act(obs, &mut a);
+            a.iter().zip(lean).all(|(x, y)| (x - y).abs() < 1e-4)
+        });
+        same.count() as f64 / shown.len() as f64
+    };
+    let drawn = share_shown_likeliest(TeacherFollows::Drawn);
+    let likeliest = share_shown_likeliest(TeacherFollows::Likeliest);
+    println!("shown the likeliest component: drawn {drawn:.3}, likeliest {likeliest:.3}");
+    assert_eq!(likeliest, 1.0);
+    // Four components of about equal weight at the start: the drawn one is the likeliest
+    // about a quarter of the time.
+    assert!((0.1..0.6).contains(&drawn), "drawn {drawn}");
+}

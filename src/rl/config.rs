@@ -75,6 +75,21 @@ impl Default for PolicyConfig {
     }
 }
 
+/// Which of a mixture policy's component means the teacher is shown as the policy's lean
+/// ([`crate::rl::env::Env::teacher_action`]'s `policy_mean`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TeacherFollows {
+    /// The component the rollout's action was drawn from: the teacher answers on the side
+    /// the action came from.
+    #[default]
+    Drawn,
+    /// The most probable component, the one the deterministic policy plays: of dodges about
+    /// as good, the teacher takes the one the policy would play, so the weights learn to
+    /// keep it likeliest instead of a coin's share between the sides.
+    Likeliest,
+}
+
 /// `[ppo]`: the algorithm (names follow CleanRL's `ppo_continuous_action.py`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -123,6 +138,8 @@ pub struct PpoConfig {
     /// to the left in one state is a dodge to the right in its mirror. The env must be
     /// mirror-symmetric.
     pub teacher_mirror: bool,
+    /// Which component's mean a mixture policy shows its teacher (one Gaussian: its mean).
+    pub teacher_follows: TeacherFollows,
 }
 
 impl Default for PpoConfig {
@@ -149,6 +166,7 @@ impl Default for PpoConfig {
             teacher_coef: 0.0,
             teacher_fraction: 0.5,
             teacher_mirror: false,
+            teacher_follows: TeacherFollows::Drawn,
         }
     }
 }

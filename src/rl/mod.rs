@@ -29,7 +29,9 @@ pub mod train;
 
 pub use bench::{bench_ppo, BenchPpoOptions, BenchPpoReport};
 pub use checkpoint::{inspect, load_policy, InspectReport, LoadedPolicy};
-pub use config::{Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig};
+pub use config::{
+    Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig, TeacherFollows,
+};
 pub use error::RlError;
 pub use point_mass::{PointMass, PointMassConfig};
 pub use train::{train, TrainSetup, TrainSummary};

@@ -47,7 +47,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::backend;
-use super::config::{PolicyConfig, PpoConfig};
+use super::config::{PolicyConfig, PpoConfig, TeacherFollows};
 use super::env::{Done, Env, EpisodeInfo, ObservationSpec};
 use super::error::RlError;
 use super::networks::{ActorCritic, Architecture};
@@ -297,6 +297,8 @@ struct RolloutCtx<'a> {
     teach: bool,
     /// ... and mirror each state and its teacher action.
     mirror: bool,
+    /// Show the teacher the most probable component's mean instead of the drawn one's.
+    follow_likeliest: bool,
 }
 
 fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
@@ -309,6 +311,11 @@ fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
 /// A tensor's values, row-major, on the host.
 pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().expect("f32")
+}
+
+/// Index of the largest value (the first of equals).
+fn argmax(values: &[f32]) -> usize {
+    (0..values.len()).fold(0, |best, i| if values[i] > values[best] { i } else { best })
 }
 
 /// The component whose cumulative weight first exceeds `u` (uniform in [0, 1)).
@@ -416,9 +423,16 @@ fn run_worker<E: Env>(
             out.logprobs[k] = density - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
             out.values[k] = value[i];
             if ctx.teach {
-                // The teacher sees where the policy leans: the drawn component's mean.
+                // The teacher sees where the policy leans: the drawn component's mean, or
+                // the most probable one's (`ppo.teacher_follows`).
+                let lean = if ctx.follow_likeliest && kc > 1 {
+                    let best = argmax(log_weights_i);
+                    &means_i[best * ad..(best + 1) * ad]
+                } else {
+                    mean
+                };
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
-                let has = slot.env.teacher_action(mean, teacher);
+                let has = slot.env.teacher_action(lean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
                 if ctx.mirror && has {
                     mirrored_raw.copy_from_slice(&slot.obs);
@@ -1197,6 +1211,7 @@ impl<E: Env> Ppo<E> {
             device: backend::device(),
             teach: self.teacher_coef() > 0.0,
             mirror: self.teacher_coef() > 0.0 && self.cfg.teacher_mirror,
+            follow_likeliest: self.cfg.teacher_follows == TeacherFollows::Likeliest,
         };
         let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
         for slot in &mut self.slots {

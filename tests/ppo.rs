@@ -901,11 +901,14 @@ fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
     assert!(err.contains("ppo.teacher_mirror"), "{err}");
 }
 
+/// Each state a teacher was asked in, and the policy's lean it was shown.
+type Shown = std::sync::Arc<std::sync::Mutex<Vec<([f32; 4], [f32; 2])>>>;
+
 /// The point mass whose teacher writes down each state and the lean it was shown.
 struct LeanRecorder {
     env: PointMass,
     obs: [f32; 4],
-    shown: std::sync::Arc<std::sync::Mutex<Vec<([f32; 4], [f32; 2])>>>,
+    shown: Shown,
 }
 
 impl Env for LeanRecorder {
@@ -939,7 +942,7 @@ fn the_teacher_is_shown_the_drawn_or_the_likeliest_component() {
     // action (the most probable component's mean). A tiny learning rate and raw observations
     // keep the saved policy the rollout's, so it can be asked again.
     let share_shown_likeliest = |follows: TeacherFollows| {
-        let shown = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let shown = Shown::default();
         let make = |_: usize| LeanRecorder {
             env: PointMass::new(),
             obs: [0.0; 4],

@@ -73,7 +73,8 @@ pub trait Env: Send {
     /// Writes what a teacher (e.g. a scripted controller) would do in the current state into
     /// `action`, for training with an imitation term (`ppo.teacher_coef`). False: no teacher.
     /// `policy_mean` is the policy's mean action in this state (of a mixture policy, the mean
-    /// of the component the action was drawn from): a teacher with several equally
+    /// of the component the action was drawn from, or with `ppo.teacher_follows =
+    /// "likeliest"` of the most probable one): a teacher with several equally
     /// good actions can take the one nearest it, so the policy is not taught their average.
     fn teacher_action(&mut self, _policy_mean: &[f32], _action: &mut [f32]) -> bool {
         false

@@ -28,7 +28,8 @@
 //!    own states, with `coef` annealed linearly to 0 at `ppo.teacher_fraction` of training
 //!    (0: constant). A mixture policy (`policy.mixture_components` > 1) fits it
 //!    winner-takes-all: the nearest component's squared difference plus the cross-entropy of
-//!    the weights on that component. With `ppo.teacher_mirror` the rollout also stores each
+//!    the weights on that component; its teacher is shown the drawn component's mean, or the
+//!    most probable one's (`ppo.teacher_follows`). With `ppo.teacher_mirror` the rollout also stores each
 //!    state's mirror image ([`Env::mirror`]) with the mirrored teacher action, and the term is
 //!    the mean over both.
 //!

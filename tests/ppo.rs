@@ -136,11 +136,16 @@ fn ppo_learns_the_point_mass() {
     );
 }
 
+/// Each state a teacher was asked in, and the policy's lean it was shown.
+type Shown = std::sync::Arc<std::sync::Mutex<Vec<([f32; 4], [f32; 2])>>>;
+
 /// The point mass with a teacher, `teach(observation, action)`.
 struct TaughtPointMass<T> {
     env: PointMass,
     obs: [f32; 4],
     teach: T,
+    /// When set, the teacher writes down each state and the lean it was shown.
+    shown: Option<Shown>,
 }
 
 impl<T> TaughtPointMass<T> {
@@ -149,6 +154,7 @@ impl<T> TaughtPointMass<T> {
             env: PointMass::new(),
             obs: [0.0; 4],
             teach,
+            shown: None,
         }
     }
 }
@@ -178,7 +184,11 @@ impl<T: FnMut(&[f32], &mut [f32]) -> bool + Send> Env for TaughtPointMass<T> {
         self.obs.copy_from_slice(obs);
         step
     }
-    fn teacher_action(&mut self, _policy_mean: &[f32], action: &mut [f32]) -> bool {
+    fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
+        if let Some(shown) = &self.shown {
+            let lean = [policy_mean[0], policy_mean[1]];
+            shown.lock().unwrap().push((self.obs, lean));
+        }
         (self.teach)(&self.obs, action)
     }
     /// The point mass is symmetric in x: the offset's and the velocity's x, and the push's.
@@ -901,40 +911,6 @@ fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
     assert!(err.contains("ppo.teacher_mirror"), "{err}");
 }
 
-/// Each state a teacher was asked in, and the policy's lean it was shown.
-type Shown = std::sync::Arc<std::sync::Mutex<Vec<([f32; 4], [f32; 2])>>>;
-
-/// The point mass whose teacher writes down each state and the lean it was shown.
-struct LeanRecorder {
-    env: PointMass,
-    obs: [f32; 4],
-    shown: Shown,
-}
-
-impl Env for LeanRecorder {
-    fn observation_spec(&self) -> ObservationSpec {
-        self.env.observation_spec()
-    }
-    fn action_size(&self) -> usize {
-        2
-    }
-    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        self.env.reset(seed, obs);
-        self.obs.copy_from_slice(obs);
-    }
-    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
-        let step = self.env.step(action, obs);
-        self.obs.copy_from_slice(obs);
-        step
-    }
-    fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
-        let lean = [policy_mean[0], policy_mean[1]];
-        self.shown.lock().unwrap().push((self.obs, lean));
-        action.copy_from_slice(&lean);
-        true
-    }
-}
-
 #[test]
 fn the_teacher_is_shown_the_drawn_or_the_likeliest_component() {
     use mmrl::rl::TeacherFollows;
@@ -943,10 +919,9 @@ fn the_teacher_is_shown_the_drawn_or_the_likeliest_component() {
     // keep the saved policy the rollout's, so it can be asked again.
     let share_shown_likeliest = |follows: TeacherFollows| {
         let shown = Shown::default();
-        let make = |_: usize| LeanRecorder {
-            env: PointMass::new(),
-            obs: [0.0; 4],
-            shown: shown.clone(),
+        let make = |_: usize| TaughtPointMass {
+            shown: Some(shown.clone()),
+            ..TaughtPointMass::new(pd_teacher)
         };
         let mut run = Run::point_mass(1, 1);
         run.ppo.teacher_coef = 1.0;

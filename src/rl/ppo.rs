@@ -29,9 +29,9 @@
 //!    (0: constant). A mixture policy (`policy.mixture_components` > 1) fits it
 //!    winner-takes-all: the nearest component's squared difference plus the cross-entropy of
 //!    the weights on that component; its teacher is shown the drawn component's mean, or the
-//!    most probable one's (`ppo.teacher_follows`). With `ppo.teacher_mirror` the rollout also stores each
-//!    state's mirror image ([`Env::mirror`]) with the mirrored teacher action, and the term is
-//!    the mean over both.
+//!    most probable one's (`ppo.teacher_follows`). With `ppo.teacher_mirror` the rollout also
+//!    stores each state's mirror image ([`Env::mirror`]) with the mirrored teacher action, and
+//!    the term is the mean over both.
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.

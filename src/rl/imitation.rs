@@ -355,27 +355,27 @@ fn collect<E: Env>(
         env.reset(episode_seed(opts.seed, i, episode), &mut obs);
         previous.fill(0.0);
         for _ in 0..per_env {
-            // A state without an answer is not kept; the character then drifts on noise.
-            let has = env.teacher_action(&previous, &mut answer);
-            if !has {
-                answer.fill(0.0);
-            }
             let held_out = episode % opts.held_out_every as u64 == opts.held_out_every as u64 - 1;
-            if has {
+            if env.teacher_action(&previous, &mut answer) {
                 data.obs.extend_from_slice(&obs);
                 data.teacher.extend_from_slice(&answer);
                 data.held_out.push(held_out);
-            }
-            if has && opts.mirror && !held_out {
-                mirrored_obs.copy_from_slice(&obs);
-                action.copy_from_slice(&answer);
-                if !env.mirror(&mut mirrored_obs, &mut action) {
-                    return Err("the task is not mirror-symmetric (`motion.mirror` off?)".into());
+                if opts.mirror && !held_out {
+                    mirrored_obs.copy_from_slice(&obs);
+                    action.copy_from_slice(&answer);
+                    if !env.mirror(&mut mirrored_obs, &mut action) {
+                        return Err(
+                            "the task is not mirror-symmetric (`motion.mirror` off?)".into()
+                        );
+                    }
+                    data.obs.extend_from_slice(&mirrored_obs);
+                    data.teacher.extend_from_slice(&action);
+                    data.held_out.push(false);
+                    data.mirrored += 1;
                 }
-                data.obs.extend_from_slice(&mirrored_obs);
-                data.teacher.extend_from_slice(&action);
-                data.held_out.push(false);
-                data.mirrored += 1;
+            } else {
+                // A state without an answer is not kept; the character drifts on noise.
+                answer.fill(0.0);
             }
             drive(&mut action, &answer, opts.noise_std, &mut rng);
             previous.copy_from_slice(&answer);

@@ -298,8 +298,8 @@ struct RolloutCtx<'a> {
     teach: bool,
     /// ... and mirror each state and its teacher action.
     mirror: bool,
-    /// Show the teacher the most probable component's mean instead of the drawn one's.
-    follow_likeliest: bool,
+    /// Which component's mean a mixture shows its teacher.
+    teacher_follows: TeacherFollows,
 }
 
 fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
@@ -426,11 +426,12 @@ fn run_worker<E: Env>(
             if ctx.teach {
                 // The teacher sees where the policy leans: the drawn component's mean, or
                 // the most probable one's (`ppo.teacher_follows`).
-                let lean = if ctx.follow_likeliest && kc > 1 {
-                    let best = argmax(log_weights_i);
-                    &means_i[best * ad..(best + 1) * ad]
-                } else {
-                    mean
+                let lean = match ctx.teacher_follows {
+                    TeacherFollows::Likeliest if kc > 1 => {
+                        let best = argmax(log_weights_i);
+                        &means_i[best * ad..(best + 1) * ad]
+                    }
+                    _ => mean,
                 };
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
                 let has = slot.env.teacher_action(lean, teacher);
@@ -1212,7 +1213,7 @@ impl<E: Env> Ppo<E> {
             device: backend::device(),
             teach: self.teacher_coef() > 0.0,
             mirror: self.teacher_coef() > 0.0 && self.cfg.teacher_mirror,
-            follow_likeliest: self.cfg.teacher_follows == TeacherFollows::Likeliest,
+            teacher_follows: self.cfg.teacher_follows,
         };
         let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
         for slot in &mut self.slots {

@@ -63,8 +63,9 @@ fn run(cli: Cli) -> CliResult {
             episodes,
             seed,
             overrides,
+            component,
             json,
-        }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, json),
+        }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, component, json),
         Some(Command::Play(args)) => cli::play::play(&args),
         Some(Command::Plot { dir }) => cli::play::plot(&dir),
     }

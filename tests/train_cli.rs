@@ -168,3 +168,49 @@ fn the_goal_task_trains_briefly_and_evaluates() {
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(rec["frames"].as_array().map(|f| f.len()), Some(60));
 }
+
+#[test]
+fn eval_plays_the_component_it_is_told() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("goal");
+    let manifest = env!("CARGO_MANIFEST_DIR");
+    let config = format!("{manifest}/configs/goal.toml");
+    let set = [
+        "--set",
+        "ppo.total_steps=2048",
+        "--set",
+        "policy.mixture_components=3",
+    ];
+    let (code, _, err) = train(&config, &run, &set);
+    assert_eq!(code, 0, "{err}");
+    let eval = |extra: &[&str]| {
+        let mut args = vec!["eval", "--checkpoint", run.to_str().unwrap()];
+        args.extend(["--episodes", "2", "--seed", "5", "--json"]);
+        args.extend_from_slice(extra);
+        let (code, out, err) = mmrl(&args);
+        assert_eq!(code, 0, "{extra:?}: {err}");
+        serde_json::from_str::<serde_json::Value>(&out).unwrap()
+    };
+    // The default is the deterministic policy; a draw is reproducible from the seed.
+    assert_eq!(eval(&[]), eval(&["--component", "likeliest"]));
+    assert_eq!(
+        eval(&["--component", "drawn"]),
+        eval(&["--component", "drawn"])
+    );
+    assert_eq!(eval(&["--component", "teacher"])["episodes"], 2);
+
+    // The point-mass task has no teacher in eval: refused in one line.
+    let pm = dir.path().join("pm");
+    let (code, _, err) = train(&point_mass_config(dir.path(), 1024), &pm, &[]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = mmrl(&[
+        "eval",
+        "--checkpoint",
+        pm.to_str().unwrap(),
+        "--component",
+        "drawn",
+    ]);
+    assert_eq!(code, 2);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("--component"), "{err}");
+}

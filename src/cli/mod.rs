@@ -135,6 +135,9 @@ pub enum Command {
         /// Override a key of the checkpoint's config (e.g. `task.obstacle_max_speed=1.0`).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        /// Which component of a mixture policy to play (a single Gaussian has one).
+        #[arg(long, value_enum, default_value_t = train::ComponentChoice::Likeliest)]
+        component: train::ComponentChoice,
         #[arg(long)]
         json: bool,
     },

@@ -4,10 +4,13 @@ use crate::cli::commands::{load_database, load_experiment, print_report, taught_
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
+use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes, EpisodeSummary};
 use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 
 impl From<RlError> for CliError {
@@ -125,11 +128,26 @@ fn eval_point_mass(policy: &mut rl::LoadedPolicy, episodes: usize, seed: u64) ->
     EpisodeSummary::new(&infos, 0.0, 0.0)
 }
 
+/// Which component of a mixture policy `mmrl eval` plays. The checkpoint's policy is the
+/// likeliest; the others measure what that choice costs (README: "A mixture policy").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ComponentChoice {
+    /// The most probable component: the deterministic policy.
+    Likeliest,
+    /// A component drawn by its weight each step (seeded by --seed).
+    Drawn,
+    /// The component nearest the answer of the config's teacher (`[scripted]`, shown the
+    /// likeliest component): a perfect choice among the policy's own means. Slow when the
+    /// teacher plays its candidates out on the database.
+    Teacher,
+}
+
 pub fn eval(
     checkpoint: &Path,
     episodes: usize,
     seed: u64,
     overrides: &[String],
+    component: ComponentChoice,
     json: bool,
 ) -> CliResult {
     if episodes == 0 {
@@ -139,6 +157,11 @@ pub fn eval(
     let origin = format!("{} (its config.toml)", checkpoint.display());
     let exp = Experiment::from_toml_str(&policy.config_toml, &origin, overrides)?;
     let summary = match exp.task.kind {
+        TaskKind::PointMass if component != ComponentChoice::Likeliest => {
+            return Err(CliError::input(
+                "--component: the point-mass task is evaluated with its likeliest component only",
+            ))
+        }
         TaskKind::PointMass => eval_point_mass(&mut policy, episodes, seed),
         _ => {
             let (db, search) = load_database(&exp)?;
@@ -152,6 +175,10 @@ pub fn eval(
                     policy.observation_size()
                 )));
             }
+            let (k, a) = (policy.components(), policy.action_size());
+            let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
+            let mut answer = vec![0f32; a];
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
             run_episodes(
                 db,
                 search,
@@ -159,7 +186,19 @@ pub fn eval(
                 &exp.task,
                 episodes,
                 seed,
-                |_, obs, action| policy.act(obs, action),
+                |env, obs, action| {
+                    policy.act_components(obs, &mut means, &mut log_weights);
+                    let c = match component {
+                        ComponentChoice::Likeliest => likeliest(&log_weights),
+                        ComponentChoice::Drawn => draw_component(&log_weights, rng.random()),
+                        ComponentChoice::Teacher => {
+                            let lean = likeliest(&log_weights);
+                            env.teacher_answer(&exp.scripted, &means[lean * a..][..a], &mut answer);
+                            nearest_component(&means, &answer)
+                        }
+                    };
+                    action.copy_from_slice(&means[c * a..][..a]);
+                },
             )
         }
     };

@@ -411,6 +411,40 @@ impl LoadedPolicy {
         let mean = self.policy.forward(x).into_data();
         action.copy_from_slice(mean.as_slice::<f32>().expect("f32 action"));
     }
+
+    /// How many Gaussians the policy mixes (1 for a single Gaussian).
+    pub fn components(&self) -> usize {
+        self.meta.architecture.policy.mixture_components
+    }
+
+    /// Writes every component's mean (component-major, `components() * action_size()`) and
+    /// log mixture weight (`components()`; 0 for a single Gaussian) for the raw observation
+    /// `obs`, so a caller can choose the component itself (`mmrl eval --component`).
+    ///
+    /// [`LoadedPolicy::act`] plays the mean of the component of the largest weight.
+    /// Panics if the lengths are wrong.
+    pub fn act_components(&mut self, obs: &[f32], means: &mut [f32], log_weights: &mut [f32]) {
+        assert_eq!(obs.len(), self.normalized.len(), "observation length");
+        assert_eq!(
+            means.len(),
+            self.components() * self.action_size(),
+            "means length"
+        );
+        assert_eq!(log_weights.len(), self.components(), "log weights length");
+        self.obs_norm.normalize(obs, &mut self.normalized);
+        let x = Tensor::<2>::from_data(
+            TensorData::new(self.normalized.clone(), [1, obs.len()]),
+            &self.device,
+        );
+        let (m, lw) = self.policy.heads(x);
+        means.copy_from_slice(m.into_data().as_slice::<f32>().expect("f32 means"));
+        match lw {
+            Some(lw) => {
+                log_weights.copy_from_slice(lw.into_data().as_slice::<f32>().expect("f32 weights"))
+            }
+            None => log_weights.fill(0.0),
+        }
+    }
 }
 
 /// Loads the policy of a checkpoint folder, or of a run folder's latest checkpoint.

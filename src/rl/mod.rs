@@ -3,6 +3,7 @@
 //! - [`env`]: the [`Env`](env::Env) trait tasks implement.
 //! - [`config`]: `[policy]`, `[ppo]`, `[checkpoint]` sections.
 //! - [`networks`]: Gaussian policy, value net, conv encoder ([`init`], [`activation`]).
+//! - [`mixture`]: choosing one component of a mixture policy.
 //! - [`normalizer`]: running observation / reward statistics.
 //! - [`ppo`]: the algorithm, top to bottom.
 //! - [`train`]: the run driver (progress, metrics.csv, checkpoints, resume).
@@ -21,6 +22,7 @@ pub mod env;
 pub mod error;
 pub mod imitation;
 pub mod init;
+pub mod mixture;
 pub mod networks;
 pub mod normalizer;
 pub mod point_mass;

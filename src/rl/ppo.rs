@@ -51,6 +51,7 @@ use super::backend;
 use super::config::{PolicyConfig, PpoConfig, TeacherFollows};
 use super::env::{Done, Env, EpisodeInfo, ObservationSpec};
 use super::error::RlError;
+use super::mixture::{draw_component, likeliest};
 use super::networks::{ActorCritic, Architecture};
 use super::normalizer::{Moments, ObsNormalizer, RewardScaler, CLIP};
 
@@ -314,23 +315,6 @@ pub(crate) fn host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_into_vec::<f32>().expect("f32")
 }
 
-/// Index of the largest value (the first of equals).
-fn argmax(values: &[f32]) -> usize {
-    (0..values.len()).fold(0, |best, i| if values[i] > values[best] { i } else { best })
-}
-
-/// The component whose cumulative weight first exceeds `u` (uniform in [0, 1)).
-fn draw_component(log_weights: &[f32], u: f32) -> usize {
-    let mut cumulative = 0.0;
-    for (c, lw) in log_weights.iter().enumerate() {
-        cumulative += lw.exp();
-        if u < cumulative {
-            return c;
-        }
-    }
-    log_weights.len() - 1 // rounding: the weights sum to just under 1
-}
-
 /// `log sum_k w_k exp(-|(a - mean_k) / std|^2 / 2)`: a mixture's log-density of `action`
 /// without the `- sum(log std) - d/2 ln(2 pi)` its components share. `means` is
 /// `[K * act]`, `log_weights` `[K]`. A running log-sum-exp, so no buffer.
@@ -428,7 +412,7 @@ fn run_worker<E: Env>(
                 // the most probable one's (`ppo.teacher_follows`).
                 let lean = match ctx.teacher_follows {
                     TeacherFollows::Likeliest if kc > 1 => {
-                        let best = argmax(log_weights_i);
+                        let best = likeliest(log_weights_i);
                         &means_i[best * ad..(best + 1) * ad]
                     }
                     _ => mean,
@@ -1414,9 +1398,6 @@ mod tests {
         assert!((swapped - want).abs() < 1e-6);
         // One component: the Gaussian's -z^2/2.
         assert!((mixture_log_prob(&[1.0], &[0.0], &[0.0], &inv_std) + 2.0).abs() < 1e-6);
-        assert_eq!(draw_component(&w, 0.2), 0);
-        assert_eq!(draw_component(&w, 0.3), 1);
-        assert_eq!(draw_component(&w, 0.999_999_9), 1);
     }
 
     #[test]

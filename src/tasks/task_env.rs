@@ -53,6 +53,19 @@ impl TaskEnv {
         self.scripted_velocity_near(scripted, sight, None)
     }
 
+    /// The query the scripted controller `teacher` asks for in this state, planning with its
+    /// `teacher_sight` and following the policy's query `policy_mean` (the teacher of
+    /// [`TaughtEnv`]).
+    pub fn teacher_answer(
+        &mut self,
+        teacher: &ScriptedConfig,
+        policy_mean: &[f32],
+        out: &mut [f32],
+    ) {
+        let v = self.scripted_velocity_near(teacher, teacher.teacher_sight, Some(policy_mean));
+        trajectory_towards(&self.goal_env().matcher, v, teacher, out);
+    }
+
     /// [`Self::scripted_velocity`], which (seeing the boxes themselves) follows the query
     /// `policy_query` as `scripted.follow_policy` says.
     pub fn scripted_velocity_near(
@@ -178,11 +191,7 @@ impl Env for TaughtEnv {
     }
 
     fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
-        let sight = self.teacher.teacher_sight;
-        let v = self
-            .env
-            .scripted_velocity_near(&self.teacher, sight, Some(policy_mean));
-        trajectory_towards(&self.env.goal_env().matcher, v, &self.teacher, action);
+        self.env.teacher_answer(&self.teacher, policy_mean, action);
         true
     }
 }

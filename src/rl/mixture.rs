@@ -1,0 +1,78 @@
+//! Choosing one component of a mixture policy: its means are component-major
+//! (`K * action`), its log weights one per component.
+//!
+//! ```
+//! use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
+//! let log_weights = [0.25f32.ln(), 0.75f32.ln()];
+//! assert_eq!(likeliest(&log_weights), 1);
+//! assert_eq!(draw_component(&log_weights, 0.2), 0); // u below the first weight
+//! let means = [0.0, 0.0, /* component 1: */ 1.0, 1.0];
+//! assert_eq!(nearest_component(&means, &[0.9, 0.8]), 1);
+//! ```
+
+/// Index of the largest log weight (the first of equals): the component the deterministic
+/// policy plays.
+pub fn likeliest(log_weights: &[f32]) -> usize {
+    (0..log_weights.len()).fold(0, |best, i| {
+        if log_weights[i] > log_weights[best] {
+            i
+        } else {
+            best
+        }
+    })
+}
+
+/// The component whose cumulative weight first exceeds `u` (uniform in [0, 1)): a draw by
+/// weight.
+pub fn draw_component(log_weights: &[f32], u: f32) -> usize {
+    let mut cumulative = 0.0;
+    for (c, lw) in log_weights.iter().enumerate() {
+        cumulative += lw.exp();
+        if u < cumulative {
+            return c;
+        }
+    }
+    log_weights.len() - 1 // rounding: the weights sum to just under 1
+}
+
+/// The component whose mean is nearest `target` (squared distance; the first of equals), as
+/// the teacher term assigns an answer to a component.
+pub fn nearest_component(means: &[f32], target: &[f32]) -> usize {
+    let distance = |c: usize| -> f32 {
+        let mean = &means[c * target.len()..(c + 1) * target.len()];
+        mean.iter()
+            .zip(target)
+            .map(|(m, t)| (m - t) * (m - t))
+            .sum()
+    };
+    (0..means.len() / target.len()).fold(0, |best, c| {
+        if distance(c) < distance(best) {
+            c
+        } else {
+            best
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn choices_on_hand_made_mixtures() {
+        let w = [0.25f32.ln(), 0.75f32.ln()];
+        assert_eq!(draw_component(&w, 0.2), 0);
+        assert_eq!(draw_component(&w, 0.3), 1);
+        assert_eq!(draw_component(&w, 0.999_999_9), 1);
+        assert_eq!(likeliest(&w), 1);
+        assert_eq!(likeliest(&[0.0, 0.0]), 0, "the first of equals");
+        // Three 2-D means; the target (2, 0.5) is nearest the third (distance 0.25).
+        let means = [0.0, 0.0, 1.0, 2.0, 2.0, 0.0];
+        assert_eq!(nearest_component(&means, &[2.0, 0.5]), 2);
+        assert_eq!(
+            nearest_component(&means[..2], &[5.0, 5.0]),
+            0,
+            "one component"
+        );
+    }
+}

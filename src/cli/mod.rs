@@ -124,7 +124,7 @@ pub enum Command {
         json: bool,
     },
     /// Evaluate a checkpoint's deterministic policy (mean action; of a mixture, the likeliest
-    /// component's) on its task.
+    /// component's, or the one `--component` names) on its task.
     Eval {
         #[arg(long, value_name = "DIR")]
         checkpoint: PathBuf,

@@ -402,14 +402,19 @@ impl LoadedPolicy {
     pub fn act(&mut self, obs: &[f32], action: &mut [f32]) {
         assert_eq!(obs.len(), self.normalized.len(), "observation length");
         assert_eq!(action.len(), self.action_size(), "action length");
-        self.obs_norm.normalize(obs, &mut self.normalized);
-        // burn takes ownership of the input buffer: one copy per call.
-        let x = Tensor::<2>::from_data(
-            TensorData::new(self.normalized.clone(), [1, obs.len()]),
-            &self.device,
-        );
+        let x = self.normalized_input(obs);
         let mean = self.policy.forward(x).into_data();
         action.copy_from_slice(mean.as_slice::<f32>().expect("f32 action"));
+    }
+
+    /// `obs` normalized with the saved statistics, as a batch of one.
+    fn normalized_input(&mut self, obs: &[f32]) -> Tensor<2> {
+        self.obs_norm.normalize(obs, &mut self.normalized);
+        // burn takes ownership of the input buffer: one copy per call.
+        Tensor::<2>::from_data(
+            TensorData::new(self.normalized.clone(), [1, obs.len()]),
+            &self.device,
+        )
     }
 
     /// How many Gaussians the policy mixes (1 for a single Gaussian).
@@ -431,11 +436,7 @@ impl LoadedPolicy {
             "means length"
         );
         assert_eq!(log_weights.len(), self.components(), "log weights length");
-        self.obs_norm.normalize(obs, &mut self.normalized);
-        let x = Tensor::<2>::from_data(
-            TensorData::new(self.normalized.clone(), [1, obs.len()]),
-            &self.device,
-        );
+        let x = self.normalized_input(obs);
         let (m, lw) = self.policy.heads(x);
         means.copy_from_slice(m.into_data().as_slice::<f32>().expect("f32 means"));
         match lw {

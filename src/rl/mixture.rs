@@ -45,13 +45,10 @@ pub fn nearest_component(means: &[f32], target: &[f32]) -> usize {
             .map(|(m, t)| (m - t) * (m - t))
             .sum()
     };
-    (0..means.len() / target.len()).fold(0, |best, c| {
-        if distance(c) < distance(best) {
-            c
-        } else {
-            best
-        }
-    })
+    (0..means.len() / target.len())
+        .map(|c| (c, distance(c)))
+        .min_by(|a, b| a.1.total_cmp(&b.1)) // the first of equals
+        .map_or(0, |(c, _)| c)
 }
 
 #[cfg(test)]

@@ -29,6 +29,21 @@ fn train(config: &str, run: &Path, extra: &[&str]) -> (i32, String, String) {
     mmrl(&args)
 }
 
+/// `mmrl eval --checkpoint RUN --episodes N --seed 5 --json EXTRA...`, which must succeed.
+fn eval_json(run: &Path, episodes: usize, extra: &[&str]) -> serde_json::Value {
+    let episodes = episodes.to_string();
+    let mut args = vec!["eval", "--checkpoint", run.to_str().unwrap()];
+    args.extend(["--episodes", &episodes, "--seed", "5", "--json"]);
+    args.extend_from_slice(extra);
+    let (code, out, err) = mmrl(&args);
+    assert_eq!(code, 0, "{extra:?}: {err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+fn goal_config() -> String {
+    format!("{}/configs/goal.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
 fn metrics_updates(run: &Path) -> Vec<u64> {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
     text.lines()
@@ -121,22 +136,9 @@ fn inspect_lists_layers_and_rejects_other_folders() {
 fn the_goal_task_trains_briefly_and_evaluates() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("goal");
-    let manifest = env!("CARGO_MANIFEST_DIR");
-    let config = format!("{manifest}/configs/goal.toml");
-    let (code, _, err) = train(&config, &run, &["--set", "ppo.total_steps=4096"]);
+    let (code, _, err) = train(&goal_config(), &run, &["--set", "ppo.total_steps=4096"]);
     assert_eq!(code, 0, "{err}");
-    let (code, out, err) = mmrl(&[
-        "eval",
-        "--checkpoint",
-        run.to_str().unwrap(),
-        "--episodes",
-        "3",
-        "--seed",
-        "5",
-        "--json",
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let v = eval_json(&run, 3, &[]);
     for key in [
         "episodes",
         "success_rate",
@@ -173,24 +175,15 @@ fn the_goal_task_trains_briefly_and_evaluates() {
 fn eval_plays_the_component_it_is_told() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("goal");
-    let manifest = env!("CARGO_MANIFEST_DIR");
-    let config = format!("{manifest}/configs/goal.toml");
     let set = [
         "--set",
         "ppo.total_steps=2048",
         "--set",
         "policy.mixture_components=3",
     ];
-    let (code, _, err) = train(&config, &run, &set);
+    let (code, _, err) = train(&goal_config(), &run, &set);
     assert_eq!(code, 0, "{err}");
-    let eval = |extra: &[&str]| {
-        let mut args = vec!["eval", "--checkpoint", run.to_str().unwrap()];
-        args.extend(["--episodes", "2", "--seed", "5", "--json"]);
-        args.extend_from_slice(extra);
-        let (code, out, err) = mmrl(&args);
-        assert_eq!(code, 0, "{extra:?}: {err}");
-        serde_json::from_str::<serde_json::Value>(&out).unwrap()
-    };
+    let eval = |extra: &[&str]| eval_json(&run, 2, extra);
     // The default is the deterministic policy; a draw is reproducible from the seed.
     assert_eq!(eval(&[]), eval(&["--component", "likeliest"]));
     assert_eq!(

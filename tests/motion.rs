@@ -268,6 +268,12 @@ fn baseline_keeps_feet_planted(motion: MotionConfig, hold: FootHold, episodes: u
         "{summary:?}"
     );
     assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
+    // The episodes that slid farthest come most first, each with its share of the total.
+    let most = &summary.most_sliding_episodes;
+    assert_eq!(most.len(), 3, "{summary:?}");
+    assert!(most.windows(2).all(|w| w[0].sliding_cm >= w[1].sliding_cm));
+    assert!(most.iter().all(|e| e.episode < episodes && e.share > 0.0));
+    assert!(most.iter().map(|e| e.share).sum::<f32>() <= 1.0);
 }
 
 #[test]

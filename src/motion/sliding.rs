@@ -64,6 +64,11 @@ impl SlidingMeter {
         self.last = Some(feet);
     }
 
+    /// Weighted horizontal distance slid so far (cm), for a per-episode share of the total.
+    pub fn total_cm(&self) -> f64 {
+        100.0 * self.weighted_m
+    }
+
     /// Sliding so far, in cm/s (0 with no time measured).
     pub fn cm_per_s(&self) -> f32 {
         if self.seconds > 0.0 {

@@ -28,6 +28,11 @@ pub struct EpisodeSummary {
     pub raw_foot_sliding_cm_per_s: f32,
     /// How far the body was lowered on average so the legs reach held feet (cm).
     pub mean_body_lowering_cm: f32,
+    /// The episodes whose feet slid farthest (most first, at most
+    /// [`MOST_SLIDING_EPISODES`]): a figure of a few hundred episodes can be carried by one
+    /// or two of them. Empty when poses were not tracked.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub most_sliding_episodes: Vec<SlidingEpisode>,
     /// Obstacle task: the fraction of box layouts drawn again because the goal was walled off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub layout_resample_rate: Option<f32>,
@@ -39,6 +44,39 @@ pub struct EpisodeSummary {
     /// Obstacle task: the character's mean ground speed at the moment of a collision (m/s).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_collision_speed_m_per_s: Option<f32>,
+}
+
+/// How many of the episodes that slid farthest [`EpisodeSummary`] lists.
+pub const MOST_SLIDING_EPISODES: usize = 3;
+
+/// One episode's foot sliding, in [`EpisodeSummary::most_sliding_episodes`].
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct SlidingEpisode {
+    /// Index of the episode (0-based) among those of the run's `--seed`.
+    pub episode: usize,
+    /// Weighted distance its feet slid (cm).
+    pub sliding_cm: f32,
+    /// Its share of the whole run's sliding.
+    pub share: f32,
+}
+
+/// The `MOST_SLIDING_EPISODES` largest of `per_episode_cm`, most first, as shares of their sum.
+fn most_sliding(per_episode_cm: &[f64]) -> Vec<SlidingEpisode> {
+    let total: f64 = per_episode_cm.iter().sum();
+    if total <= 0.0 {
+        return Vec::new();
+    }
+    let mut order: Vec<usize> = (0..per_episode_cm.len()).collect();
+    order.sort_by(|&a, &b| per_episode_cm[b].total_cmp(&per_episode_cm[a]));
+    order
+        .into_iter()
+        .take(MOST_SLIDING_EPISODES)
+        .map(|i| SlidingEpisode {
+            episode: i,
+            sliding_cm: per_episode_cm[i] as f32,
+            share: (per_episode_cm[i] / total) as f32,
+        })
+        .collect()
 }
 
 impl EpisodeSummary {
@@ -57,6 +95,7 @@ impl EpisodeSummary {
             foot_sliding_cm_per_s: foot_sliding,
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
             mean_body_lowering_cm: 0.0,
+            most_sliding_episodes: Vec::new(),
             layout_resample_rate: None,
             collisions_walked_into: None,
             mean_collision_speed_m_per_s: None,
@@ -99,8 +138,14 @@ pub fn run_episodes(
     let mut obs = vec![0f32; env.observation_spec().size()];
     let mut action = vec![0f32; env.action_size()];
     let mut infos = Vec::with_capacity(episodes);
+    let mut sliding_cm = Vec::with_capacity(episodes);
+    let slid_so_far = |env: &TaskEnv| {
+        let output = env.goal_env().output.as_ref();
+        output.map_or(0.0, |o| o.sliding.total_cm())
+    };
     for i in 0..episodes {
         env.reset(episode_seed(seed, i), &mut obs);
+        let slid_before = slid_so_far(&env);
         loop {
             act(&mut env, &obs, &mut action);
             let step = env.step(&action, &mut obs);
@@ -109,11 +154,13 @@ pub fn run_episodes(
                 break;
             }
         }
+        sliding_cm.push(slid_so_far(&env) - slid_before);
     }
     let output = env.goal_env().output.as_ref();
     let sliding = output.map_or(0.0, |o| o.sliding.cm_per_s());
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
     summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
+    summary.most_sliding_episodes = most_sliding(&sliding_cm);
     if let TaskEnv::Obstacles(e) = &env {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
         let c = &e.collisions;
@@ -149,4 +196,21 @@ pub fn run_baseline(
             trajectory_towards(&env.goal_env().matcher, v, scripted, action);
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_most_sliding_episodes_come_most_first_with_their_share() {
+        let most = most_sliding(&[1.0, 0.0, 6.0, 2.0, 1.0]);
+        let listed: Vec<(usize, f32, f32)> = most
+            .iter()
+            .map(|e| (e.episode, e.sliding_cm, e.share))
+            .collect();
+        assert_eq!(listed, [(2, 6.0, 0.6), (3, 2.0, 0.2), (0, 1.0, 0.1)]);
+        assert!(most_sliding(&[0.0, 0.0]).is_empty());
+        assert!(most_sliding(&[]).is_empty());
+    }
 }

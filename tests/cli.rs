@@ -241,7 +241,7 @@ fn bench_imitation_fits_the_teacher_and_says_when_too_few_states_were_collected(
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["epochs"].as_array().unwrap().len(), 2, "{v}");
-    assert_eq!(v["mixture_components"], 4, "{v}");
+    assert_eq!(v["mixture_components"], 8, "{v}");
     let states = v["train_states"].as_u64().unwrap() + v["held_out_states"].as_u64().unwrap();
     assert!(states >= 3000, "{v}");
     let loss = v["epochs"][1]["held_out_loss"].as_f64().unwrap();

@@ -8,7 +8,7 @@ use mmrl::motion::database::{forward_kinematics, Database, Source, SourceClip};
 use mmrl::motion::features::{FEATURE_DIM, POSE_DIM};
 use mmrl::motion::search::{agree, BruteForce, KdSearch};
 use mmrl::motion::settings::{FootHold, MotionConfig, Units};
-use mmrl::tasks::baseline::run_baseline;
+use mmrl::tasks::baseline::{run_baseline, MOST_SLIDING_EPISODES};
 use mmrl::tasks::scripted::{ScriptedConfig, Sight};
 use mmrl::tasks::TaskConfig;
 use std::sync::Arc;
@@ -270,7 +270,7 @@ fn baseline_keeps_feet_planted(motion: MotionConfig, hold: FootHold, episodes: u
     assert!(summary.mean_body_lowering_cm <= 3.0, "{summary:?}");
     // The episodes that slid farthest come most first, each with its share of the total.
     let most = &summary.most_sliding_episodes;
-    assert_eq!(most.len(), 3, "{summary:?}");
+    assert_eq!(most.len(), MOST_SLIDING_EPISODES, "{summary:?}");
     assert!(most.windows(2).all(|w| w[0].sliding_cm >= w[1].sliding_cm));
     assert!(most.iter().all(|e| e.episode < episodes && e.share > 0.0));
     assert!(most.iter().map(|e| e.share).sum::<f32>() <= 1.0);

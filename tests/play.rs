@@ -237,18 +237,19 @@ fn json_records_the_walk_through_given_goals() {
         assert!(miss < radius, "goal {i}: {miss} m away at its success");
         start = end;
     }
-    // A search starts every step; jumps name where they went.
+    // A search starts every step, the first choosing what frame 0 shows (the start frame
+    // itself is never shown); jumps name where they went.
     let step = rec["step_frames"].as_u64().unwrap();
     let searches: Vec<u64> = events
         .iter()
         .filter(|e| e["kind"] == "search")
         .map(|e| e["frame"].as_u64().unwrap())
         .collect();
-    assert_eq!(searches.len() as u64, 449u64.div_ceil(step));
+    assert_eq!(searches.len() as u64, 450u64.div_ceil(step));
     assert!(searches
         .iter()
         .enumerate()
-        .all(|(i, &f)| f == 1 + i as u64 * step));
+        .all(|(i, &f)| f == i as u64 * step));
     let jump = events.iter().find(|e| e["kind"] == "jump").expect("a jump");
     let at = jump["frame"].as_u64().unwrap() as usize;
     assert_eq!(jump["to"], frames[at]["database_frame"]);

@@ -6,10 +6,12 @@ use common::glider;
 use glam::{Quat, Vec3};
 use mmrl::motion::database::{Database, Source, SourceClip};
 use mmrl::motion::features::POSE_DIM;
-use mmrl::motion::matching::Matcher;
+use mmrl::motion::matching::{FrameEvent, Matcher};
 use mmrl::motion::pose::PoseTracker;
 use mmrl::motion::search::KdSearch;
 use mmrl::motion::settings::{FootHold, MotionConfig};
+use mmrl::tasks::goal::GoalEnv;
+use mmrl::tasks::TaskConfig;
 use std::sync::Arc;
 
 fn database(config: &MotionConfig) -> Arc<Database> {
@@ -184,4 +186,56 @@ fn a_foot_down_through_a_jump_stays_put_until_it_lifts() {
     );
     // The legs reached it with the body lowered at most the 10 cm allowed.
     assert!(lowest <= 0.1 + 1e-6, "lowered {lowest} m");
+}
+
+/// World joint positions of every frame the goal env shows, with the frame's event.
+type Shown = Arc<std::sync::Mutex<Vec<(FrameEvent, Vec<Vec3>)>>>;
+
+#[test]
+fn an_episode_shows_its_first_match_afresh_and_blends_later_jumps() {
+    // The synthetic database: stepping feet, so a blended pose differs from a popped one.
+    let config = MotionConfig::default();
+    let db = Arc::new(Database::load(&config).unwrap());
+    let search = Arc::new(KdSearch::new(&db));
+    let mut env = GoalEnv::new(db.clone(), search, &config, &TaskConfig::default());
+    env.track_poses();
+    let shown: Shown = Default::default();
+    let sink = shown.clone();
+    env.output.as_mut().unwrap().on_frame = Some(Box::new(move |event, pose| {
+        sink.lock()
+            .unwrap()
+            .push((*event, pose.world_positions.clone()));
+    }));
+    // Start mid-walk and ask for a run: the first search jumps there.
+    let clip = |name: &str| db.clips.iter().find(|c| c.name == name).unwrap();
+    let (walk, run) = (clip("walk_arcs"), clip("run_arcs_fast"));
+    env.matcher
+        .reset(walk.start + 30, Vec3::ZERO, Quat::IDENTITY);
+    env.begin_episode();
+    let run_query = db.features[run.start + 30][POSE_DIM..].to_vec();
+    env.play(&run_query);
+    let walk_query = db.features[walk.start + 60][POSE_DIM..].to_vec();
+    env.play(&walk_query);
+
+    let shown = shown.lock().unwrap();
+    let fresh = |event: &FrameEvent| {
+        let mut pose = PoseTracker::new(db.clone(), &config);
+        pose.reset(event);
+        pose.world_positions
+    };
+    let (first, first_positions) = &shown[0];
+    assert!(first.jumped_from.is_some(), "the first search jumps");
+    // Nothing had been shown: the pose is the destination's own, not a blend from the start.
+    assert_eq!(*first_positions, fresh(first));
+    // The next step's jump back to the walk is blended from what was shown.
+    let step = env.matcher.step_frames;
+    let (second, second_positions) = &shown[step];
+    assert!(second.jumped_from.is_some(), "the second search jumps back");
+    let popped = fresh(second);
+    let gap = second_positions
+        .iter()
+        .zip(&popped)
+        .map(|(a, b)| a.distance(*b))
+        .fold(0f32, f32::max);
+    assert!(gap > 0.01, "a later jump is blended ({gap} m from the pop)");
 }

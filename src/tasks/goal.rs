@@ -34,6 +34,9 @@ pub struct PoseOutput {
     /// Sum of the body lowering (m) over the frames shown, and the frames.
     pub lowering_sum_m: f64,
     pub frames: u64,
+    /// The episode's start frame has not been played yet: the first played frame starts the
+    /// shown motion afresh (see [`GoalEnv::begin_episode`]).
+    pub unplayed_start: bool,
     /// Called after every played frame (a recorder, a viewer): steps play several frames, and
     /// `pose` alone only shows the last.
     pub on_frame: Option<FrameHook>,
@@ -94,6 +97,7 @@ impl GoalEnv {
             sliding: SlidingMeter::new(db.foot_ground),
             lowering_sum_m: 0.0,
             frames: 0,
+            unplayed_start: false,
             pose: PoseTracker::new(db, &self.motion),
             on_frame: None,
         });
@@ -163,6 +167,11 @@ impl GoalEnv {
     }
 
     /// Resets the episode counters (and pose output) for the matcher's current state.
+    ///
+    /// The shown motion starts afresh at the first frame the episode plays, after its first
+    /// search: the start frame (random, often mid-stride) only seeds that search. Blending
+    /// away from it would blend from a pose never shown, and its swinging foot, carried by
+    /// the blend, lands skidding (goal and obstacle tasks alike).
     pub fn begin_episode(&mut self) {
         self.steps = 0;
         self.episode_return = 0.0;
@@ -175,7 +184,7 @@ impl GoalEnv {
                 root_rotation: self.matcher.root_rotation,
             });
             out.sliding.cut();
-            out.sliding.add(out.pose.feet(), 0.0);
+            out.unplayed_start = true;
         }
     }
 
@@ -190,7 +199,14 @@ impl GoalEnv {
         let output = &mut self.output;
         let report = self.matcher.step(trajectory, |event| {
             if let Some(out) = output.as_mut() {
-                out.pose.update(event, dt);
+                if out.unplayed_start {
+                    // Nothing was played before: no pose to blend away from.
+                    out.unplayed_start = false;
+                    out.pose.reset(event);
+                    out.sliding.cut();
+                } else {
+                    out.pose.update(event, dt);
+                }
                 out.sliding.add(out.pose.feet(), dt);
                 out.lowering_sum_m += out.pose.body_lowering_m() as f64;
                 out.frames += 1;

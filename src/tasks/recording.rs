@@ -302,21 +302,13 @@ pub fn record(
 }
 
 impl Recording {
-    /// The header and first frame of a recording of `env` just after its reset.
+    /// The header of a recording of `env` just after its reset. Its frames begin with the
+    /// first one played: the start frame only seeds the first search and is never shown (see
+    /// [`crate::tasks::goal::GoalEnv::begin_episode`]).
     fn start(env: &TaskEnv) -> Self {
         let g = env.goal_env();
         let db = &g.matcher.db;
         let sk = &db.skeleton;
-        let pose = &g.output.as_ref().expect("poses are tracked").pose;
-        let first = RecordedFrame::new(
-            &FrameEvent {
-                frame: g.matcher.frame,
-                jumped_from: None,
-                root_position: g.matcher.root_position,
-                root_rotation: g.matcher.root_rotation,
-            },
-            pose,
-        );
         let mut rec = Self {
             task: match env {
                 TaskEnv::Goal(_) => TaskKind::Goal,
@@ -330,7 +322,7 @@ impl Recording {
             end_sites: sk.end_sites.clone(),
             hips: sk.roles.hips,
             success_radius_m: g.config.success_radius_m,
-            frames: vec![first],
+            frames: Vec::new(),
             goals: Vec::new(),
             obstacles: match env {
                 TaskEnv::Goal(_) => None,
@@ -372,7 +364,7 @@ impl Recording {
     fn sample_obstacles(&mut self, env: &TaskEnv) {
         if let (Some(obstacles), TaskEnv::Obstacles(e)) = (&mut self.obstacles, env) {
             obstacles.samples.push(ObstacleSample {
-                frame: self.frames.len() - 1,
+                frame: self.frames.len().saturating_sub(1),
                 centers: e.boxes.iter().map(|b| b.center).collect(),
             });
         }

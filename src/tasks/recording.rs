@@ -338,6 +338,8 @@ impl Recording {
             events: Vec::new(),
             end: End::Time,
         };
+        // The boxes at the reset, labelled frame 0: that frame is shown one frame (1/30 s)
+        // later, when boxes move at most a couple of centimetres.
         rec.sample_obstacles(env);
         rec
     }

@@ -166,24 +166,18 @@ impl GoalEnv {
         self.last_distance
     }
 
-    /// Resets the episode counters (and pose output) for the matcher's current state.
+    /// Resets the episode counters for the matcher's current state.
     ///
     /// The shown motion starts afresh at the first frame the episode plays, after its first
-    /// search: the start frame (random, often mid-stride) only seeds that search. Blending
-    /// away from it would blend from a pose never shown, and its swinging foot, carried by
-    /// the blend, lands skidding (goal and obstacle tasks alike).
+    /// search (the pose and the sliding meter are reset there, in [`GoalEnv::play_with`]):
+    /// the start frame (random, often mid-stride) only seeds that search. Blending away from
+    /// it would blend from a pose never shown, and its swinging foot, carried by the blend,
+    /// lands skidding (goal and obstacle tasks alike).
     pub fn begin_episode(&mut self) {
         self.steps = 0;
         self.episode_return = 0.0;
         self.last_distance = self.distance_to_goal();
         if let Some(out) = &mut self.output {
-            out.pose.reset(&FrameEvent {
-                frame: self.matcher.frame,
-                jumped_from: None,
-                root_position: self.matcher.root_position,
-                root_rotation: self.matcher.root_rotation,
-            });
-            out.sliding.cut();
             out.unplayed_start = true;
         }
     }

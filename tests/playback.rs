@@ -239,3 +239,40 @@ fn an_episode_shows_its_first_match_afresh_and_blends_later_jumps() {
         .fold(0f32, f32::max);
     assert!(gap > 0.01, "a later jump is blended ({gap} m from the pop)");
 }
+
+#[test]
+fn the_previous_query_is_observed_after_the_goal_and_mirrors_as_a_query() {
+    use mmrl::motion::features::TRAJECTORY_DIM;
+    use mmrl::rl::env::Env;
+    let config = MotionConfig::default();
+    let db = Arc::new(Database::load(&config).unwrap());
+    let search = Arc::new(KdSearch::new(&db));
+    let task = TaskConfig {
+        observe_previous_query: true,
+        ..TaskConfig::default()
+    };
+    let mut env = GoalEnv::new(db.clone(), search, &config, &task);
+    let goal = POSE_DIM + 2;
+    assert_eq!(env.observation_spec().state, goal + TRAJECTORY_DIM);
+
+    let mut obs = vec![f32::NAN; goal + TRAJECTORY_DIM];
+    env.reset(5, &mut obs);
+    assert!(obs[goal..].iter().all(|&x| x == 0.0), "nothing played yet");
+    let clip = db.clips.iter().find(|c| c.name == "walk_arcs").unwrap();
+    let query = db.features[clip.start + 40][POSE_DIM..].to_vec();
+    env.step(&query, &mut obs);
+    assert_eq!(obs[goal..], query[..]);
+
+    // The observed query mirrors exactly as the action does.
+    let (mut mirrored_obs, mut mirrored_query) = (obs.clone(), query.clone());
+    assert!(env.mirror(&mut mirrored_obs, &mut mirrored_query));
+    assert_eq!(mirrored_obs[goal..], mirrored_query[..]);
+    assert!(mirrored_obs[goal..]
+        .iter()
+        .zip(&query)
+        .any(|(a, b)| (a - b).abs() > 0.1));
+
+    // A new episode forgets it.
+    env.reset(6, &mut obs);
+    assert!(obs[goal..].iter().all(|&x| x == 0.0));
+}

@@ -1,7 +1,8 @@
 //! The goal task: steer the character to a goal on the ground.
 //!
 //! Observation (17): the 15 normalized current-pose features, then the goal's (x, z) in the
-//! character's root frame (m). Action (12): the trajectory part of the motion-matching query,
+//! character's root frame (m); with `task.observe_previous_query`, then the previous step's
+//! 12 query numbers (29). Action (12): the trajectory part of the motion-matching query,
 //! in normalized feature units. Reward: `-reward_distance_scale * distance` every step, plus
 //! `reward_progress_scale * (how much closer the step came)` (potential-based shaping), minus
 //! `reward_jump_scale * (how far the step's jumps moved the pose)` (off by default).
@@ -66,6 +67,8 @@ pub struct GoalEnv {
     motion: MotionConfig,
     /// The database holds every clip's mirror, so the task is left-right symmetric.
     symmetric: bool,
+    /// The trajectory the last step played (observed with `task.observe_previous_query`).
+    previous_query: [f32; TRAJECTORY_DIM],
 }
 
 impl GoalEnv {
@@ -85,6 +88,7 @@ impl GoalEnv {
             episode_return: 0.0,
             last_distance: 0.0,
             last_pose_jump: 0.0,
+            previous_query: [0.0; TRAJECTORY_DIM],
             output: None,
             motion: motion.clone(),
         }
@@ -119,15 +123,32 @@ impl GoalEnv {
         [d.x, d.z]
     }
 
-    /// Writes the 17-d state observation.
+    /// Length of the state observation: 17, or 29 with the previous query.
+    pub fn state_size(&self) -> usize {
+        OBSERVATION_SIZE + self.previous_query_size()
+    }
+
+    fn previous_query_size(&self) -> usize {
+        if self.config.observe_previous_query {
+            TRAJECTORY_DIM
+        } else {
+            0
+        }
+    }
+
+    /// Writes the state observation ([`Self::state_size`] numbers).
     pub fn observe(&self, obs: &mut [f32]) {
         obs[..POSE_DIM].copy_from_slice(self.matcher.pose_features());
         obs[POSE_DIM..OBSERVATION_SIZE].copy_from_slice(&self.goal_in_root_frame());
+        if self.config.observe_previous_query {
+            obs[OBSERVATION_SIZE..self.state_size()].copy_from_slice(&self.previous_query);
+        }
     }
 
     /// Starts an episode at a random searchable frame, root at the origin with a random facing,
     /// and a goal drawn uniformly from the square around it (at least the minimum distance away).
     pub fn reset_episode(&mut self, rng: &mut impl Rng) {
+        self.previous_query = [0.0; TRAJECTORY_DIM];
         let db = &self.matcher.db;
         let frame = db.searchable[rng.random_range(0..db.searchable.len())] as usize;
         let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
@@ -211,6 +232,7 @@ impl GoalEnv {
             on_frame(event);
         });
         self.last_pose_jump = report.pose_jump;
+        self.previous_query.copy_from_slice(trajectory);
         self.steps += 1;
     }
 
@@ -264,7 +286,7 @@ impl GoalEnv {
 impl Env for GoalEnv {
     fn observation_spec(&self) -> ObservationSpec {
         ObservationSpec {
-            state: OBSERVATION_SIZE,
+            state: self.state_size(),
             grid: None,
         }
     }
@@ -296,6 +318,10 @@ impl Env for GoalEnv {
         let db = &self.matcher.db;
         db.normalization.mirror_part(0, &mut obs[..POSE_DIM]);
         obs[POSE_DIM] = -obs[POSE_DIM];
+        if self.config.observe_previous_query {
+            db.normalization
+                .mirror_part(POSE_DIM, &mut obs[OBSERVATION_SIZE..]);
+        }
         db.normalization.mirror_part(POSE_DIM, action);
         true
     }

@@ -78,6 +78,9 @@ pub struct TaskConfig {
     /// Each cell holds the fraction of it the boxes cover (4 x 4 samples; at least 1/16 where
     /// a box overlaps it), not 1 for any overlap: where in the cell a wall's edge lies.
     pub sensor_coverage: bool,
+    /// Append the query of the previous step (the 12 normalized numbers the task was given;
+    /// zeros at an episode's start) to the state: a memory of which way the policy committed.
+    pub observe_previous_query: bool,
 }
 
 impl Default for TaskConfig {
@@ -105,6 +108,7 @@ impl Default for TaskConfig {
             sensor_channels: 2,
             sensor_second_channel_s: 1.0,
             sensor_coverage: false,
+            observe_previous_query: false,
         }
     }
 }

@@ -11,7 +11,7 @@ use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
-use crate::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use crate::tasks::goal::GoalEnv;
 use crate::tasks::path_field::PathField;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::space_time::SpaceTimeField;
@@ -217,7 +217,8 @@ impl ObstacleEnv {
             obs[n..2 * n].copy_from_slice(&self.second);
             at = 2 * n;
         }
-        self.inner.observe(&mut obs[at..at + OBSERVATION_SIZE]);
+        self.inner
+            .observe(&mut obs[at..at + self.inner.state_size()]);
     }
 
     /// Starts an episode: the goal task's start and goal, then boxes around them.
@@ -340,7 +341,7 @@ impl Env for ObstacleEnv {
     fn observation_spec(&self) -> ObservationSpec {
         let c = self.config();
         ObservationSpec {
-            state: OBSERVATION_SIZE,
+            state: self.inner.state_size(),
             grid: Some([c.sensor_channels, c.sensor_cells, c.sensor_cells]),
         }
     }

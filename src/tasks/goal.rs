@@ -125,24 +125,26 @@ impl GoalEnv {
 
     /// Length of the state observation: 17, or 29 with the previous query.
     pub fn state_size(&self) -> usize {
-        OBSERVATION_SIZE + self.previous_query_size()
+        OBSERVATION_SIZE + self.observed_previous_query().len()
     }
 
-    fn previous_query_size(&self) -> usize {
-        if self.config.observe_previous_query {
+    /// What the state holds of the previous query: all of it with
+    /// `task.observe_previous_query`, else nothing.
+    fn observed_previous_query(&self) -> &[f32] {
+        let n = if self.config.observe_previous_query {
             TRAJECTORY_DIM
         } else {
             0
-        }
+        };
+        &self.previous_query[..n]
     }
 
     /// Writes the state observation ([`Self::state_size`] numbers).
     pub fn observe(&self, obs: &mut [f32]) {
         obs[..POSE_DIM].copy_from_slice(self.matcher.pose_features());
         obs[POSE_DIM..OBSERVATION_SIZE].copy_from_slice(&self.goal_in_root_frame());
-        if self.config.observe_previous_query {
-            obs[OBSERVATION_SIZE..self.state_size()].copy_from_slice(&self.previous_query);
-        }
+        let previous = self.observed_previous_query();
+        obs[OBSERVATION_SIZE..OBSERVATION_SIZE + previous.len()].copy_from_slice(previous);
     }
 
     /// Starts an episode at a random searchable frame, root at the origin with a random facing,

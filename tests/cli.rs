@@ -49,6 +49,12 @@ fn config_errors_name_the_key_and_exit_2() {
         err.contains("scripted.follow_policy") && err.lines().count() == 1,
         "{err}"
     );
+    let (code, _, err) = mmrl(&["db", "--set", "scripted.seeing_margin_m=-0.1"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("scripted.seeing_margin_m must be >= 0") && err.lines().count() == 1,
+        "{err}"
+    );
 
     let (code, _, err) = mmrl(&["db", "--config", "/no/such/config.toml"]);
     assert_eq!(code, 2);

@@ -233,3 +233,48 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
         scripted.play_out
     );
 }
+
+#[test]
+fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
+    use glam::{Vec2, Vec3};
+    use mmrl::tasks::boxes::MovingBox;
+    use mmrl::tasks::scripted::{ScriptedConfig, Sight};
+    let mut env = obstacle_env(default_obstacles());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    // Two walls 1.5 m ahead, across the way to a goal 8 m ahead, with a 1 m gap between them
+    // straight ahead: room for the character (0.3 m) with 0.05 m to spare, not with 0.25.
+    let mut heading = |env: &mut ObstacleEnv, margin: f32| {
+        env.reset(4, &mut obs);
+        let m = &env.inner.matcher;
+        let (at, rotation) = (ground(m.root_position), m.root_rotation);
+        let forward = ground(rotation * Vec3::Z).normalize();
+        let left = ground(rotation * Vec3::X).normalize();
+        let world = |local: Vec2| at + left * local.x + forward * local.y;
+        let wall = |x: f32| MovingBox {
+            center: world(Vec2::new(x, 1.5)),
+            axis: left,
+            half_extents: Vec2::new(10.0, 0.1),
+            velocity: Vec2::ZERO,
+        };
+        env.boxes = vec![wall(10.5), wall(-10.5)];
+        let goal = world(Vec2::new(0.0, 8.0));
+        env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+        let scripted = ScriptedConfig {
+            seeing_margin_m: margin,
+            ..ScriptedConfig::default()
+        };
+        let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
+        let v = rotation.inverse() * env.velocity_seeing(&scripted, desired, Sight::All, None);
+        Vec2::new(v.x, v.z)
+    };
+    // Through the gap at full speed (the springs start from the character's own velocity, so
+    // the heading asked is a little off the straight line)...
+    let through = heading(&mut env, 0.05);
+    assert!(
+        through.normalize().y > 0.95 && through.length() > 3.0,
+        "{through}"
+    );
+    // ...and, with the wider margin, away from the walls.
+    let kept_out = heading(&mut env, 0.25);
+    assert!(kept_out.normalize().y < 0.0, "{kept_out}");
+}

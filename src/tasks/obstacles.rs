@@ -27,10 +27,6 @@ pub const PATH_CELL_M: f32 = 0.5;
 /// The path distances see the boxes as they were up to this many steps ago (boxes move at most
 /// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
 const PATH_REFRESH_STEPS: u32 = 5;
-/// Added to the character's radius when the planner that sees every box tests its candidates:
-/// room for the character's drift from the springs' prediction (200 episodes, synthetic, 0.4 s
-/// springs: 0.655 success; 0 m: 0.595).
-const SEEING_ALL_MARGIN_M: f32 = 0.05;
 /// The window (half its side, m), cells (m) and look-ahead (s) of the time to the goal that
 /// the planner seeing every box scores its candidates by: far enough for a second's move and
 /// the seconds after it, fine enough for gaps between boxes (200 episodes, synthetic: 0.835
@@ -275,7 +271,7 @@ impl ObstacleEnv {
         sight: Sight,
         policy_query: Option<&[f32]>,
     ) -> Vec3 {
-        let radius = self.config().character_radius_m + SEEING_ALL_MARGIN_M;
+        let radius = self.config().character_radius_m + scripted.seeing_margin_m;
         let goal = ground(self.inner.goal);
         let steps = self.inner.steps;
         let speed = scripted.run_speed;

@@ -46,6 +46,13 @@ pub struct ScriptedConfig {
     /// policy leans to. A teacher that flips between a left and a right dodge teaches a mean
     /// between them, straight on. 0: it ignores the policy.
     pub follow_policy: f32,
+    /// Seeing the boxes (`teacher_sight` all or range, and `mmrl bench oracle`): metres added
+    /// to the character's radius when the planner tests its candidates and solves its time to
+    /// the goal. Room for the character's drift from the play-out, and (teaching) for the
+    /// policy's, which sees the boxes only through the sensor's cells. Oracle, 200 goals,
+    /// synthetic: 0 m 0.595 success with the springs' play-out, 0.05 m 0.655; on the database
+    /// (the config) 0.05 m 0.835, 0.1 m 0.84, 0.15 m 0.795.
+    pub seeing_margin_m: f32,
 }
 
 /// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
@@ -105,6 +112,7 @@ impl Default for ScriptedConfig {
             teacher_sight: Sight::Sensor,
             play_out: PlayOut::Springs,
             follow_policy: 0.0,
+            seeing_margin_m: 0.05,
         }
     }
 }
@@ -128,6 +136,12 @@ impl ScriptedConfig {
             return Err(format!(
                 "scripted.follow_policy must be >= 0, got {}",
                 self.follow_policy
+            ));
+        }
+        if !(self.seeing_margin_m.is_finite() && self.seeing_margin_m >= 0.0) {
+            return Err(format!(
+                "scripted.seeing_margin_m must be >= 0, got {}",
+                self.seeing_margin_m
             ));
         }
         if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {

@@ -1,5 +1,6 @@
 //! The obstacle task's episodes: layouts that leave the goal reachable, the training
-//! curriculum over the number of boxes, and a collision penalty that never makes ending early pay.
+//! curriculum over the number of boxes, a collision penalty that never makes ending early pay,
+//! and the planner that sees the boxes (the policy's teacher).
 
 use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
@@ -151,6 +152,21 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
     }
 }
 
+/// The character's facing, its left on the ground, and a map from its frame (x left, y
+/// forward; metres) to world ground points.
+fn character_frame(
+    env: &ObstacleEnv,
+) -> (glam::Quat, glam::Vec2, impl Fn(glam::Vec2) -> glam::Vec2) {
+    use glam::Vec3;
+    let m = &env.inner.matcher;
+    let (at, rotation) = (ground(m.root_position), m.root_rotation);
+    let forward = ground(rotation * Vec3::Z).normalize();
+    let left = ground(rotation * Vec3::X).normalize();
+    (rotation, left, move |local: glam::Vec2| {
+        at + left * local.x + forward * local.y
+    })
+}
+
 /// The heading the planner seeing every box asks for on open ground, past a wall beyond the
 /// sensor, and towards a new goal in the same step.
 fn plans_round_the_end_of_a_wall_beyond_the_sensor(
@@ -163,11 +179,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     let mut env = obstacle_env(task);
     let mut obs = vec![0.0; env.observation_spec().size()];
     env.reset(4, &mut obs);
-    let m = &env.inner.matcher;
-    let (at, rotation) = (ground(m.root_position), m.root_rotation);
-    let forward = ground(rotation * Vec3::Z).normalize();
-    let left = ground(rotation * Vec3::X).normalize();
-    let world = |local: Vec2| at + left * local.x + forward * local.y;
+    let (rotation, left, world) = character_frame(&env);
     // The heading (character frame: x left) the planner takes towards `goal_local` among
     // `boxes`, the first time it plans in this episode.
     let heading = |env: &mut ObstacleEnv, boxes: &[MovingBox], goal_local: Vec2, sight: Sight| {
@@ -245,11 +257,7 @@ fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
     // straight ahead: room for the character (0.3 m) with 0.05 m to spare, not with 0.25.
     let mut heading = |env: &mut ObstacleEnv, margin: f32| {
         env.reset(4, &mut obs);
-        let m = &env.inner.matcher;
-        let (at, rotation) = (ground(m.root_position), m.root_rotation);
-        let forward = ground(rotation * Vec3::Z).normalize();
-        let left = ground(rotation * Vec3::X).normalize();
-        let world = |local: Vec2| at + left * local.x + forward * local.y;
+        let (rotation, left, world) = character_frame(env);
         let wall = |x: f32| MovingBox {
             center: world(Vec2::new(x, 1.5)),
             axis: left,
@@ -263,7 +271,7 @@ fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
             seeing_margin_m: margin,
             ..ScriptedConfig::default()
         };
-        let desired = scripted.desired_velocity(m.root_position, env.inner.goal);
+        let desired = scripted.desired_velocity(env.inner.matcher.root_position, env.inner.goal);
         let v = rotation.inverse() * env.velocity_seeing(&scripted, desired, Sight::All, None);
         Vec2::new(v.x, v.z)
     };

@@ -132,17 +132,13 @@ impl ScriptedConfig {
                 return Err(format!("scripted.{key} must be > 0, got {v}"));
             }
         }
-        if !(self.follow_policy.is_finite() && self.follow_policy >= 0.0) {
-            return Err(format!(
-                "scripted.follow_policy must be >= 0, got {}",
-                self.follow_policy
-            ));
-        }
-        if !(self.seeing_margin_m.is_finite() && self.seeing_margin_m >= 0.0) {
-            return Err(format!(
-                "scripted.seeing_margin_m must be >= 0, got {}",
-                self.seeing_margin_m
-            ));
+        for (key, v) in [
+            ("follow_policy", self.follow_policy),
+            ("seeing_margin_m", self.seeing_margin_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("scripted.{key} must be >= 0, got {v}"));
+            }
         }
         if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {
             return Err(

@@ -2,6 +2,7 @@
 //! curriculum over the number of boxes, a collision penalty that never makes ending early pay,
 //! and the planner that sees the boxes (the policy's teacher).
 
+use glam::{Quat, Vec2, Vec3};
 use mmrl::motion::database::Database;
 use mmrl::motion::search::KdSearch;
 use mmrl::motion::settings::MotionConfig;
@@ -107,7 +108,6 @@ fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
 
 #[test]
 fn path_distances_with_early_exit_equal_the_full_field_on_real_layouts() {
-    use glam::Vec2;
     use mmrl::tasks::path_field::PathField;
     let task = default_obstacles();
     let mut env = obstacle_env(task.clone());
@@ -154,15 +154,12 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
 
 /// The character's facing, its left on the ground, and a map from its frame (x left, y
 /// forward; metres) to world ground points.
-fn character_frame(
-    env: &ObstacleEnv,
-) -> (glam::Quat, glam::Vec2, impl Fn(glam::Vec2) -> glam::Vec2) {
-    use glam::Vec3;
+fn character_frame(env: &ObstacleEnv) -> (Quat, Vec2, impl Fn(Vec2) -> Vec2) {
     let m = &env.inner.matcher;
     let (at, rotation) = (ground(m.root_position), m.root_rotation);
     let forward = ground(rotation * Vec3::Z).normalize();
     let left = ground(rotation * Vec3::X).normalize();
-    (rotation, left, move |local: glam::Vec2| {
+    (rotation, left, move |local: Vec2| {
         at + left * local.x + forward * local.y
     })
 }
@@ -172,7 +169,6 @@ fn character_frame(
 fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     scripted: &mmrl::tasks::scripted::ScriptedConfig,
 ) {
-    use glam::{Vec2, Vec3};
     use mmrl::tasks::boxes::MovingBox;
     use mmrl::tasks::scripted::{PlayOut, Sight};
     let task = default_obstacles();
@@ -248,7 +244,6 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
 
 #[test]
 fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
-    use glam::{Vec2, Vec3};
     use mmrl::tasks::boxes::MovingBox;
     use mmrl::tasks::scripted::{ScriptedConfig, Sight};
     let mut env = obstacle_env(default_obstacles());

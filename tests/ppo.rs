@@ -912,6 +912,55 @@ fn a_mirrored_teacher_term_teaches_the_side_the_teacher_never_answered() {
 }
 
 #[test]
+fn a_teacher_memory_keeps_imitating_states_taught_only_once() {
+    // The teacher answers a constant push only in the first rollout (128 steps per env);
+    // afterwards the reward alone trains. With a memory of earlier rollouts the teacher term
+    // keeps fitting those states, so the policy stays near the push; without, PPO pulls it
+    // toward the goal. The gap: mean squared difference from the push over random states.
+    const PUSH: [f32; 2] = [0.6, -0.6];
+    let make = |_: usize| {
+        let mut calls = 0;
+        TaughtPointMass::new(move |_: &[f32], action: &mut [f32]| {
+            calls += 1;
+            action.copy_from_slice(&PUSH);
+            calls <= 128
+        })
+    };
+    let gap = |policy: &mut LoadedPolicy| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut sum, mut a) = (0.0, [0f32; 2]);
+        for _ in 0..200 {
+            let obs: [f32; 4] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            policy.act(&obs, &mut a);
+            sum += a
+                .iter()
+                .zip(&PUSH)
+                .map(|(x, y)| (x - y).powi(2))
+                .sum::<f32>() as f64
+                / 400.0;
+        }
+        sum
+    };
+    let mut run = Run::point_mass(15, 1);
+    run.ppo.teacher_coef = 20.0;
+    let mut forgetting = run
+        .train(tempfile::tempdir().unwrap().path(), false, &make)
+        .unwrap();
+    run.ppo.teacher_memory = 15;
+    let mut remembering = run
+        .train(tempfile::tempdir().unwrap().path(), false, &make)
+        .unwrap();
+    let (forgot, remembered) = (gap(&mut forgetting.policy), gap(&mut remembering.policy));
+    println!(
+        "from the push taught in the first rollout: no memory {forgot:.4}, memory {remembered:.4}"
+    );
+    assert!(
+        remembered < 0.3 * forgot,
+        "memory {remembered}, no memory {forgot}"
+    );
+}
+
+#[test]
 fn the_teacher_is_shown_the_drawn_or_the_likeliest_component() {
     use mmrl::rl::TeacherFollows;
     // Of the rollout's states, the share in which the teacher was shown the deterministic

@@ -140,6 +140,12 @@ pub struct PpoConfig {
     pub teacher_mirror: bool,
     /// Which component's mean a mixture policy shows its teacher (one Gaussian: its mean).
     pub teacher_follows: TeacherFollows,
+    /// Keep the taught states of this many earlier rollouts (0: none) and fit the teacher on
+    /// them too: each minibatch adds as many states drawn from that memory, and the teacher
+    /// term is the mean over both halves (DAgger's aggregated dataset). Each state is then
+    /// imitated for more than one update. The memory is not checkpointed: a resumed run
+    /// starts it empty.
+    pub teacher_memory: usize,
 }
 
 impl Default for PpoConfig {
@@ -167,6 +173,7 @@ impl Default for PpoConfig {
             teacher_fraction: 0.5,
             teacher_mirror: false,
             teacher_follows: TeacherFollows::Drawn,
+            teacher_memory: 0,
         }
     }
 }

@@ -10,6 +10,7 @@
 //! - [`checkpoint`]: saving, loading ([`load_policy`]) and [`inspect`].
 //! - [`point_mass`]: a tiny built-in env for tests.
 //! - [`bench`]: update throughput.
+//! - [`teacher_memory`]: earlier rollouts' taught states, for the teacher term.
 //! - [`imitation`]: how closely the network can fit its teacher, without PPO.
 //! - [`backend`]: the device choice.
 
@@ -27,6 +28,7 @@ pub mod networks;
 pub mod normalizer;
 pub mod point_mass;
 pub mod ppo;
+pub mod teacher_memory;
 pub mod train;
 
 pub use bench::{bench_ppo, BenchPpoOptions, BenchPpoReport};

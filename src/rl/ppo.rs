@@ -31,7 +31,9 @@
 //!    the weights on that component; its teacher is shown the drawn component's mean, or the
 //!    most probable one's (`ppo.teacher_follows`). With `ppo.teacher_mirror` the rollout also
 //!    stores each state's mirror image ([`Env::mirror`]) with the mirrored teacher action, and
-//!    the term is the mean over both.
+//!    the term is the mean over both. With `ppo.teacher_memory` = M > 0 the taught states of
+//!    the last M rollouts are kept ([`TeacherMemory`]); each minibatch draws as many of them
+//!    as it has rows, and the term is the mean of this rollout's part and theirs.
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -54,6 +56,7 @@ use super::error::RlError;
 use super::mixture::{draw_component, likeliest};
 use super::networks::{ActorCritic, Architecture};
 use super::normalizer::{Moments, ObsNormalizer, RewardScaler, CLIP};
+use super::teacher_memory::{TaughtStates, TeacherMemory};
 
 const LOG_2PI: f32 = 1.837_877_1; // ln(2 pi)
 
@@ -174,7 +177,7 @@ pub struct Rollout {
 }
 
 impl Rollout {
-    fn new(envs: usize, steps: usize, obs_dim: usize, act_dim: usize, mirror: bool) -> Self {
+    pub fn new(envs: usize, steps: usize, obs_dim: usize, act_dim: usize, mirror: bool) -> Self {
         let n = envs * steps;
         let mirrored = if mirror { n } else { 0 };
         Self {
@@ -544,6 +547,9 @@ pub struct Minibatch {
     /// Empty unless the teacher term also fits mirror images (`ppo.teacher_mirror`).
     pub mirrored_obs: Vec<f32>,
     pub mirrored_teacher_actions: Vec<f32>,
+    /// Taught states of earlier rollouts (`ppo.teacher_memory`), as many rows as the
+    /// minibatch, or empty.
+    pub memory: TaughtStates,
 }
 
 impl Minibatch {
@@ -718,20 +724,31 @@ pub fn chunk_gradients(
     // With mirror images (`ppo.teacher_mirror`), the term is the mean over the states and
     // their mirrors.
     let teacher_loss = if c.teacher_coef > 0.0 {
-        let rows_of = |v: &[f32]| tensor2(&v[rows.start * ad..rows.end * ad], ad, device);
+        let obs_of = |v: &[f32]| tensor2(&v[rows.start * od..rows.end * od], od, device);
+        let actions_of = |v: &[f32]| tensor2(&v[rows.start * ad..rows.end * ad], ad, device);
+        let fit_on = |obs: &[f32], teacher: &[f32]| {
+            let (means, log_weights) = model.policy.heads(obs_of(obs));
+            teacher_fit(means.reshape([n, kc, ad]), log_weights, actions_of(teacher)).0
+        };
         let mask = tensor1(&mb.teacher_mask[rows.clone()], device);
         let masked = |t: Tensor<2>| (t.reshape([n]) * mask.clone()).sum() * scale;
-        let (fit, reported) = teacher_fit(means, log_weights, rows_of(&mb.teacher_actions));
-        if mb.mirrored_obs.is_empty() {
-            loss = loss + masked(fit) * c.teacher_coef;
-        } else {
-            let obs = tensor2(&mb.mirrored_obs[rows.start * od..rows.end * od], od, device);
-            let (means, log_weights) = model.policy.heads(obs);
-            let means = means.reshape([n, kc, ad]);
-            let (mirrored_fit, _) =
-                teacher_fit(means, log_weights, rows_of(&mb.mirrored_teacher_actions));
-            loss = loss + (masked(fit) + masked(mirrored_fit)) * (0.5 * c.teacher_coef);
+        let (fit, reported) = teacher_fit(means, log_weights, actions_of(&mb.teacher_actions));
+        let mut term = masked(fit);
+        if !mb.mirrored_obs.is_empty() {
+            let mirrored_fit = fit_on(&mb.mirrored_obs, &mb.mirrored_teacher_actions);
+            term = (term + masked(mirrored_fit)) * 0.5;
         }
+        // Earlier rollouts' states (every one taught), weighted as much as this rollout's.
+        let memory = &mb.memory;
+        if !memory.is_empty() {
+            let mut remembered = fit_on(&memory.obs, &memory.teacher_actions).sum() * scale;
+            if !memory.mirrored_obs.is_empty() {
+                let mirrored = fit_on(&memory.mirrored_obs, &memory.mirrored_teacher_actions);
+                remembered = (remembered + mirrored.sum() * scale) * 0.5;
+            }
+            term = (term + remembered) * 0.5;
+        }
+        loss = loss + term * c.teacher_coef;
         masked(reported)
     } else {
         Tensor::zeros([1], device)
@@ -993,6 +1010,8 @@ pub struct Ppo<E: Env> {
     pub rollout: Rollout,
     minibatch: Minibatch,
     indices: Vec<usize>,
+    /// Taught states of the last `ppo.teacher_memory` rollouts.
+    teacher_memory: TeacherMemory,
     /// Updates done and env steps taken so far.
     pub updates: u64,
     pub steps: u64,
@@ -1093,6 +1112,13 @@ impl<E: Env> Ppo<E> {
             ),
             minibatch: Minibatch::default(),
             indices: (0..cfg.batch_size()).collect(),
+            teacher_memory: TeacherMemory::new(
+                cfg.teacher_memory,
+                cfg.batch_size(),
+                spec.size(),
+                act,
+                cfg.teacher_mirror,
+            ),
             updates: 0,
             steps: 0,
             cfg: cfg.clone(),
@@ -1288,6 +1314,15 @@ impl<E: Env> Ppo<E> {
                     coefs.teacher_coef > 0.0,
                     coefs.teacher_coef > 0.0 && self.cfg.teacher_mirror,
                 );
+                if coefs.teacher_coef > 0.0 {
+                    self.teacher_memory.sample(
+                        mb_size,
+                        &mut self.update_rng,
+                        &mut self.minibatch.memory,
+                    );
+                } else {
+                    self.minibatch.memory.clear();
+                }
                 let step = minibatch_step(
                     model,
                     &mut self.optim,
@@ -1319,6 +1354,9 @@ impl<E: Env> Ppo<E> {
             }
         }
         self.model = Some(model);
+        if coefs.teacher_coef > 0.0 {
+            self.teacher_memory.push(&self.rollout);
+        }
         let n = count.max(1) as f64;
         Ok(LossStats {
             loss: total.loss / n,

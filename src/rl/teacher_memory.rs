@@ -46,8 +46,9 @@ impl TaughtStates {
 ///
 /// ```
 /// use mmrl::rl::teacher_memory::TeacherMemory;
-/// let memory = TeacherMemory::new(4, 2048, 529, 12, true);
-/// assert_eq!((memory.len(), memory.capacity()), (0, 4 * 2048));
+/// // 4 rollouts of 256 states, 17-d observations, 12-d actions, no mirror images.
+/// let memory = TeacherMemory::new(4, 256, 17, 12, false);
+/// assert_eq!((memory.len(), memory.capacity()), (0, 4 * 256));
 /// ```
 #[derive(Debug, Clone)]
 pub struct TeacherMemory {
@@ -96,10 +97,10 @@ impl TeacherMemory {
 
     /// Adds the rollout's taught states, overwriting the oldest once full.
     pub fn push(&mut self, r: &Rollout) {
-        let (od, ad) = (self.obs_dim, self.act_dim);
         if self.capacity == 0 {
             return;
         }
+        let (od, ad) = (self.obs_dim, self.act_dim);
         for k in (0..r.teacher_mask.len()).filter(|&k| r.teacher_mask[k] > 0.0) {
             let (from_obs, from_act) = (k * od..(k + 1) * od, k * ad..(k + 1) * ad);
             let i = self.next;

@@ -5,6 +5,8 @@
 //! A ring buffer of rows allocated up front; observations are kept normalized as the policy
 //! saw them (with the statistics of their own rollout, which move little over a few updates).
 
+use std::ops::Range;
+
 use rand::Rng;
 
 use super::ppo::Rollout;
@@ -54,9 +56,8 @@ impl TaughtStates {
 pub struct TeacherMemory {
     obs_dim: usize,
     act_dim: usize,
-    mirror: bool,
+    /// `capacity` rows, allocated up front; the mirror buffers are empty without mirrors.
     rows: TaughtStates,
-    capacity: usize,
     len: usize,
     /// The row the next state overwrites.
     next: usize,
@@ -71,13 +72,10 @@ impl TeacherMemory {
         act_dim: usize,
         mirror: bool,
     ) -> Self {
-        let capacity = rollouts * batch;
         Self {
             obs_dim,
             act_dim,
-            mirror,
-            rows: TaughtStates::with_rows(capacity, obs_dim, act_dim, mirror),
-            capacity,
+            rows: TaughtStates::with_rows(rollouts * batch, obs_dim, act_dim, mirror),
             len: 0,
             next: 0,
         }
@@ -92,29 +90,31 @@ impl TeacherMemory {
     }
 
     pub fn capacity(&self) -> usize {
-        self.capacity
+        self.rows.teacher_actions.len().checked_div(self.act_dim).unwrap_or(0)
+    }
+
+    fn mirrored(&self) -> bool {
+        !self.rows.mirrored_obs.is_empty()
     }
 
     /// Adds the rollout's taught states, overwriting the oldest once full.
     pub fn push(&mut self, r: &Rollout) {
-        if self.capacity == 0 {
+        let (od, ad, capacity, mirrored) =
+            (self.obs_dim, self.act_dim, self.capacity(), self.mirrored());
+        if capacity == 0 {
             return;
         }
-        let (od, ad) = (self.obs_dim, self.act_dim);
         for k in (0..r.teacher_mask.len()).filter(|&k| r.teacher_mask[k] > 0.0) {
-            let (from_obs, from_act) = (k * od..(k + 1) * od, k * ad..(k + 1) * ad);
-            let i = self.next;
-            let (to_obs, to_act) = (i * od..(i + 1) * od, i * ad..(i + 1) * ad);
-            self.rows.obs[to_obs.clone()].copy_from_slice(&r.obs[from_obs.clone()]);
-            self.rows.teacher_actions[to_act.clone()]
-                .copy_from_slice(&r.teacher_actions[from_act.clone()]);
-            if self.mirror {
-                self.rows.mirrored_obs[to_obs].copy_from_slice(&r.mirrored_obs[from_obs]);
-                self.rows.mirrored_teacher_actions[to_act]
-                    .copy_from_slice(&r.mirrored_teacher_actions[from_act]);
+            let (to, rows) = (self.next, &mut self.rows);
+            rows.obs[row(to, od)].copy_from_slice(&r.obs[row(k, od)]);
+            rows.teacher_actions[row(to, ad)].copy_from_slice(&r.teacher_actions[row(k, ad)]);
+            if mirrored {
+                rows.mirrored_obs[row(to, od)].copy_from_slice(&r.mirrored_obs[row(k, od)]);
+                rows.mirrored_teacher_actions[row(to, ad)]
+                    .copy_from_slice(&r.mirrored_teacher_actions[row(k, ad)]);
             }
-            self.next = (i + 1) % self.capacity;
-            self.len = (self.len + 1).min(self.capacity);
+            self.next = (to + 1) % capacity;
+            self.len = (self.len + 1).min(capacity);
         }
     }
 
@@ -124,21 +124,25 @@ impl TeacherMemory {
         if self.len == 0 {
             return;
         }
-        let (od, ad) = (self.obs_dim, self.act_dim);
+        let (od, ad, rows) = (self.obs_dim, self.act_dim, &self.rows);
         for _ in 0..n {
             let i = rng.random_range(0..self.len);
-            out.obs
-                .extend_from_slice(&self.rows.obs[i * od..(i + 1) * od]);
+            out.obs.extend_from_slice(&rows.obs[row(i, od)]);
             out.teacher_actions
-                .extend_from_slice(&self.rows.teacher_actions[i * ad..(i + 1) * ad]);
-            if self.mirror {
+                .extend_from_slice(&rows.teacher_actions[row(i, ad)]);
+            if self.mirrored() {
                 out.mirrored_obs
-                    .extend_from_slice(&self.rows.mirrored_obs[i * od..(i + 1) * od]);
+                    .extend_from_slice(&rows.mirrored_obs[row(i, od)]);
                 out.mirrored_teacher_actions
-                    .extend_from_slice(&self.rows.mirrored_teacher_actions[i * ad..(i + 1) * ad]);
+                    .extend_from_slice(&rows.mirrored_teacher_actions[row(i, ad)]);
             }
         }
     }
+}
+
+/// Row `i` of a row-major buffer of `dim` numbers per row.
+fn row(i: usize, dim: usize) -> Range<usize> {
+    i * dim..(i + 1) * dim
 }
 
 #[cfg(test)]

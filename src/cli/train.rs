@@ -129,7 +129,8 @@ fn eval_point_mass(policy: &mut rl::LoadedPolicy, episodes: usize, seed: u64) ->
 }
 
 /// Which component of a mixture policy `mmrl eval` plays. The checkpoint's policy is the
-/// likeliest; the others measure what that choice costs (README: "A mixture policy").
+/// likeliest; the others measure what that choice costs
+/// (docs/obstacle-experiments.md: "How much the component choice costs").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ComponentChoice {
     /// The most probable component: the deterministic policy.

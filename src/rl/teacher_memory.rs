@@ -90,7 +90,11 @@ impl TeacherMemory {
     }
 
     pub fn capacity(&self) -> usize {
-        self.rows.teacher_actions.len().checked_div(self.act_dim).unwrap_or(0)
+        self.rows
+            .teacher_actions
+            .len()
+            .checked_div(self.act_dim)
+            .unwrap_or(0)
     }
 
     fn mirrored(&self) -> bool {

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Obstacle-task benchmark: success / collisions of the planner that sees every box
+# (`mmrl bench oracle`), the scripted baseline (`mmrl baseline`) and a trained policy
+# (`mmrl eval`) on the same 200 goals of seed 7, at the default setting and at denser,
+# thinner, faster and slower fields. README's "Where the targets stand" is its output.
+#
+#   scripts/obstacle_settings.sh RUN_OR_CHECKPOINT [--set KEY=VALUE ...]
+#   scripts/obstacle_settings.sh RUN --set motion.bvh_dir=../shared/mocap/bandai-namco-2
+#
+# The --set overrides apply to all three (the policy's database must be the one it was
+# trained on). Prints a Markdown table; about 10 minutes on the synthetic database.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ $# -lt 1 ]; then
+  echo "usage: scripts/obstacle_settings.sh RUN_OR_CHECKPOINT [--set KEY=VALUE ...]" >&2
+  exit 2
+fi
+checkpoint=$1
+shift
+cargo build --release --quiet
+mmrl=target/release/mmrl
+config=configs/obstacles.toml
+settings=(
+  "default (200 boxes below 0.5 m/s)|"
+  "boxes up to 1.0 m/s|task.obstacle_max_speed=1.0"
+  "300 boxes|task.obstacle_count=300"
+  "150 boxes|task.obstacle_count=150"
+  "100 boxes|task.obstacle_count=100"
+  "50 boxes|task.obstacle_count=50"
+  "boxes up to 0.25 m/s|task.obstacle_max_speed=0.25"
+  "still boxes|task.obstacle_max_speed=0"
+)
+# "success / collisions" from a JSON summary on stdin.
+rates='import json, sys; d = json.load(sys.stdin); print("%.3f / %.3f" % (d["success_rate"], d["collision_rate"]))'
+echo "| setting | \`--set\` | planner seeing every box | scripted baseline | policy |"
+echo "|---|---|---|---|---|"
+for entry in "${settings[@]}"; do
+  label=${entry%%|*}
+  key=${entry#*|}
+  extra=("$@")
+  shown="—"
+  if [ -n "$key" ]; then
+    extra+=(--set "$key")
+    shown="\`$key\`"
+  fi
+  common=(--episodes 200 --seed 7 --json "${extra[@]}")
+  oracle=$($mmrl bench oracle --config "$config" "${common[@]}" | python3 -c "$rates")
+  baseline=$($mmrl baseline --config "$config" "${common[@]}" | python3 -c "$rates")
+  policy=$($mmrl eval --checkpoint "$checkpoint" "${common[@]}" | python3 -c "$rates")
+  echo "| $label | $shown | $oracle | $baseline | $policy |"
+done

@@ -7,7 +7,8 @@
 #   scripts/obstacle_settings.sh RUN_OR_CHECKPOINT [--set KEY=VALUE ...]
 #   scripts/obstacle_settings.sh RUN --set motion.bvh_dir=../shared/mocap/bandai-namco-2
 #
-# The --set overrides apply to all three (the policy's database must be the one it was
+# The policy runs its checkpoint's config, the planner and the baseline configs/obstacles.toml;
+# the --set overrides apply to all three (the policy's database must be the one it was
 # trained on). Prints a Markdown table; about 10 minutes on the synthetic database.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -21,6 +21,8 @@ shift
 cargo build --release --quiet
 mmrl=target/release/mmrl
 config=configs/obstacles.toml
+# A bad checkpoint fails here with mmrl's one-line error, not after minutes of evaluation.
+$mmrl inspect "$checkpoint" > /dev/null
 settings=(
   "default (200 boxes below 0.5 m/s)|"
   "boxes up to 1.0 m/s|task.obstacle_max_speed=1.0"
@@ -31,8 +33,12 @@ settings=(
   "boxes up to 0.25 m/s|task.obstacle_max_speed=0.25"
   "still boxes|task.obstacle_max_speed=0"
 )
-# "success / collisions" from a JSON summary on stdin.
-rates='import json, sys; d = json.load(sys.stdin); print("%.3f / %.3f" % (d["success_rate"], d["collision_rate"]))'
+# Runs an mmrl command that prints a JSON summary, and prints its "success / collisions".
+rates() {
+  "$mmrl" "$@" | python3 -c 'import json, sys
+d = json.load(sys.stdin)
+print("%.3f / %.3f" % (d["success_rate"], d["collision_rate"]))'
+}
 echo "| setting | \`--set\` | planner seeing every box | scripted baseline | policy |"
 echo "|---|---|---|---|---|"
 for entry in "${settings[@]}"; do
@@ -45,8 +51,8 @@ for entry in "${settings[@]}"; do
     shown="\`$key\`"
   fi
   common=(--episodes 200 --seed 7 --json "${extra[@]}")
-  oracle=$($mmrl bench oracle --config "$config" "${common[@]}" | python3 -c "$rates")
-  baseline=$($mmrl baseline --config "$config" "${common[@]}" | python3 -c "$rates")
-  policy=$($mmrl eval --checkpoint "$checkpoint" "${common[@]}" | python3 -c "$rates")
+  oracle=$(rates bench oracle --config "$config" "${common[@]}")
+  baseline=$(rates baseline --config "$config" "${common[@]}")
+  policy=$(rates eval --checkpoint "$checkpoint" "${common[@]}")
   echo "| $label | $shown | $oracle | $baseline | $policy |"
 done

@@ -9,7 +9,8 @@
 #
 # The policy runs its checkpoint's config, the planner and the baseline configs/obstacles.toml;
 # the --set overrides apply to all three (the policy's database must be the one it was
-# trained on). Prints a Markdown table; about 10 minutes on the synthetic database.
+# trained on). Prints a Markdown table; about 10 minutes on the synthetic database, 11 on
+# Bandai.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ $# -lt 1 ]; then

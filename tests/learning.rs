@@ -2,8 +2,8 @@
 //! convergence runs are `scripts/convergence.sh`).
 
 use mmrl::config::Experiment;
+use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
-use mmrl::motion::search::KdSearch;
 use mmrl::rl::{self, TrainSetup};
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::baseline::{run_episodes, EpisodeSummary};
@@ -15,7 +15,7 @@ use std::sync::Arc;
 /// episodes.
 fn train_and_compare(exp: &Experiment, episodes: usize) -> (EpisodeSummary, EpisodeSummary) {
     let db = Arc::new(Database::load(&exp.motion).unwrap());
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     // The scripted controller teaches only when `ppo.teacher_coef` > 0.
     let make = |_: usize| TaughtEnv {
         env: TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task),
@@ -122,7 +122,7 @@ fn taught_policy_learns_to_dodge(
     .unwrap();
     let (before, after) = train_and_compare(&exp, 40);
     let db = Arc::new(Database::load(&exp.motion).unwrap());
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let scripted = run_baseline(
         db,
         search,

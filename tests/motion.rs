@@ -4,9 +4,10 @@ mod common;
 
 use common::{bandai_dir, glider};
 use glam::{Quat, Vec3};
+use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::{forward_kinematics, Database, Source, SourceClip};
 use mmrl::motion::features::{FEATURE_DIM, POSE_DIM};
-use mmrl::motion::search::{agree, BruteForce, KdSearch};
+use mmrl::motion::search::{agree, squared_distance, BruteForce, KdSearch};
 use mmrl::motion::settings::{FootHold, MotionConfig, Units};
 use mmrl::tasks::baseline::{run_baseline, MOST_SLIDING_EPISODES};
 use mmrl::tasks::scripted::{ScriptedConfig, Sight};
@@ -220,8 +221,22 @@ fn bandai_database_mirrors_and_searches_exactly() {
     // Bandai's joints have arbitrary local axes: the mirror must still be exact.
     assert_mirror_is_exact(&db, 37);
 
-    let kd = KdSearch::new(&db);
-    let brute = BruteForce::new(&db);
+    assert_searches_are_exact(&db, 300);
+}
+
+#[test]
+fn synthetic_database_searches_exactly() {
+    let db = Database::load(&MotionConfig::default()).unwrap();
+    assert_searches_are_exact(&db, 600);
+}
+
+/// On database frames' features (exact hits, and the same with noise), the block search
+/// names brute force's frame at brute force's cost, plain and bounded by the cost of another
+/// frame (as the matcher bounds it by the frame playing), and the k-d tree agrees up to ties.
+fn assert_searches_are_exact(db: &Database, queries: usize) {
+    let blocks = BlockSearch::new(db);
+    let kd = KdSearch::new(db);
+    let brute = BruteForce::new(db);
     let mut state = 7u64;
     let mut next = move || {
         state = state
@@ -229,12 +244,26 @@ fn bandai_database_mirrors_and_searches_exactly() {
             .wrapping_add(1442695040888963407);
         (state >> 33) as f32 / (1u64 << 31) as f32
     };
-    for i in 0..300 {
-        let f = db.features[(next() * db.frame_count() as f32) as usize % db.frame_count()];
+    let n = db.frame_count();
+    let pick = |r: f32| db.features[(r * n as f32) as usize % n];
+    for i in 0..queries {
+        let (f, playing) = (pick(next()), pick(next()));
         let noise = [0.0, 0.2, 1.0][i % 3];
-        let q = std::array::from_fn(|d| f[d] + noise * (next() - 0.5));
-        let (a, b) = (kd.nearest(&q), brute.nearest(&q));
+        let mut wobble = [0f32; 27];
+        for w in wobble.iter_mut() {
+            *w = noise * (next() - 0.5);
+        }
+        let q: [f32; 27] = std::array::from_fn(|d| f[d] + wobble[d]);
+        let b = brute.nearest(&q);
+        assert_eq!(blocks.nearest(&q), b, "query {i}");
+        let a = kd.nearest(&q);
         assert!(agree(&a, &b), "query {i}: kd {a:?} brute {b:?}");
+        // Bounded by another frame's cost: the best frame only if it is strictly cheaper.
+        let bound = squared_distance(&q, &playing);
+        let within = (b.cost < bound).then_some(b);
+        assert_eq!(blocks.nearest_within(&q, bound), within, "query {i}");
+        // The bound is exclusive: the best cost itself finds nothing.
+        assert_eq!(blocks.nearest_within(&q, b.cost), None, "query {i}");
         // Bounded by a cost just above the best, the tree finds the same frame.
         let c = kd
             .nearest_within(&q, b.cost * 1.01 + 1e-6)
@@ -250,7 +279,7 @@ fn bandai_database_mirrors_and_searches_exactly() {
 fn baseline_keeps_feet_planted(motion: MotionConfig, hold: FootHold, episodes: usize, seed: u64) {
     let db = Arc::new(Database::load(&motion).unwrap());
     assert_eq!(db.foot_hold(motion.foot_hold), hold);
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let summary = run_baseline(
         db,
         search,
@@ -302,7 +331,7 @@ fn the_jump_penalty_costs_how_far_the_pose_jumped() {
     use mmrl::tasks::goal::GoalEnv;
     let motion = MotionConfig::default();
     let db = Arc::new(Database::load(&motion).unwrap());
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let env = |scale: f32| {
         let task = TaskConfig {
             reward_jump_scale: scale,

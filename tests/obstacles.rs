@@ -3,8 +3,8 @@
 //! and the planner that sees the boxes (the policy's teacher).
 
 use glam::{Quat, Vec2, Vec3};
+use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
-use mmrl::motion::search::KdSearch;
 use mmrl::motion::settings::MotionConfig;
 use mmrl::rl::env::{Done, Env};
 use mmrl::tasks::boxes::reachable;
@@ -15,7 +15,7 @@ use std::sync::Arc;
 fn obstacle_env(task: TaskConfig) -> ObstacleEnv {
     let motion = MotionConfig::default();
     let db = Arc::new(Database::load(&motion).expect("the synthetic database builds"));
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     ObstacleEnv::new(db, search, &motion, &task)
 }
 

@@ -461,7 +461,7 @@ fn bad_arguments_are_one_line_errors() {
 #[test]
 fn a_policy_closure_sees_each_new_goal_in_its_observation() {
     use mmrl::config::Experiment;
-    use mmrl::motion::{database::Database, search::KdSearch};
+    use mmrl::motion::{block_search::BlockSearch, database::Database};
     use mmrl::tasks::recording::{record, scripted_controller, GoalPlan, RecordOptions};
     use mmrl::tasks::task_env::TaskEnv;
     use std::sync::Arc;
@@ -469,7 +469,7 @@ fn a_policy_closure_sees_each_new_goal_in_its_observation() {
     for config in [GOAL, OBSTACLES] {
         let exp = Experiment::load(Path::new(config), &[]).unwrap();
         let db = Arc::new(Database::load(&exp.motion).unwrap());
-        let search = Arc::new(KdSearch::new(&db));
+        let search = Arc::new(BlockSearch::new(&db));
         let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
         let goals = vec![glam::Vec2::new(1.5, 1.0), glam::Vec2::new(-1.0, 2.5)];
         let options = RecordOptions {

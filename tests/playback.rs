@@ -4,11 +4,11 @@ mod common;
 
 use common::glider;
 use glam::{Quat, Vec3};
+use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::{Database, Source, SourceClip};
 use mmrl::motion::features::POSE_DIM;
 use mmrl::motion::matching::{FrameEvent, Matcher};
 use mmrl::motion::pose::PoseTracker;
-use mmrl::motion::search::KdSearch;
 use mmrl::motion::settings::{FootHold, MotionConfig};
 use mmrl::tasks::goal::GoalEnv;
 use mmrl::tasks::TaskConfig;
@@ -35,7 +35,7 @@ fn asking_for_the_current_trajectory_plays_straight_and_integrates_the_root() {
         ..MotionConfig::default()
     };
     let db = database(&config);
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let mut m = Matcher::new(db.clone(), search, &config);
     m.reset(20, Vec3::new(2.0, 0.0, 3.0), Quat::from_rotation_y(1.0));
     let mut frames = Vec::new();
@@ -62,7 +62,7 @@ fn a_different_trajectory_jumps_and_inertialization_removes_the_pop() {
         ..MotionConfig::default()
     };
     let db = database(&config);
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let mut m = Matcher::new(db.clone(), search, &config);
     let mut pose = PoseTracker::new(db.clone(), &config);
     m.reset(10, Vec3::ZERO, Quat::IDENTITY);
@@ -196,7 +196,7 @@ fn an_episode_shows_its_first_match_afresh_and_blends_later_jumps() {
     // The synthetic database: stepping feet, so a blended pose differs from a popped one.
     let config = MotionConfig::default();
     let db = Arc::new(Database::load(&config).unwrap());
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let mut env = GoalEnv::new(db.clone(), search, &config, &TaskConfig::default());
     env.track_poses();
     let shown: Shown = Default::default();
@@ -246,7 +246,7 @@ fn the_previous_query_is_observed_after_the_goal_and_mirrors_as_a_query() {
     use mmrl::rl::env::Env;
     let config = MotionConfig::default();
     let db = Arc::new(Database::load(&config).unwrap());
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     let task = TaskConfig {
         observe_previous_query: true,
         ..TaskConfig::default()

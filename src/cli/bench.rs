@@ -5,7 +5,7 @@ use crate::cli::commands::{
 };
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
-use mmrl::motion::search::{agree, squared_distance, BruteForce};
+use mmrl::motion::search::{agree, squared_distance, BruteForce, KdSearch, Match};
 use mmrl::rl::env::{Done, Env};
 use mmrl::rl::imitation::{fit_teacher, FitTeacherOptions};
 use mmrl::tasks::baseline::episode_seed;
@@ -31,8 +31,15 @@ struct SearchBench {
     /// As the matcher searches: bounded by the cost of the frame playing now.
     kdtree_bounded_us_per_query: f64,
     bounded_speedup: f64,
-    /// Queries where a k-d tree answer (plain or bounded) disagrees with brute force.
+    /// The bounding-box search the matcher uses: plain and bounded.
+    blocks_us_per_query: f64,
+    blocks_speedup: f64,
+    blocks_bounded_us_per_query: f64,
+    blocks_bounded_speedup: f64,
+    /// Queries where a k-d tree or block answer (plain or bounded) disagrees with brute force.
     mismatches: usize,
+    /// Queries where the block search names another frame than brute force (0: bit-exact).
+    blocks_frame_differences: usize,
 }
 
 pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
@@ -72,27 +79,48 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
         .map(|(q, frame)| squared_distance(q, &db.features[*frame]))
         .collect();
     let brute = BruteForce::new(&db);
+    let kdtree = KdSearch::new(&db);
     let t = Instant::now();
-    let kd: Vec<_> = qs.iter().map(|(q, _)| search.nearest(q)).collect();
+    let kd: Vec<_> = qs.iter().map(|(q, _)| kdtree.nearest(q)).collect();
     let kd_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let bounded: Vec<_> = qs
         .iter()
         .zip(&bounds)
-        .map(|((q, _), b)| search.nearest_within(q, *b))
+        .map(|((q, _), b)| kdtree.nearest_within(q, *b))
         .collect();
     let bounded_s = t.elapsed().as_secs_f64();
+    let blocks = &search;
+    let t = Instant::now();
+    let bl: Vec<_> = qs.iter().map(|(q, _)| blocks.nearest(q)).collect();
+    let bl_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let bl_bounded: Vec<_> = qs
+        .iter()
+        .zip(&bounds)
+        .map(|((q, _), b)| blocks.nearest_within(q, *b))
+        .collect();
+    let bl_bounded_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let bf: Vec<_> = qs.iter().map(|(q, _)| brute.nearest(q)).collect();
     let bf_s = t.elapsed().as_secs_f64();
+    let bounded_ok = |m: &Option<Match>, i: usize| match m {
+        Some(m) => agree(m, &bf[i]),
+        // Nothing within the bound: brute force must find nothing better either.
+        None => bf[i].cost > bounds[i] * (1.0 - 1e-5),
+    };
     let mismatches = (0..qs.len())
         .filter(|&i| {
-            let bounded_ok = match bounded[i] {
-                Some(m) => agree(&m, &bf[i]),
-                // Nothing within the bound: brute force must find nothing better either.
-                None => bf[i].cost > bounds[i] * (1.0 - 1e-5),
-            };
-            !agree(&kd[i], &bf[i]) || !bounded_ok
+            !agree(&kd[i], &bf[i])
+                || !bounded_ok(&bounded[i], i)
+                || !agree(&bl[i], &bf[i])
+                || !bounded_ok(&bl_bounded[i], i)
+        })
+        .count();
+    let blocks_frame_differences = (0..qs.len())
+        .filter(|&i| {
+            let within = (bf[i].cost < bounds[i]).then_some(bf[i].frame);
+            bl[i].frame != bf[i].frame || bl_bounded[i].map(|m| m.frame) != within
         })
         .count();
     let n = qs.len().max(1) as f64;
@@ -106,7 +134,12 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
             speedup: bf_s / kd_s.max(1e-12),
             kdtree_bounded_us_per_query: bounded_s * 1e6 / n,
             bounded_speedup: bf_s / bounded_s.max(1e-12),
+            blocks_us_per_query: bl_s * 1e6 / n,
+            blocks_speedup: bf_s / bl_s.max(1e-12),
+            blocks_bounded_us_per_query: bl_bounded_s * 1e6 / n,
+            blocks_bounded_speedup: bf_s / bl_bounded_s.max(1e-12),
             mismatches,
+            blocks_frame_differences,
         },
         json,
     );

@@ -2,8 +2,8 @@
 
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::config::Experiment;
+use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
-use mmrl::motion::search::KdSearch;
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::TaughtEnv;
@@ -22,14 +22,14 @@ pub fn load_experiment(args: &ConfigArgs) -> Result<Experiment, CliError> {
 }
 
 /// The motion database and its search structure.
-pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<KdSearch>), CliError> {
+pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<BlockSearch>), CliError> {
     let db = Arc::new(Database::load(&exp.motion)?);
-    let search = Arc::new(KdSearch::new(&db));
+    let search = Arc::new(BlockSearch::new(&db));
     Ok((db, search))
 }
 
 /// The config's task, taught by its scripted controller (`[scripted]`).
-pub fn taught_env(exp: &Experiment, db: &Arc<Database>, search: &Arc<KdSearch>) -> TaughtEnv {
+pub fn taught_env(exp: &Experiment, db: &Arc<Database>, search: &Arc<BlockSearch>) -> TaughtEnv {
     TaughtEnv::new(
         db.clone(),
         search.clone(),

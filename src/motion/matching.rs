@@ -6,9 +6,10 @@
 //! (inertialized, forward kinematics) are built on demand by [`crate::motion::pose`] from the
 //! [`FrameEvent`]s the controller reports.
 
+use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
-use crate::motion::search::{squared_distance, KdSearch};
+use crate::motion::search::squared_distance;
 use crate::motion::settings::MotionConfig;
 use crate::motion::spring::shortest;
 use glam::{Quat, Vec3};
@@ -40,7 +41,7 @@ pub struct StepReport {
 #[derive(Clone)]
 pub struct Matcher {
     pub db: Arc<Database>,
-    search: Arc<KdSearch>,
+    search: Arc<BlockSearch>,
     /// Current database frame.
     pub frame: usize,
     pub root_position: Vec3,
@@ -52,7 +53,7 @@ pub struct Matcher {
 }
 
 impl Matcher {
-    pub fn new(db: Arc<Database>, search: Arc<KdSearch>, config: &MotionConfig) -> Self {
+    pub fn new(db: Arc<Database>, search: Arc<BlockSearch>, config: &MotionConfig) -> Self {
         let step_frames = ((config.step_seconds * db.fps).round() as usize).max(1);
         Self {
             db,

@@ -1,5 +1,6 @@
 //! Motion matching: BVH, skeleton, features, search, playback. Knows nothing of RL.
 
+pub mod block_search;
 pub mod bvh;
 pub mod database;
 pub mod features;

@@ -1,7 +1,9 @@
 //! Exact nearest-neighbour search over the normalized features of the searchable frames.
 //!
-//! [`KdSearch`] (kiddo's immutable k-d tree) is what runs; [`BruteForce`] is the reference it
-//! is tested against.
+//! [`BlockSearch`](crate::motion::block_search::BlockSearch) (bounding boxes over blocks of
+//! frames) is what the matcher runs; [`KdSearch`] (kiddo's immutable k-d tree) is the rival it
+//! is measured against (`mmrl bench search`), and [`BruteForce`] the reference both are tested
+//! against.
 //!
 //! ```no_run
 //! # use mmrl::motion::{database::Database, settings::MotionConfig, search::KdSearch};

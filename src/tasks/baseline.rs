@@ -1,7 +1,7 @@
 //! Runs the scripted controller on the goal task: the game-style rival of the learned policy.
 
+use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
-use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
@@ -125,7 +125,7 @@ pub fn episode_seed(seed: u64, i: usize) -> u64 {
 #[allow(clippy::too_many_arguments)]
 pub fn run_episodes(
     db: Arc<Database>,
-    search: Arc<KdSearch>,
+    search: Arc<BlockSearch>,
     motion: &MotionConfig,
     task: &TaskConfig,
     episodes: usize,
@@ -176,7 +176,7 @@ pub fn run_episodes(
 #[allow(clippy::too_many_arguments)]
 pub fn run_baseline(
     db: Arc<Database>,
-    search: Arc<KdSearch>,
+    search: Arc<BlockSearch>,
     motion: &MotionConfig,
     task: &TaskConfig,
     scripted: &ScriptedConfig,

@@ -9,11 +9,11 @@
 //! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
 //! after `max_steps`.
 
+use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::{FrameEvent, Matcher};
 use crate::motion::pose::PoseTracker;
-use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::motion::sliding::SlidingMeter;
 use crate::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
@@ -74,7 +74,7 @@ pub struct GoalEnv {
 impl GoalEnv {
     pub fn new(
         db: Arc<Database>,
-        search: Arc<KdSearch>,
+        search: Arc<BlockSearch>,
         motion: &MotionConfig,
         config: &TaskConfig,
     ) -> Self {

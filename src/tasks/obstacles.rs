@@ -6,9 +6,9 @@
 //! (`character_radius_m` around the root) with a box ends the episode with a large penalty
 //! (see [`GoalEnv::judge`]).
 
+use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::TRAJECTORY_DIM;
-use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
@@ -99,7 +99,7 @@ pub struct ObstacleEnv {
 impl ObstacleEnv {
     pub fn new(
         db: Arc<Database>,
-        search: Arc<KdSearch>,
+        search: Arc<BlockSearch>,
         motion: &MotionConfig,
         config: &TaskConfig,
     ) -> Self {
@@ -441,7 +441,7 @@ mod tests {
     fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
         let motion = MotionConfig::default();
         let db = Arc::new(Database::load(&motion).unwrap());
-        let search = Arc::new(KdSearch::new(&db));
+        let search = Arc::new(BlockSearch::new(&db));
         let task = TaskConfig {
             kind: crate::tasks::TaskKind::Obstacles,
             ..TaskConfig::default()

@@ -683,8 +683,8 @@ pub fn trajectory_towards(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::motion::block_search::BlockSearch;
     use crate::motion::database::Database;
-    use crate::motion::search::KdSearch;
     use crate::motion::settings::MotionConfig;
     use crate::tasks::path_field::PathField;
     use std::sync::{Arc, OnceLock};
@@ -700,10 +700,10 @@ mod tests {
     /// A character on the default synthetic database at the origin, facing +z, playing the
     /// frame whose root moves most nearly at `velocity` (m/s, its frame).
     fn character(velocity: Vec3) -> Matcher {
-        static DB: OnceLock<(Arc<Database>, Arc<KdSearch>)> = OnceLock::new();
+        static DB: OnceLock<(Arc<Database>, Arc<BlockSearch>)> = OnceLock::new();
         let (db, search) = DB.get_or_init(|| {
             let db = Arc::new(Database::load(&MotionConfig::default()).unwrap());
-            let search = Arc::new(KdSearch::new(&db));
+            let search = Arc::new(BlockSearch::new(&db));
             (db, search)
         });
         let frame = *db

@@ -1,7 +1,7 @@
 //! Either task behind one type, for commands that take the task from the config.
 
+use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
-use crate::motion::search::KdSearch;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::goal::GoalEnv;
@@ -22,7 +22,7 @@ impl TaskEnv {
     /// The env for `config.kind` (which must be a motion task).
     pub fn new(
         db: Arc<Database>,
-        search: Arc<KdSearch>,
+        search: Arc<BlockSearch>,
         motion: &MotionConfig,
         config: &TaskConfig,
     ) -> Self {
@@ -153,7 +153,7 @@ impl TaughtEnv {
     /// The task of `config.kind`, taught by the scripted controller `teacher`.
     pub fn new(
         db: Arc<Database>,
-        search: Arc<KdSearch>,
+        search: Arc<BlockSearch>,
         motion: &MotionConfig,
         config: &TaskConfig,
         teacher: ScriptedConfig,

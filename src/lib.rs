@@ -15,5 +15,6 @@
 pub mod config;
 pub mod motion;
 pub mod output;
+pub mod profile;
 pub mod rl;
 pub mod tasks;

@@ -1,5 +1,6 @@
 //! The learning commands: train, eval, inspect, and the training benchmarks.
 
+use mmrl::profile::{self, Section};
 use crate::cli::commands::{load_database, load_experiment, print_report, taught_env};
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
@@ -226,6 +227,53 @@ struct TrainBench {
     /// Environment steps per second of training, rollouts and updates together.
     steps_per_s: f64,
     threads: usize,
+    /// Thread-microseconds per env step in each part of training (rollout parts run on every
+    /// worker thread at once, so they add up to about `threads` x their share of the wall).
+    per_step_us: StepCost,
+    /// The teacher's database searches per env step.
+    teacher_searches_per_step: f64,
+    /// Wall seconds in rollouts and in updates.
+    rollout_wall_s: f64,
+    update_wall_s: f64,
+    /// The process's peak resident memory (VmHWM), MB.
+    peak_resident_mb: Option<f64>,
+}
+
+#[derive(serde::Serialize)]
+struct StepCost {
+    env: EnvCost,
+    teacher: TeacherCost,
+    inference: f64,
+    /// Wall time of the updates per env step (the update splits its minibatches over the
+    /// threads itself).
+    update_wall: f64,
+}
+
+#[derive(serde::Serialize)]
+struct EnvCost {
+    total: f64,
+    /// Playback and its searches.
+    matching: f64,
+    /// Boxes moving and collision checks, every frame.
+    boxes: f64,
+    sensor: f64,
+    /// The progress reward's path distances.
+    path_field: f64,
+    /// New episodes: box layouts drawn and checked (not in `total`).
+    reset: f64,
+}
+
+#[derive(serde::Serialize)]
+struct TeacherCost {
+    total: f64,
+    /// The database searches of its play-outs.
+    searches: f64,
+    /// The time-to-goal field among the moving boxes.
+    space_time: f64,
+    /// The path distances around every box.
+    paths: f64,
+    /// The rest: play-outs, probes of the boxes, scoring.
+    planning: f64,
 }
 
 pub fn bench_train(config: &ConfigArgs, steps: u64, json: bool) -> CliResult {
@@ -233,9 +281,22 @@ pub fn bench_train(config: &ConfigArgs, steps: u64, json: bool) -> CliResult {
     exp.ppo.total_steps = steps;
     exp.checkpoint.interval_updates = 0;
     let dir = tempfile_dir()?;
+    profile::enable(true);
+    profile::take();
     let summary = run_training(&exp, &dir, false, false);
+    let t = profile::take();
+    profile::enable(false);
     let _ = std::fs::remove_dir_all(&dir);
     let summary = summary?;
+    let n = summary.steps.max(1) as f64;
+    let us = |s: Section| t.seconds(s) * 1e6 / n;
+    let matching = us(Section::Matching) - us(Section::Boxes);
+    let teacher = us(Section::Teacher);
+    let (searches, space_time, paths) = (
+        us(Section::TeacherSearch),
+        us(Section::SpaceTime),
+        us(Section::TeacherPaths),
+    );
     print_report(
         &TrainBench {
             task: task_name(exp.task.kind),
@@ -244,10 +305,41 @@ pub fn bench_train(config: &ConfigArgs, steps: u64, json: bool) -> CliResult {
             wall_time_s: summary.wall_time_s,
             steps_per_s: summary.steps as f64 / summary.wall_time_s.max(1e-9),
             threads: rl::backend::resolve_threads(exp.ppo.threads),
+            per_step_us: StepCost {
+                env: EnvCost {
+                    total: us(Section::EnvStep),
+                    matching,
+                    boxes: us(Section::Boxes),
+                    sensor: us(Section::Sensor),
+                    path_field: us(Section::PathField),
+                    reset: us(Section::EnvReset),
+                },
+                teacher: TeacherCost {
+                    total: teacher,
+                    searches,
+                    space_time,
+                    paths,
+                    planning: teacher - searches - space_time - paths,
+                },
+                inference: us(Section::Inference),
+                update_wall: us(Section::Update),
+            },
+            teacher_searches_per_step: t.calls(Section::TeacherSearch) as f64 / n,
+            rollout_wall_s: summary.wall_time_s - t.seconds(Section::Update),
+            update_wall_s: t.seconds(Section::Update),
+            peak_resident_mb: peak_resident_mb(),
         },
         json,
     );
     Ok(())
+}
+
+/// The peak resident memory of this process (Linux's VmHWM), MB.
+fn peak_resident_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// A fresh folder under the system temp dir for a throwaway run.

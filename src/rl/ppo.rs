@@ -50,6 +50,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::backend;
+use crate::profile::{self, Section};
 use super::config::{PolicyConfig, PpoConfig, TeacherFollows};
 use super::env::{Done, Env, EpisodeInfo, ObservationSpec};
 use super::error::RlError;
@@ -361,12 +362,14 @@ fn run_worker<E: Env>(
     // -> the components' means `[rows, K * act]`, log mixture weights `[rows, K]` (empty for
     // one Gaussian) and values `[rows]`.
     let forward = |rows: &[f32], rows_n: usize| -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let _inference = profile::Span::start(Section::Inference);
         let x = Tensor::<2>::from_data(TensorData::new(rows.to_vec(), [rows_n, od]), &ctx.device);
         let (means, log_weights) = ctx.model.policy.heads(x.clone());
         let log_weights = log_weights.map(host).unwrap_or_default();
         (host(means), log_weights, host(ctx.model.value.forward(x)))
     };
     let value_only = |rows: Vec<f32>, rows_n: usize| -> Vec<f32> {
+        let _inference = profile::Span::start(Section::Inference);
         let x = Tensor::<2>::from_data(TensorData::new(rows, [rows_n, od]), &ctx.device);
         host(ctx.model.value.forward(x))
     };
@@ -420,6 +423,7 @@ fn run_worker<E: Env>(
                     }
                     _ => mean,
                 };
+                let _teacher = profile::Span::start(Section::Teacher);
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
                 let has = slot.env.teacher_action(lean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
@@ -437,7 +441,7 @@ fn run_worker<E: Env>(
                 }
             }
 
-            let step = slot.env.step(action, &mut slot.obs);
+            let step = profile::time(Section::EnvStep, || slot.env.step(action, &mut slot.obs));
             non_finite("observation", slot.index, &slot.obs)?;
             non_finite("reward", slot.index, &[step.reward])?;
             out.rewards[k] = step.reward;
@@ -460,7 +464,7 @@ fn run_worker<E: Env>(
             slot.discounted_return = 0.0;
             let seed = episode_seed(ctx.seed, slot.index, slot.episodes);
             slot.episodes += 1;
-            slot.env.reset(seed, &mut slot.obs);
+            profile::time(Section::EnvReset, || slot.env.reset(seed, &mut slot.obs));
             non_finite("reset observation", slot.index, &slot.obs)?;
         }
         if !truncated.is_empty() {
@@ -1375,7 +1379,7 @@ impl<E: Env> Ppo<E> {
         let start = std::time::Instant::now();
         let lr = self.learning_rate();
         let episodes = self.collect_rollout()?;
-        let stats = self.update(lr)?;
+        let stats = profile::time(Section::Update, || self.update(lr))?;
         self.updates += 1;
         let seconds = start.elapsed().as_secs_f64();
         let n = episodes.len() as f64;

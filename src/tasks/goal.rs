@@ -9,6 +9,7 @@
 //! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
 //! after `max_steps`.
 
+use crate::profile::{self, Section};
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
@@ -214,7 +215,9 @@ impl GoalEnv {
     pub fn play_with(&mut self, trajectory: &[f32], mut on_frame: impl FnMut(&FrameEvent)) {
         let dt = 1.0 / self.matcher.db.fps;
         let output = &mut self.output;
-        let report = self.matcher.step(trajectory, |event| {
+        let matcher = &mut self.matcher;
+        let report = profile::time(Section::Matching, || {
+            matcher.step(trajectory, |event| {
             if let Some(out) = output.as_mut() {
                 if out.unplayed_start {
                     // Nothing was played before: no pose to blend away from.
@@ -232,6 +235,7 @@ impl GoalEnv {
                 }
             }
             on_frame(event);
+            })
         });
         self.last_pose_jump = report.pose_jump;
         self.previous_query.copy_from_slice(trajectory);

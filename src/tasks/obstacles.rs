@@ -10,6 +10,7 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::TRAJECTORY_DIM;
 use crate::motion::settings::MotionConfig;
+use crate::profile::{self, Section};
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
 use crate::tasks::goal::GoalEnv;
@@ -300,20 +301,24 @@ impl ObstacleEnv {
         if stale {
             let c = &self.inner.config;
             self.seen_paths.recenter(self.origin);
-            self.seen_paths
-                .compute(seen, c.character_radius_m, goal, None);
+            profile::time(Section::TeacherPaths, || {
+                self.seen_paths
+                    .compute(seen, c.character_radius_m, goal, None)
+            });
             self.seen_paths_for = Some((steps, goal));
             let paths = &self.seen_paths;
-            self.seen_times.compute(
-                ground(self.inner.matcher.root_position),
-                speed,
-                seen,
-                (self.origin, c.area_size / 2.0),
-                radius,
-                goal,
-                c.success_radius_m,
-                |p| paths.distance(p) / speed,
-            );
+            profile::time(Section::SpaceTime, || {
+                self.seen_times.compute(
+                    ground(self.inner.matcher.root_position),
+                    speed,
+                    seen,
+                    (self.origin, c.area_size / 2.0),
+                    radius,
+                    goal,
+                    c.success_radius_m,
+                    |p| paths.distance(p) / speed,
+                )
+            });
         }
         let planned_at = self.seen_paths_for.map_or(steps, |(at, _)| at);
         let ends_at = (steps - planned_at) as f32 * self.inner.step_seconds() + scripted.horizon_s;
@@ -388,18 +393,21 @@ impl Env for ObstacleEnv {
         // Boxes move and collisions are checked every frame, not only every step.
         self.inner.play_with(action, |event| {
             let p = ground(event.root_position);
-            for b in boxes.iter_mut() {
-                b.advance(dt, origin, half);
-                if !collision && b.touches_circle(p, radius) {
-                    collision = true;
-                    stats.record(p, (p - last) / dt, b);
+            profile::time(Section::Boxes, || {
+                for b in boxes.iter_mut() {
+                    b.advance(dt, origin, half);
+                    if !collision && b.touches_circle(p, radius) {
+                        collision = true;
+                        stats.record(p, (p - last) / dt, b);
+                    }
                 }
-            }
+            });
             last = p;
         });
-        self.sense();
+        profile::time(Section::Sensor, || self.sense());
         let distance = self.inner.distance_to_goal();
-        let progress_distance = self.progress_distance(distance);
+        let progress_distance =
+            profile::time(Section::PathField, || self.progress_distance(distance));
         let step = self.inner.judge(distance, progress_distance, collision);
         self.observe(obs);
         step

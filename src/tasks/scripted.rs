@@ -5,6 +5,7 @@
 //! damped springs from the character's current velocity and facing, and turns the prediction
 //! into the 12 trajectory numbers of the query.
 
+use crate::profile::{self, Section};
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::motion::spring::{predict_position, predict_rotation};
@@ -411,9 +412,10 @@ impl ScriptedConfig {
                 PlayOut::Database => {
                     trajectory_towards(character, frame * target, self, &mut trajectory);
                     let db = &character.db;
-                    let playing = character
-                        .best_jump(&trajectory, false)
-                        .unwrap_or(character.frame);
+                    let playing = profile::time(Section::TeacherSearch, || {
+                        character.best_jump(&trajectory, false)
+                    })
+                    .unwrap_or(character.frame);
                     // After a jump the root carries on from where it is, moving as the new
                     // clip moves it.
                     let turn = to_frame * character.root_rotation;

@@ -146,6 +146,11 @@ pub struct PpoConfig {
     /// imitated for more than one update. The memory is not checkpointed: a resumed run
     /// starts it empty.
     pub teacher_memory: usize,
+    /// The share of each rollout's envs whose states the teacher labels (1: every state).
+    /// The labelled envs rotate from one rollout to the next, so every env is taught in turn,
+    /// and the teacher term is the mean over the labelled states. A teacher that is costly
+    /// to ask (the obstacle task's planner) then costs this share of its time.
+    pub teacher_label_fraction: f64,
 }
 
 impl Default for PpoConfig {
@@ -174,6 +179,7 @@ impl Default for PpoConfig {
             teacher_mirror: false,
             teacher_follows: TeacherFollows::Drawn,
             teacher_memory: 0,
+            teacher_label_fraction: 1.0,
         }
     }
 }
@@ -298,7 +304,24 @@ impl PpoConfig {
         non_negative_f64("ppo.teacher_coef", self.teacher_coef)?;
         let f = self.teacher_fraction;
         non_negative_f64("ppo.teacher_fraction", f)?;
+        let labels = self.teacher_label_fraction;
+        check(labels > 0.0 && labels <= 1.0, || {
+            format!("ppo.teacher_label_fraction must be in (0, 1], got {labels}")
+        })?;
         Ok(())
+    }
+
+    /// How many of the `num_envs` envs the teacher labels in each rollout (at least one).
+    pub fn labelled_envs(&self) -> usize {
+        ((self.teacher_label_fraction * self.num_envs as f64).round() as usize)
+            .clamp(1, self.num_envs)
+    }
+
+    /// Whether the teacher labels env `env`'s states in rollout `update` (counted from 0):
+    /// a window of [`Self::labelled_envs`] envs that moves on by its width every rollout.
+    pub fn labels(&self, env: usize, update: u64) -> bool {
+        let (n, m) = (self.num_envs as u64, self.labelled_envs() as u64);
+        (env as u64 + n - (update * m) % n) % n < m
     }
 }
 

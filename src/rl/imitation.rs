@@ -424,6 +424,7 @@ fn fill(mb: &mut Minibatch, obs: &[f32], data: &Dataset, rows: &[usize]) {
     mb.actions.resize(n * ad, 0.0);
     mb.teacher_mask.clear();
     mb.teacher_mask.resize(n, 1.0);
+    mb.labelled = n;
 }
 
 /// Mean squared difference per action number on `rows`: of the deterministic action, and of

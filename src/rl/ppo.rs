@@ -299,8 +299,10 @@ struct RolloutCtx<'a> {
     steps: usize,
     seed: u64,
     device: Device,
-    /// Ask the envs for teacher actions.
+    /// Ask the envs for teacher actions...
     teach: bool,
+    /// ... of these envs (by index) in this rollout (`ppo.teacher_label_fraction`).
+    labelled: Vec<bool>,
     /// ... and mirror each state and its teacher action.
     mirror: bool,
     /// Which component's mean a mixture shows its teacher.
@@ -413,7 +415,9 @@ fn run_worker<E: Env>(
             };
             out.logprobs[k] = density - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
             out.values[k] = value[i];
-            if ctx.teach {
+            if ctx.teach && !ctx.labelled[slot.index] {
+                out.teacher_mask[k] = 0.0;
+            } else if ctx.teach {
                 // The teacher sees where the policy leans: the drawn component's mean, or
                 // the most probable one's (`ppo.teacher_follows`).
                 let lean = match ctx.teacher_follows {
@@ -548,9 +552,15 @@ pub struct Minibatch {
     /// Empty unless the update has a teacher term.
     pub teacher_actions: Vec<f32>,
     pub teacher_mask: Vec<f32>,
-    /// Empty unless the teacher term also fits mirror images (`ppo.teacher_mirror`).
+    /// Rows the teacher labelled (`teacher_mask` 1).
+    pub labelled: usize,
+    /// Empty unless the teacher term also fits mirror images (`ppo.teacher_mirror`): the
+    /// mirror of each labelled row, in row order...
     pub mirrored_obs: Vec<f32>,
     pub mirrored_teacher_actions: Vec<f32>,
+    /// ... and, for each row, how many labelled rows come before it (one more entry for the
+    /// end), so that rows `a..b` have mirrors `mirrored_before[a]..mirrored_before[b]`.
+    pub mirrored_before: Vec<usize>,
     /// Taught states of earlier rollouts (`ppo.teacher_memory`), as many rows as the
     /// minibatch, or empty.
     pub memory: TaughtStates,
@@ -581,6 +591,8 @@ impl Minibatch {
         self.teacher_mask.clear();
         self.mirrored_obs.clear();
         self.mirrored_teacher_actions.clear();
+        self.mirrored_before.clear();
+        self.labelled = 0;
         for &k in idx {
             self.obs.extend_from_slice(&r.obs[k * od..(k + 1) * od]);
             self.actions
@@ -594,12 +606,20 @@ impl Minibatch {
                     .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
                 self.teacher_mask.push(r.teacher_mask[k]);
             }
+            let labelled = teach && r.teacher_mask[k] > 0.0;
             if teach && mirror {
+                self.mirrored_before.push(self.labelled);
+            }
+            if labelled && mirror {
                 self.mirrored_obs
                     .extend_from_slice(&r.mirrored_obs[k * od..(k + 1) * od]);
                 self.mirrored_teacher_actions
                     .extend_from_slice(&r.mirrored_teacher_actions[k * ad..(k + 1) * ad]);
             }
+            self.labelled += labelled as usize;
+        }
+        if teach && mirror {
+            self.mirrored_before.push(self.labelled);
         }
         // Advantage normalization (unbiased std, as torch's `.std()`).
         let n = idx.len() as f64;
@@ -728,26 +748,42 @@ pub fn chunk_gradients(
     // With mirror images (`ppo.teacher_mirror`), the term is the mean over the states and
     // their mirrors.
     let teacher_loss = if c.teacher_coef > 0.0 {
-        let obs_of = |v: &[f32]| tensor2(&v[rows.start * od..rows.end * od], od, device);
-        let actions_of = |v: &[f32]| tensor2(&v[rows.start * ad..rows.end * ad], ad, device);
-        let fit_on = |obs: &[f32], teacher: &[f32]| {
-            let (means, log_weights) = model.policy.heads(obs_of(obs));
-            teacher_fit(means.reshape([n, kc, ad]), log_weights, actions_of(teacher)).0
+        // The fit of rows `rows` of `obs` (and `teacher`, the answers).
+        let fit_on = |obs: &[f32], teacher: &[f32], rows: Range<usize>| {
+            let n = rows.len();
+            let obs = tensor2(&obs[rows.start * od..rows.end * od], od, device);
+            let teacher = tensor2(&teacher[rows.start * ad..rows.end * ad], ad, device);
+            let (means, log_weights) = model.policy.heads(obs);
+            teacher_fit(means.reshape([n, kc, ad]), log_weights, teacher).0
         };
+        // A mean over the labelled rows (`ppo.teacher_label_fraction`: all of them at 1).
+        let taught_scale = 1.0 / mb.labelled.max(1) as f32;
         let mask = tensor1(&mb.teacher_mask[rows.clone()], device);
-        let masked = |t: Tensor<2>| (t.reshape([n]) * mask.clone()).sum() * scale;
-        let (fit, reported) = teacher_fit(means, log_weights, actions_of(&mb.teacher_actions));
+        let masked = |t: Tensor<2>| (t.reshape([n]) * mask.clone()).sum() * taught_scale;
+        let teacher = tensor2(
+            &mb.teacher_actions[rows.start * ad..rows.end * ad],
+            ad,
+            device,
+        );
+        let (fit, reported) = teacher_fit(means, log_weights, teacher);
         let mut term = masked(fit);
-        if !mb.mirrored_obs.is_empty() {
-            let mirrored_fit = fit_on(&mb.mirrored_obs, &mb.mirrored_teacher_actions);
-            term = (term + masked(mirrored_fit)) * 0.5;
+        if !mb.mirrored_before.is_empty() {
+            let mirrored = mb.mirrored_before[rows.start]..mb.mirrored_before[rows.end];
+            let mirrored_sum = if mirrored.is_empty() {
+                Tensor::zeros([1], device)
+            } else {
+                let fit = fit_on(&mb.mirrored_obs, &mb.mirrored_teacher_actions, mirrored);
+                fit.sum() * taught_scale
+            };
+            term = (term + mirrored_sum) * 0.5;
         }
         // Earlier rollouts' states (every one taught), weighted as much as this rollout's.
         let memory = &mb.memory;
         if !memory.is_empty() {
-            let mut remembered = fit_on(&memory.obs, &memory.teacher_actions).sum() * scale;
+            let fit_all = |obs: &[f32], teacher: &[f32]| fit_on(obs, teacher, rows.clone());
+            let mut remembered = fit_all(&memory.obs, &memory.teacher_actions).sum() * scale;
             if !memory.mirrored_obs.is_empty() {
-                let mirrored = fit_on(&memory.mirrored_obs, &memory.mirrored_teacher_actions);
+                let mirrored = fit_all(&memory.mirrored_obs, &memory.mirrored_teacher_actions);
                 remembered = (remembered + mirrored.sum() * scale) * 0.5;
             }
             term = (term + remembered) * 0.5;
@@ -1226,6 +1262,9 @@ impl<E: Env> Ppo<E> {
             seed: self.seed,
             device: backend::device(),
             teach: self.teacher_coef() > 0.0,
+            labelled: (0..self.slots.len())
+                .map(|env| self.cfg.labels(env, self.updates))
+                .collect(),
             mirror: self.teacher_coef() > 0.0 && self.cfg.teacher_mirror,
             teacher_follows: self.cfg.teacher_follows,
         };

@@ -98,7 +98,13 @@ impl PathField {
 
     /// Centre of cell `i` (m).
     pub fn center(&self, i: usize) -> Vec2 {
-        self.corner + Vec2::new((i % self.n) as f32 + 0.5, (i / self.n) as f32 + 0.5) * self.cell
+        self.center_of(i % self.n, i / self.n)
+    }
+
+    /// Centre of the cell in column `x` and row `y` (m).
+    #[inline]
+    fn center_of(&self, x: usize, y: usize) -> Vec2 {
+        self.corner + Vec2::new(x as f32 + 0.5, y as f32 + 0.5) * self.cell
     }
 
     /// After a full [`PathField::compute`] towards `goal`: whether a circle can stand at `start`
@@ -151,7 +157,7 @@ impl PathField {
                 }
                 for x in first as usize..=last as usize {
                     let i = y * n + x;
-                    if !self.blocked[i] && b.distance(self.center(i)) < radius {
+                    if !self.blocked[i] && b.distance(self.center_of(x, y)) < radius {
                         self.blocked[i] = true;
                     }
                 }

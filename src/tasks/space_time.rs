@@ -51,6 +51,12 @@ pub struct SpaceTimeField {
     cost: Vec<f32>,
     /// Each cell's time to the goal past the field (the caller's `beyond`).
     beyond: Vec<f32>,
+    /// Cells whose centre is within the goal's radius.
+    at_goal: Vec<bool>,
+    /// Scratch: the least of each cell of a slice and its two neighbours along the row, and
+    /// the least over each cell's neighbourhood.
+    row_min: Vec<f32>,
+    least: Vec<f32>,
     boxes: Vec<MovingBox>,
 }
 
@@ -69,6 +75,9 @@ impl SpaceTimeField {
             slices: 0,
             cost: Vec::new(),
             beyond: vec![f32::INFINITY; n * n],
+            at_goal: vec![false; n * n],
+            row_min: vec![f32::INFINITY; n * n],
+            least: vec![f32::INFINITY; n * n],
             boxes: Vec::new(),
         }
     }
@@ -126,12 +135,13 @@ impl SpaceTimeField {
             }
         }
         let goal_radius_sq = goal_radius * goal_radius;
-        let at_goal =
-            |i: usize, grid: &PathField| grid.center(i).distance_squared(goal) < goal_radius_sq;
+        for i in 0..cells {
+            self.at_goal[i] = self.grid.center(i).distance_squared(goal) < goal_radius_sq;
+        }
         let last = self.slices * cells;
         for i in 0..cells {
             if self.cost[last + i].is_finite() {
-                self.cost[last + i] = if at_goal(i, &self.grid) {
+                self.cost[last + i] = if self.at_goal[i] {
                     0.0
                 } else {
                     self.beyond[i]
@@ -140,31 +150,27 @@ impl SpaceTimeField {
         }
         for k in (0..self.slices).rev() {
             let (now, next) = self.cost[k * cells..(k + 2) * cells].split_at_mut(cells);
-            let diagonal = k % 2 == 0;
+            // Slices alternate 8- and 4-connected moves (see the module doc).
+            let least = &mut self.least;
+            if k % 2 == 0 {
+                least_of_8_neighbourhood(n, next, &mut self.row_min, least);
+            } else {
+                least_of_4_neighbourhood(n, next, least);
+            }
             for y in 0..n {
                 for x in 0..n {
                     let i = y * n + x;
                     if now[i].is_infinite() {
-                        continue;
-                    }
-                    if at_goal(i, &self.grid) {
-                        now[i] = 0.0;
-                        continue;
+                        continue; // closed
                     }
                     let border = x == 0 || y == 0 || x == n - 1 || y == n - 1;
-                    let mut best = if border {
-                        self.beyond[i]
+                    now[i] = if self.at_goal[i] {
+                        0.0
+                    } else if border {
+                        self.slice_s + least[i].min(self.beyond[i])
                     } else {
-                        f32::INFINITY
+                        self.slice_s + least[i]
                     };
-                    for yy in y.saturating_sub(1)..=(y + 1).min(n - 1) {
-                        for xx in x.saturating_sub(1)..=(x + 1).min(n - 1) {
-                            if diagonal || xx == x || yy == y {
-                                best = best.min(next[yy * n + xx]);
-                            }
-                        }
-                    }
-                    now[i] = self.slice_s + best;
                 }
             }
         }
@@ -207,6 +213,40 @@ impl SpaceTimeField {
         } else {
             f32::INFINITY
         })
+    }
+}
+
+/// `least[i]`: the least of `next` over cell `i` and its 8 neighbours (fewer at the edges).
+fn least_of_8_neighbourhood(n: usize, next: &[f32], row_min: &mut [f32], least: &mut [f32]) {
+    for y in 0..n {
+        let (row, out) = (&next[y * n..(y + 1) * n], &mut row_min[y * n..(y + 1) * n]);
+        for x in 0..n {
+            let (left, right) = (x.saturating_sub(1), (x + 1).min(n - 1));
+            out[x] = row[left].min(row[x]).min(row[right]);
+        }
+    }
+    for y in 0..n {
+        let (above, below) = (y.saturating_sub(1), (y + 1).min(n - 1));
+        for x in 0..n {
+            least[y * n + x] = row_min[above * n + x]
+                .min(row_min[y * n + x])
+                .min(row_min[below * n + x]);
+        }
+    }
+}
+
+/// [`least_of_8_neighbourhood`] over the 4 neighbours that share a side.
+fn least_of_4_neighbourhood(n: usize, next: &[f32], least: &mut [f32]) {
+    for y in 0..n {
+        let (above, below) = (y.saturating_sub(1), (y + 1).min(n - 1));
+        for x in 0..n {
+            let (left, right) = (x.saturating_sub(1), (x + 1).min(n - 1));
+            least[y * n + x] = next[y * n + x]
+                .min(next[y * n + left])
+                .min(next[y * n + right])
+                .min(next[above * n + x])
+                .min(next[below * n + x]);
+        }
     }
 }
 

@@ -97,7 +97,56 @@ fn bench_search_finds_no_mismatch() {
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["mismatches"], 0);
+    assert_eq!(v["blocks_frame_differences"], 0);
     assert_eq!(v["queries"], 200);
+}
+
+#[test]
+fn bench_train_breaks_the_cost_of_an_obstacle_step_down() {
+    let (code, out, err) = mmrl(&[
+        "bench",
+        "train",
+        "--config",
+        "configs/obstacles.toml",
+        "--steps",
+        "2048",
+        "--json",
+        "--set",
+        "task.obstacle_curriculum=0",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let us = |path: &str| {
+        v.pointer(path)
+            .and_then(|x| x.as_f64())
+            .unwrap_or_else(|| panic!("{path} in {out}"))
+    };
+    assert_eq!(v["steps"], 2048);
+    for part in ["matching", "boxes", "sensor", "path_field"] {
+        let (x, total) = (
+            us(&format!("/per_step_us/env/{part}")),
+            us("/per_step_us/env/total"),
+        );
+        assert!(x > 0.0 && x < total, "env {part}: {x} of {total}");
+    }
+    for part in ["searches", "space_time", "paths", "planning"] {
+        let (x, total) = (
+            us(&format!("/per_step_us/teacher/{part}")),
+            us("/per_step_us/teacher/total"),
+        );
+        assert!(x > 0.0 && x < total, "teacher {part}: {x} of {total}");
+    }
+    assert!(us("/per_step_us/inference") > 0.0 && us("/per_step_us/update_wall") > 0.0);
+    // The config labels a quarter of the envs: 33 play-outs per labelled state, fewer
+    // where the planner stops early (standing still needs no search).
+    let searches = us("/teacher_searches_per_step");
+    assert!(
+        searches > 4.0 && searches < 33.0 * 0.25 + 1e-9,
+        "{searches}"
+    );
+    let (rollouts, updates) = (us("/rollout_wall_s"), us("/update_wall_s"));
+    assert!(rollouts > 0.0 && updates > 0.0, "{out}");
+    assert!(us("/peak_resident_mb") > 10.0);
 }
 
 #[test]

@@ -1,9 +1,9 @@
 //! The learning commands: train, eval, inspect, and the training benchmarks.
 
-use mmrl::profile::{self, Section};
 use crate::cli::commands::{load_database, load_experiment, print_report, taught_env};
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
+use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};

@@ -318,15 +318,48 @@ impl PpoConfig {
     }
 
     /// Whether the teacher labels env `env`'s states in rollout `update` (counted from 0):
-    /// a window of [`Self::labelled_envs`] envs that moves on by its width every rollout.
+    /// [`Self::labelled_envs`] envs spread evenly over the env indices (so that every
+    /// rollout worker, which steps a contiguous run of envs, gets its share), shifted by one
+    /// env every rollout, so each env is labelled in the same share of rollouts.
     pub fn labels(&self, env: usize, update: u64) -> bool {
         let (n, m) = (self.num_envs as u64, self.labelled_envs() as u64);
-        (env as u64 + n - (update * m) % n) % n < m
+        ((env as u64 + update % n) * m) % n < m
     }
 }
 
 impl CheckpointConfig {
     pub fn validate(&self) -> Result<(), String> {
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labelled_envs_are_spread_over_the_workers_and_rotate_evenly() {
+        let cfg = |fraction: f64| PpoConfig {
+            num_envs: 16,
+            teacher_label_fraction: fraction,
+            ..PpoConfig::default()
+        };
+        let quarter = cfg(0.25);
+        let mut times = [0; 16];
+        for update in 0..16 {
+            let labelled: Vec<usize> = (0..16).filter(|&e| quarter.labels(e, update)).collect();
+            assert_eq!(labelled.len(), 4, "update {update}: {labelled:?}");
+            // Two workers step envs 0..8 and 8..16: each gets half of the labelled ones.
+            assert_eq!(labelled.iter().filter(|&&e| e < 8).count(), 2);
+            labelled.iter().for_each(|&e| times[e] += 1);
+        }
+        assert_eq!(
+            times, [4; 16],
+            "every env labelled in a quarter of the rollouts"
+        );
+        let all = cfg(1.0);
+        assert!((0..16).all(|e| (0..20).all(|u| all.labels(e, u))));
+        assert_eq!(cfg(0.01).labelled_envs(), 1, "at least one env");
+        assert!(cfg(0.0).validate().is_err() && cfg(1.5).validate().is_err());
     }
 }

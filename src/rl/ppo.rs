@@ -50,7 +50,6 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::backend;
-use crate::profile::{self, Section};
 use super::config::{PolicyConfig, PpoConfig, TeacherFollows};
 use super::env::{Done, Env, EpisodeInfo, ObservationSpec};
 use super::error::RlError;
@@ -58,6 +57,7 @@ use super::mixture::{draw_component, likeliest};
 use super::networks::{ActorCritic, Architecture};
 use super::normalizer::{Moments, ObsNormalizer, RewardScaler, CLIP};
 use super::teacher_memory::{TaughtStates, TeacherMemory};
+use crate::profile::{self, Section};
 
 const LOG_2PI: f32 = 1.837_877_1; // ln(2 pi)
 

@@ -9,7 +9,6 @@
 //! The episode ends on success (root within `success_radius_m` of the goal) or is truncated
 //! after `max_steps`.
 
-use crate::profile::{self, Section};
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
@@ -17,6 +16,7 @@ use crate::motion::matching::{FrameEvent, Matcher};
 use crate::motion::pose::PoseTracker;
 use crate::motion::settings::MotionConfig;
 use crate::motion::sliding::SlidingMeter;
+use crate::profile::{self, Section};
 use crate::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
 use crate::tasks::TaskConfig;
 use glam::{Quat, Vec3};
@@ -218,23 +218,23 @@ impl GoalEnv {
         let matcher = &mut self.matcher;
         let report = profile::time(Section::Matching, || {
             matcher.step(trajectory, |event| {
-            if let Some(out) = output.as_mut() {
-                if out.unplayed_start {
-                    // Nothing was played before: no pose to blend away from.
-                    out.unplayed_start = false;
-                    out.pose.reset(event);
-                    out.sliding.cut();
-                } else {
-                    out.pose.update(event, dt);
+                if let Some(out) = output.as_mut() {
+                    if out.unplayed_start {
+                        // Nothing was played before: no pose to blend away from.
+                        out.unplayed_start = false;
+                        out.pose.reset(event);
+                        out.sliding.cut();
+                    } else {
+                        out.pose.update(event, dt);
+                    }
+                    out.sliding.add(out.pose.feet(), dt);
+                    out.lowering_sum_m += out.pose.body_lowering_m() as f64;
+                    out.frames += 1;
+                    if let Some(hook) = &mut out.on_frame {
+                        hook(event, &out.pose);
+                    }
                 }
-                out.sliding.add(out.pose.feet(), dt);
-                out.lowering_sum_m += out.pose.body_lowering_m() as f64;
-                out.frames += 1;
-                if let Some(hook) = &mut out.on_frame {
-                    hook(event, &out.pose);
-                }
-            }
-            on_frame(event);
+                on_frame(event);
             })
         });
         self.last_pose_jump = report.pose_jump;

@@ -5,10 +5,10 @@
 //! damped springs from the character's current velocity and facing, and turns the prediction
 //! into the 12 trajectory numbers of the query.
 
-use crate::profile::{self, Section};
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::motion::spring::{predict_position, predict_rotation};
+use crate::profile::{self, Section};
 use crate::tasks::boxes::{MovingBox, SensorGrid};
 use glam::{Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};

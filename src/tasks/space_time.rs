@@ -141,11 +141,7 @@ impl SpaceTimeField {
         let last = self.slices * cells;
         for i in 0..cells {
             if self.cost[last + i].is_finite() {
-                self.cost[last + i] = if self.at_goal[i] {
-                    0.0
-                } else {
-                    self.beyond[i]
-                };
+                self.cost[last + i] = if self.at_goal[i] { 0.0 } else { self.beyond[i] };
             }
         }
         for k in (0..self.slices).rev() {

@@ -20,8 +20,10 @@ use serde::Serialize;
 use super::backend;
 use super::config::{PolicyConfig, PpoConfig};
 use super::env::{Done, Env, ObservationSpec, Step};
+use super::gradients::minibatch_step;
+use super::loss::{LossCoefs, Minibatch};
 use super::point_mass::PointMass;
-use super::ppo::{minibatch_step, LossCoefs, Minibatch, Ppo};
+use super::ppo::Ppo;
 
 /// What to measure.
 #[derive(Debug, Clone, Serialize)]

@@ -34,9 +34,12 @@ use std::time::Instant;
 use super::backend;
 use super::config::PolicyConfig;
 use super::env::{Done, Env};
+use super::gradients::minibatch_step;
+use super::loss::{LossCoefs, Minibatch};
 use super::networks::GaussianPolicy;
 use super::normalizer::{Moments, ObsNormalizer, RunningMeanStd};
-use super::ppo::{episode_seed, host, minibatch_step, LossCoefs, Minibatch};
+use super::rollout::host;
+use super::seeding::episode_seed;
 
 /// What to collect and how to fit.
 #[derive(Debug, Clone, Serialize)]

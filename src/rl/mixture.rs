@@ -51,9 +51,50 @@ pub fn nearest_component(means: &[f32], target: &[f32]) -> usize {
         .map_or(0, |(c, _)| c)
 }
 
+/// `log sum_k w_k exp(-|(a - mean_k) / std|^2 / 2)`: a mixture's log-density of `action`
+/// without the `- sum(log std) - d/2 ln(2 pi)` its components share. `means` is
+/// `[K * act]`, `log_weights` `[K]`. A running log-sum-exp, so no buffer.
+pub fn mixture_log_prob(
+    action: &[f32],
+    means: &[f32],
+    log_weights: &[f32],
+    inv_std: &[f32],
+) -> f32 {
+    let ad = action.len();
+    let (mut max, mut sum) = (f32::NEG_INFINITY, 0f32);
+    for (c, lw) in log_weights.iter().enumerate() {
+        let sq: f32 = (0..ad)
+            .map(|j| ((action[j] - means[c * ad + j]) * inv_std[j]).powi(2))
+            .sum();
+        let term = lw - 0.5 * sq;
+        if term > max {
+            sum = sum * (max - term).exp() + 1.0;
+            max = term;
+        } else {
+            sum += (term - max).exp();
+        }
+    }
+    max + sum.ln()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mixture_density_and_draws() {
+        // Two components in 1-D, weights 0.25 / 0.75, std 0.5, at a = 1:
+        // z = (1 - 0) / 0.5 = 2 and (1 - 1) / 0.5 = 0.
+        let (w, inv_std) = ([0.25f32.ln(), 0.75f32.ln()], [2.0]);
+        let got = mixture_log_prob(&[1.0], &[0.0, 1.0], &w, &inv_std);
+        let want = (0.25 * (-2.0f32).exp() + 0.75).ln();
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+        // Either order of the components gives the same density.
+        let swapped = mixture_log_prob(&[1.0], &[1.0, 0.0], &[w[1], w[0]], &inv_std);
+        assert!((swapped - want).abs() < 1e-6);
+        // One component: the Gaussian's -z^2/2.
+        assert!((mixture_log_prob(&[1.0], &[0.0], &[0.0], &inv_std) + 2.0).abs() < 1e-6);
+    }
 
     #[test]
     fn choices_on_hand_made_mixtures() {

@@ -21,13 +21,17 @@ pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod gradients;
 pub mod imitation;
 pub mod init;
+pub mod loss;
 pub mod mixture;
 pub mod networks;
 pub mod normalizer;
 pub mod point_mass;
 pub mod ppo;
+pub mod rollout;
+pub mod seeding;
 pub mod teacher_memory;
 pub mod train;
 

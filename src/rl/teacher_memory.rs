@@ -9,7 +9,7 @@ use std::ops::Range;
 
 use rand::Rng;
 
-use super::ppo::Rollout;
+use super::rollout::Rollout;
 
 /// Rows of taught states: observations and the teacher's actions, and with mirror images
 /// (`ppo.teacher_mirror`) each state's mirror and its mirrored answer (else empty).

@@ -15,19 +15,7 @@ use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
 use std::path::{Path, PathBuf};
 
-/// A clip before it enters the database.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SourceClip {
-    pub name: String,
-    pub bvh: Bvh,
-}
-
-/// Where the frames came from.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Source {
-    Synthetic,
-    Bvh(PathBuf),
-}
+pub use crate::motion::source::{Source, SourceClip};
 
 /// A clip's frames are `start..end` in the database arrays.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -8,11 +8,11 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 use super::config::PpoConfig;
+use super::mixture::LOG_2PI;
 use super::networks::ActorCritic;
 use super::rollout::Rollout;
 use super::teacher_memory::TaughtStates;
 
-pub const LOG_2PI: f32 = 1.837_877_1; // ln(2 pi)
 
 /// Coefficients of the PPO loss.
 #[derive(Debug, Clone, Copy)]

@@ -10,6 +10,9 @@
 //! assert_eq!(nearest_component(&means, &[0.9, 0.8]), 1);
 //! ```
 
+/// `ln(2 pi)`, in every Gaussian's log-density.
+pub const LOG_2PI: f32 = 1.837_877_1;
+
 /// Index of the largest log weight (the first of equals): the component the deterministic
 /// policy plays.
 pub fn likeliest(log_weights: &[f32]) -> usize {

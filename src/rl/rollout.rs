@@ -9,8 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::TeacherFollows;
 use super::env::{Done, Env, EpisodeInfo};
-use super::loss::LOG_2PI;
-use super::mixture::{draw_component, likeliest, mixture_log_prob};
+use super::mixture::{draw_component, likeliest, mixture_log_prob, LOG_2PI};
 use super::networks::ActorCritic;
 use super::normalizer::{Moments, ObsNormalizer};
 use super::seeding::{episode_seed, RngState};

@@ -3,7 +3,6 @@
 //!
 //! Everything is 2-D on the ground: a point `(x, z)` is a [`Vec2`] with `x` in `.x` and `z` in `.y`.
 
-use crate::tasks::path_field::PathField;
 use glam::Vec2;
 
 /// An oriented rectangle moving at constant velocity.
@@ -189,24 +188,6 @@ impl SensorGrid {
     }
 }
 
-/// Whether `goal` can be reached from `start` by a circle of `radius` among the (frozen)
-/// boxes, on a grid of `cell` metres over the square `[-half_area, half_area]^2` around
-/// `origin`: both cells free (centre at least `radius` from every box) and joined by a path
-/// of free cells (see [`PathField`]).
-pub fn reachable(
-    boxes: &[MovingBox],
-    origin: Vec2,
-    half_area: f32,
-    cell: f32,
-    radius: f32,
-    start: Vec2,
-    goal: Vec2,
-) -> bool {
-    let mut field = PathField::new(origin, half_area, cell);
-    field.compute(boxes, radius, goal, None);
-    field.connects(start, goal)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -355,36 +336,5 @@ mod tests {
         binary_grid.rasterize(&[wall, thin], 0.0, Vec2::ZERO, Vec2::X, &mut binary);
         let occupied = |g: &[f32]| g.iter().map(|&c| c > 0.0).collect::<Vec<_>>();
         assert_eq!(occupied(&cells), occupied(&binary));
-    }
-
-    #[test]
-    fn an_enclosed_goal_is_unreachable() {
-        let goal = Vec2::new(5.0, 5.0);
-        // Four walls around the goal.
-        let walls = [
-            unit_box(Vec2::new(5.0, 7.0), 0.0, 5.0, 0.4),
-            unit_box(Vec2::new(5.0, 3.0), 0.0, 5.0, 0.4),
-            unit_box(Vec2::new(3.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
-            unit_box(Vec2::new(7.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
-        ];
-        assert!(!reachable(
-            &walls,
-            Vec2::ZERO,
-            20.0,
-            0.5,
-            0.3,
-            Vec2::ZERO,
-            goal
-        ));
-        // Three walls leave a way in.
-        assert!(reachable(
-            &walls[..3],
-            Vec2::ZERO,
-            20.0,
-            0.5,
-            0.3,
-            Vec2::ZERO,
-            goal
-        ));
     }
 }

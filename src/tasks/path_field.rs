@@ -316,9 +316,69 @@ impl PathField {
     }
 }
 
+/// Whether `goal` can be reached from `start` by a circle of `radius` among the (frozen)
+/// boxes, on a grid of `cell` metres over the square `[-half_area, half_area]^2` around
+/// `origin`: both cells free (centre at least `radius` from every box) and joined by a path
+/// of free cells (see [`PathField`]).
+pub fn reachable(
+    boxes: &[MovingBox],
+    origin: Vec2,
+    half_area: f32,
+    cell: f32,
+    radius: f32,
+    start: Vec2,
+    goal: Vec2,
+) -> bool {
+    let mut field = PathField::new(origin, half_area, cell);
+    field.compute(boxes, radius, goal, None);
+    field.connects(start, goal)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A box of `length` x `width` centred at `center`, its length along `angle`.
+    fn wall(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
+        MovingBox {
+            center,
+            axis: Vec2::from_angle(angle),
+            half_extents: Vec2::new(length / 2.0, width / 2.0),
+            velocity: Vec2::ZERO,
+        }
+    }
+
+    #[test]
+    fn an_enclosed_goal_is_unreachable() {
+        let goal = Vec2::new(5.0, 5.0);
+        // Four walls around the goal.
+        let walls = [
+            wall(Vec2::new(5.0, 7.0), 0.0, 5.0, 0.4),
+            wall(Vec2::new(5.0, 3.0), 0.0, 5.0, 0.4),
+            wall(Vec2::new(3.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+            wall(Vec2::new(7.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+        ];
+        assert!(!reachable(
+            &walls,
+            Vec2::ZERO,
+            20.0,
+            0.5,
+            0.3,
+            Vec2::ZERO,
+            goal
+        ));
+        // Three walls leave a way in.
+        assert!(reachable(
+            &walls[..3],
+            Vec2::ZERO,
+            20.0,
+            0.5,
+            0.3,
+            Vec2::ZERO,
+            goal
+        ));
+    }
+
     use rand::{Rng, SeedableRng};
 
     #[test]

@@ -19,7 +19,7 @@ use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
-use crate::tasks::boxes::reachable;
+use crate::tasks::path_field::reachable;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;

@@ -28,7 +28,7 @@ mod pose;
 mod skeleton;
 mod trajectory;
 
-use crate::motion::database::SourceClip;
+use crate::motion::source::SourceClip;
 use noise::Idle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -7,8 +7,8 @@ use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::motion::settings::MotionConfig;
 use mmrl::rl::env::{Done, Env};
-use mmrl::tasks::boxes::reachable;
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
+use mmrl::tasks::path_field::reachable;
 use mmrl::tasks::{TaskConfig, TaskKind};
 use std::sync::Arc;
 

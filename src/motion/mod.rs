@@ -11,7 +11,7 @@ pub mod pose;
 pub mod search;
 pub mod settings;
 pub mod skeleton;
-pub mod source;
 pub mod sliding;
+pub mod source;
 pub mod spring;
 pub mod synth;

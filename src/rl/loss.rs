@@ -13,7 +13,6 @@ use super::networks::ActorCritic;
 use super::rollout::Rollout;
 use super::teacher_memory::TaughtStates;
 
-
 /// Coefficients of the PPO loss.
 #[derive(Debug, Clone, Copy)]
 pub struct LossCoefs {

@@ -339,7 +339,7 @@ mod tests {
     use super::*;
 
     /// A box of `length` x `width` centred at `center`, its length along `angle`.
-    fn wall(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
+    fn rotated_box(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
         MovingBox {
             center,
             axis: Vec2::from_angle(angle),
@@ -353,10 +353,10 @@ mod tests {
         let goal = Vec2::new(5.0, 5.0);
         // Four walls around the goal.
         let walls = [
-            wall(Vec2::new(5.0, 7.0), 0.0, 5.0, 0.4),
-            wall(Vec2::new(5.0, 3.0), 0.0, 5.0, 0.4),
-            wall(Vec2::new(3.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
-            wall(Vec2::new(7.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+            rotated_box(Vec2::new(5.0, 7.0), 0.0, 5.0, 0.4),
+            rotated_box(Vec2::new(5.0, 3.0), 0.0, 5.0, 0.4),
+            rotated_box(Vec2::new(3.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
+            rotated_box(Vec2::new(7.0, 5.0), std::f32::consts::FRAC_PI_2, 5.0, 0.4),
         ];
         assert!(!reachable(
             &walls,

@@ -5,164 +5,22 @@
 //! damped springs from the character's current velocity and facing, and turns the prediction
 //! into the 12 trajectory numbers of the query.
 
-use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::features::TRAJECTORY_DIM;
 use crate::motion::matching::Matcher;
-use crate::motion::spring::{predict_position, predict_rotation};
+use crate::motion::spring::predict_position;
 use crate::profile::{self, Section};
+mod config;
+mod grid_view;
+mod query;
+
+pub use config::{Planner, PlayOut, ScriptedConfig, Sight};
+pub use query::trajectory_towards;
+
 use crate::tasks::boxes::{MovingBox, SensorGrid};
 use glam::{Quat, Vec2, Vec3};
-use serde::{Deserialize, Serialize};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-use std::f32::consts::SQRT_2;
-
-/// `[scripted]`: the gamepad-like controller's tuning.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ScriptedConfig {
-    pub walk_speed: f32,
-    pub run_speed: f32,
-    /// Farther than this from the goal (m), run.
-    pub run_distance: f32,
-    /// Within this distance (m) the wanted speed falls linearly to zero at the goal.
-    pub slow_distance: f32,
-    /// Half-lives (s) of the velocity and facing springs.
-    pub velocity_halflife: f32,
-    pub rotation_halflife: f32,
-    /// How the obstacle task's controller picks its way (see [`Planner`]).
-    pub planner: Planner,
-    /// `sampled` planner: how far ahead (s) each candidate velocity is played out.
-    pub horizon_s: f32,
-    /// `sampled` planner: candidate headings (evenly spaced), at each candidate speed.
-    pub directions: usize,
-    /// Obstacle task: what the planner sees when it teaches a policy (`ppo.teacher_coef`; see
-    /// [`Sight`]). The baseline always plans on the sensor grid.
-    pub teacher_sight: Sight,
-    /// `sampled` planner: how it predicts where a candidate takes the character (see
-    /// [`PlayOut`]).
-    pub play_out: PlayOut,
-    /// Teaching, seeing the boxes (`teacher_sight` all or range): metres of cost a candidate
-    /// pays per unit of distance (in normalized query numbers) between its query and the
-    /// policy's mean query, so that of dodges about as good the teacher takes the one the
-    /// policy leans to. A teacher that flips between a left and a right dodge teaches a mean
-    /// between them, straight on. 0: it ignores the policy.
-    pub follow_policy: f32,
-    /// Seeing the boxes (`teacher_sight` all or range, and `mmrl bench oracle`): metres added
-    /// to the character's radius when the planner tests its candidates and solves its time to
-    /// the goal. Room for the character's drift from the play-out, and (teaching) for the
-    /// policy's, which sees the boxes only through the sensor's cells. Oracle, 200 goals,
-    /// synthetic: 0 m 0.595 success with the springs' play-out, 0.05 m 0.655; on the database
-    /// (the config) 0.05 m 0.835, 0.1 m 0.84, 0.15 m 0.795.
-    pub seeing_margin_m: f32,
-}
-
-/// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
-/// character over `horizon_s`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PlayOut {
-    /// Where the springs that build the candidate's query go: what the query asks for.
-    Springs,
-    /// Where the database goes: the frame the matcher would play for the candidate's query,
-    /// then that clip's own root motion. What the character would do if it kept asking, turns
-    /// it cannot make included.
-    Database,
-}
-
-/// `scripted.teacher_sight`: what the obstacle task's planner plans with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Sight {
-    /// The character's sensor grid, as a game's controller would: the baseline's rival.
-    Sensor,
-    /// Every box exactly (true places and velocities, the whole area) with the sampled
-    /// planner: a privileged teacher (the policy still sees only its sensor), and the
-    /// yardstick of `mmrl bench oracle`; not a controller a game could have.
-    All,
-    /// The boxes that overlap the sensor's square now, exactly (true places, shapes and
-    /// velocities), re-planned every step: what the sensor covers without its cells, so a
-    /// teacher whose choices the policy's two channels (now and ahead) could explain.
-    Range,
-}
-
-/// `scripted.planner`: how the controller finds its way through the sensor grid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Planner {
-    /// Head for the point ~1 m along the shortest grid path to the goal.
-    Path,
-    /// Play out candidate velocities (standing, walking and running in `directions`
-    /// headings) with the same springs that build the query, drop those that run into a cell
-    /// occupied now or in the look-ahead channel within `horizon_s`, and take the one that ends
-    /// nearest the goal along the grid (a distance-to-goal field around the occupied cells).
-    Sampled,
-}
-
-impl Default for ScriptedConfig {
-    fn default() -> Self {
-        Self {
-            walk_speed: 1.3,
-            run_speed: 3.5,
-            run_distance: 4.0,
-            slow_distance: 1.0,
-            velocity_halflife: 0.27,
-            rotation_halflife: 0.27,
-            planner: Planner::Sampled,
-            horizon_s: 1.0,
-            directions: 16,
-            teacher_sight: Sight::Sensor,
-            play_out: PlayOut::Springs,
-            follow_policy: 0.0,
-            seeing_margin_m: 0.05,
-        }
-    }
-}
+use grid_view::GridView;
 
 impl ScriptedConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        for (key, v) in [
-            ("walk_speed", self.walk_speed),
-            ("run_speed", self.run_speed),
-            ("run_distance", self.run_distance),
-            ("slow_distance", self.slow_distance),
-            ("velocity_halflife", self.velocity_halflife),
-            ("rotation_halflife", self.rotation_halflife),
-            ("horizon_s", self.horizon_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("scripted.{key} must be > 0, got {v}"));
-            }
-        }
-        for (key, v) in [
-            ("follow_policy", self.follow_policy),
-            ("seeing_margin_m", self.seeing_margin_m),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("scripted.{key} must be >= 0, got {v}"));
-            }
-        }
-        if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {
-            return Err(
-                "scripted.follow_policy needs scripted.teacher_sight = \"all\" or \"range\" \
-                 (the teacher on the sensor does not follow the policy)"
-                    .into(),
-            );
-        }
-        if self.horizon_s > MAX_PLAY_OUT_S {
-            return Err(format!(
-                "scripted.horizon_s must be <= {MAX_PLAY_OUT_S}, got {}",
-                self.horizon_s
-            ));
-        }
-        if self.directions < 4 {
-            return Err(format!(
-                "scripted.directions must be >= 4, got {}",
-                self.directions
-            ));
-        }
-        Ok(())
-    }
-
     /// Steers the wanted velocity `desired` (world, towards the goal) around the boxes the
     /// sensor grid shows, re-planning every step as a game's local navigation would (see
     /// [`Planner`]). `character` plays the queries (its velocity and facing are the start of
@@ -525,162 +383,13 @@ enum Probe {
 
 /// Time step (s) of the sampled planner's play-outs.
 const PLAY_OUT_DT: f32 = 0.1;
-/// Longest play-out (`scripted.horizon_s`), and its steps.
-const MAX_PLAY_OUT_S: f32 = 3.0;
+/// Steps of the longest play-out (`scripted.horizon_s` up to [`config::MAX_PLAY_OUT_S`]).
 const MAX_PLAY_OUT_STEPS: usize = 30;
 
 /// Added to a candidate's cost when it runs into a box: more than any way round.
 const HIT_COST: f32 = 1000.0;
 /// Added to the straight-line distance when no way round is known.
 const UNREACHABLE_COST: f32 = 100.0;
-
-/// The sensor grid's two channels, with the cell arithmetic the planners share.
-struct GridView<'a> {
-    grid: &'a SensorGrid,
-    cells: &'a [f32],
-    ahead: &'a [f32],
-}
-
-impl GridView<'_> {
-    fn occupied(&self, i: usize) -> bool {
-        self.cells[i] > 0.0 || self.ahead_occupied(i)
-    }
-
-    fn ahead_occupied(&self, i: usize) -> bool {
-        self.ahead.get(i).is_some_and(|&a| a > 0.0)
-    }
-
-    fn center(&self, i: usize) -> Vec2 {
-        let n = self.grid.cells;
-        self.grid.cell_center(i / n, i % n)
-    }
-
-    fn on_border(&self, i: usize) -> bool {
-        let n = self.grid.cells;
-        let (r, c) = (i / n, i % n);
-        r == 0 || c == 0 || r == n - 1 || c == n - 1
-    }
-
-    /// The cell holding `p` (character frame), if the grid does.
-    fn cell_of(&self, p: Vec2) -> Option<usize> {
-        let n = self.grid.cells;
-        let half = self.grid.size / 2.0;
-        if p.x.abs() >= half || p.y.abs() >= half {
-            return None;
-        }
-        let q = (p + Vec2::splat(half)) / (self.grid.size / n as f32);
-        Some((q.y as usize).min(n - 1) * n + (q.x as usize).min(n - 1))
-    }
-
-    /// The up to 8 cells around cell `i`.
-    fn neighbours(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        let n = self.grid.cells as isize;
-        let (r, c) = ((i as isize) / n, (i as isize) % n);
-        NEIGHBOURS.iter().filter_map(move |&(dr, dc)| {
-            let (rr, cc) = (r + dr, c + dc);
-            (rr >= 0 && cc >= 0 && rr < n && cc < n).then_some((rr * n + cc) as usize)
-        })
-    }
-
-    /// Cells that are occupied or touch an occupied cell: the character is ~one cell wide.
-    fn blocked(&self) -> Vec<bool> {
-        let n = self.grid.cells;
-        (0..n * n)
-            .map(|i| self.occupied(i) || self.neighbours(i).any(|j| self.occupied(j)))
-            .collect()
-    }
-
-    /// Dijkstra over the free cells (8-connected) from `sources` (cell, starting cost):
-    /// each cell's cost and the cell it was reached from (`usize::MAX` for a source).
-    fn shortest_paths(
-        &self,
-        blocked: &[bool],
-        sources: impl IntoIterator<Item = (usize, f32)>,
-    ) -> (Vec<f32>, Vec<usize>) {
-        let n = self.grid.cells;
-        let cell = self.grid.size / n as f32;
-        let mut dist = vec![f32::INFINITY; n * n];
-        let mut parent = vec![usize::MAX; n * n];
-        let mut heap = BinaryHeap::with_capacity(n * n);
-        for (i, d) in sources {
-            if d < dist[i] {
-                dist[i] = d;
-                // Non-negative f32s order like their bit patterns.
-                heap.push(Reverse((d.to_bits(), i)));
-            }
-        }
-        while let Some(Reverse((d_bits, i))) = heap.pop() {
-            if f32::from_bits(d_bits) > dist[i] {
-                continue; // a stale entry
-            }
-            for j in self.neighbours(i) {
-                if blocked[j] {
-                    continue;
-                }
-                let diagonal = j / n != i / n && j % n != i % n;
-                let d = dist[i] + if diagonal { cell * SQRT_2 } else { cell };
-                if d < dist[j] {
-                    dist[j] = d;
-                    parent[j] = i;
-                    heap.push(Reverse((d.to_bits(), j)));
-                }
-            }
-        }
-        (dist, parent)
-    }
-}
-
-const NEIGHBOURS: [(isize, isize); 8] = [
-    (-1, 0),
-    (1, 0),
-    (0, -1),
-    (0, 1),
-    (-1, -1),
-    (-1, 1),
-    (1, -1),
-    (1, 1),
-];
-
-/// Writes the 12 normalized trajectory numbers that steer `matcher` towards the world
-/// velocity `desired_velocity`, facing along it (or keeping the facing when it is ~zero).
-pub fn trajectory_towards(
-    matcher: &Matcher,
-    desired_velocity: Vec3,
-    config: &ScriptedConfig,
-    out: &mut [f32],
-) {
-    let db = &matcher.db;
-    let x0 = matcher.root_position;
-    let v0 = matcher.root_velocity();
-    let q0 = matcher.root_rotation;
-    let w0 = Vec3::Y * matcher.root_yaw_rate();
-    let target_rotation = if desired_velocity.length_squared() > 1e-4 {
-        Quat::from_rotation_y(desired_velocity.x.atan2(desired_velocity.z))
-    } else {
-        q0
-    };
-    let inv = q0.inverse();
-    for (k, &frames) in db.future_frames.iter().enumerate() {
-        let t = frames as f32 / db.fps;
-        let (x, _, _) = predict_position(
-            x0,
-            v0,
-            Vec3::ZERO,
-            desired_velocity,
-            config.velocity_halflife,
-            t,
-        );
-        let (q, _) = predict_rotation(q0, w0, target_rotation, config.rotation_halflife, t);
-        let d = inv * (x - x0);
-        let f = inv * (q * Vec3::Z);
-        out[2 * k] = d.x;
-        out[2 * k + 1] = d.z;
-        out[6 + 2 * k] = f.x;
-        out[6 + 2 * k + 1] = f.z;
-    }
-    db.normalization
-        .normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);
-}
 
 #[cfg(test)]
 mod tests {

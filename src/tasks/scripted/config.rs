@@ -1,0 +1,154 @@
+//! `[scripted]`: the scripted controller's settings, and their checks.
+
+use serde::{Deserialize, Serialize};
+
+/// Longest play-out (`scripted.horizon_s`).
+pub(super) const MAX_PLAY_OUT_S: f32 = 3.0;
+
+/// `[scripted]`: the gamepad-like controller's tuning.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScriptedConfig {
+    pub walk_speed: f32,
+    pub run_speed: f32,
+    /// Farther than this from the goal (m), run.
+    pub run_distance: f32,
+    /// Within this distance (m) the wanted speed falls linearly to zero at the goal.
+    pub slow_distance: f32,
+    /// Half-lives (s) of the velocity and facing springs.
+    pub velocity_halflife: f32,
+    pub rotation_halflife: f32,
+    /// How the obstacle task's controller picks its way (see [`Planner`]).
+    pub planner: Planner,
+    /// `sampled` planner: how far ahead (s) each candidate velocity is played out.
+    pub horizon_s: f32,
+    /// `sampled` planner: candidate headings (evenly spaced), at each candidate speed.
+    pub directions: usize,
+    /// Obstacle task: what the planner sees when it teaches a policy (`ppo.teacher_coef`; see
+    /// [`Sight`]). The baseline always plans on the sensor grid.
+    pub teacher_sight: Sight,
+    /// `sampled` planner: how it predicts where a candidate takes the character (see
+    /// [`PlayOut`]).
+    pub play_out: PlayOut,
+    /// Teaching, seeing the boxes (`teacher_sight` all or range): metres of cost a candidate
+    /// pays per unit of distance (in normalized query numbers) between its query and the
+    /// policy's mean query, so that of dodges about as good the teacher takes the one the
+    /// policy leans to. A teacher that flips between a left and a right dodge teaches a mean
+    /// between them, straight on. 0: it ignores the policy.
+    pub follow_policy: f32,
+    /// Seeing the boxes (`teacher_sight` all or range, and `mmrl bench oracle`): metres added
+    /// to the character's radius when the planner tests its candidates and solves its time to
+    /// the goal. Room for the character's drift from the play-out, and (teaching) for the
+    /// policy's, which sees the boxes only through the sensor's cells. Oracle, 200 goals,
+    /// synthetic: 0 m 0.595 success with the springs' play-out, 0.05 m 0.655; on the database
+    /// (the config) 0.05 m 0.835, 0.1 m 0.84, 0.15 m 0.795.
+    pub seeing_margin_m: f32,
+}
+
+/// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
+/// character over `horizon_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlayOut {
+    /// Where the springs that build the candidate's query go: what the query asks for.
+    Springs,
+    /// Where the database goes: the frame the matcher would play for the candidate's query,
+    /// then that clip's own root motion. What the character would do if it kept asking, turns
+    /// it cannot make included.
+    Database,
+}
+
+/// `scripted.teacher_sight`: what the obstacle task's planner plans with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sight {
+    /// The character's sensor grid, as a game's controller would: the baseline's rival.
+    Sensor,
+    /// Every box exactly (true places and velocities, the whole area) with the sampled
+    /// planner: a privileged teacher (the policy still sees only its sensor), and the
+    /// yardstick of `mmrl bench oracle`; not a controller a game could have.
+    All,
+    /// The boxes that overlap the sensor's square now, exactly (true places, shapes and
+    /// velocities), re-planned every step: what the sensor covers without its cells, so a
+    /// teacher whose choices the policy's two channels (now and ahead) could explain.
+    Range,
+}
+
+/// `scripted.planner`: how the controller finds its way through the sensor grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Planner {
+    /// Head for the point ~1 m along the shortest grid path to the goal.
+    Path,
+    /// Play out candidate velocities (standing, walking and running in `directions`
+    /// headings) with the same springs that build the query, drop those that run into a cell
+    /// occupied now or in the look-ahead channel within `horizon_s`, and take the one that ends
+    /// nearest the goal along the grid (a distance-to-goal field around the occupied cells).
+    Sampled,
+}
+
+impl Default for ScriptedConfig {
+    fn default() -> Self {
+        Self {
+            walk_speed: 1.3,
+            run_speed: 3.5,
+            run_distance: 4.0,
+            slow_distance: 1.0,
+            velocity_halflife: 0.27,
+            rotation_halflife: 0.27,
+            planner: Planner::Sampled,
+            horizon_s: 1.0,
+            directions: 16,
+            teacher_sight: Sight::Sensor,
+            play_out: PlayOut::Springs,
+            follow_policy: 0.0,
+            seeing_margin_m: 0.05,
+        }
+    }
+}
+
+impl ScriptedConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        for (key, v) in [
+            ("walk_speed", self.walk_speed),
+            ("run_speed", self.run_speed),
+            ("run_distance", self.run_distance),
+            ("slow_distance", self.slow_distance),
+            ("velocity_halflife", self.velocity_halflife),
+            ("rotation_halflife", self.rotation_halflife),
+            ("horizon_s", self.horizon_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("scripted.{key} must be > 0, got {v}"));
+            }
+        }
+        for (key, v) in [
+            ("follow_policy", self.follow_policy),
+            ("seeing_margin_m", self.seeing_margin_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("scripted.{key} must be >= 0, got {v}"));
+            }
+        }
+        if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {
+            return Err(
+                "scripted.follow_policy needs scripted.teacher_sight = \"all\" or \"range\" \
+                 (the teacher on the sensor does not follow the policy)"
+                    .into(),
+            );
+        }
+        if self.horizon_s > MAX_PLAY_OUT_S {
+            return Err(format!(
+                "scripted.horizon_s must be <= {MAX_PLAY_OUT_S}, got {}",
+                self.horizon_s
+            ));
+        }
+        if self.directions < 4 {
+            return Err(format!(
+                "scripted.directions must be >= 4, got {}",
+                self.directions
+            ));
+        }
+        Ok(())
+    }
+}

@@ -2,7 +2,7 @@
 # Obstacle-task benchmark: success / collisions of the planner that sees every box
 # (`mmrl bench oracle`), the scripted baseline (`mmrl baseline`) and a trained policy
 # (`mmrl eval`) on the same 200 goals of seed 7, at the default setting and at denser,
-# thinner, faster and slower fields. README's "Where the targets stand" is its output.
+# thinner, faster and slower fields. docs/results.md's "Where the obstacle targets stand" is its output.
 #
 #   scripts/obstacle_settings.sh RUN_OR_CHECKPOINT [--set KEY=VALUE ...]
 #   scripts/obstacle_settings.sh RUN --set motion.bvh_dir=../shared/mocap/bandai-namco-2

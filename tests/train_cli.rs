@@ -207,3 +207,32 @@ fn eval_plays_the_component_it_is_told() {
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("--component"), "{err}");
 }
+
+#[test]
+fn a_bare_config_name_is_found_in_configs_and_training_says_what_to_run_next() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    // `goal` (and `goal.toml`) name configs/goal.toml when run from the repository.
+    let (code, _, err) = train("goal", &run, &["--set", "ppo.total_steps=2048"]);
+    assert_eq!(code, 0, "{err}");
+    let run_name = run.display().to_string();
+    let next = err.lines().find(|l| l.starts_with("next:")).expect(&err);
+    assert!(
+        next.contains(&format!("mmrl play --checkpoint {run_name}"))
+            && next.contains(&format!("mmrl eval --checkpoint {run_name}")),
+        "{next}"
+    );
+    let (code, _, err) = train(
+        "goal.toml",
+        &dir.path().join("again"),
+        &["--set", "ppo.total_steps=2048"],
+    );
+    assert_eq!(code, 0, "{err}");
+    // A name found nowhere is one line naming it.
+    let (code, _, err) = train("no_such_config", &dir.path().join("none"), &[]);
+    assert_eq!(code, 2);
+    assert_eq!(
+        err.trim(),
+        "error: no_such_config: no such config file, here or in configs/"
+    );
+}

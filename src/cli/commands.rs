@@ -9,16 +9,42 @@ use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::TaughtEnv;
 use serde::Serialize;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// The experiment named by `--config` (defaults without one), with `--set` overrides.
 pub fn load_experiment(args: &ConfigArgs) -> Result<Experiment, CliError> {
     let exp = match &args.config {
-        Some(path) => Experiment::load(path, &args.overrides)?,
+        Some(path) => {
+            let found = find_config(path);
+            let bare = path.parent().is_none_or(|p| p.as_os_str().is_empty());
+            if !found.exists() && bare {
+                return Err(CliError::input(format!(
+                    "{}: no such config file, here or in configs/",
+                    path.display()
+                )));
+            }
+            Experiment::load(&found, &args.overrides)?
+        }
         None => Experiment::from_toml_str("", "defaults", &args.overrides)?,
     };
     Ok(exp)
+}
+
+/// The config file `--config path` names: `path` itself when it exists; else, for a bare name
+/// (no folder), `configs/NAME` or `configs/NAME.toml`, so that `--config goal.toml` and
+/// `--config goal` work from the repository. A path that is nowhere stays as given, for the
+/// error to name it.
+pub fn find_config(path: &Path) -> PathBuf {
+    let bare = path.parent().is_none_or(|p| p.as_os_str().is_empty());
+    if path.exists() || !bare {
+        return path.to_path_buf();
+    }
+    let in_configs = Path::new("configs").join(path);
+    [in_configs.clone(), in_configs.with_extension("toml")]
+        .into_iter()
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| path.to_path_buf())
 }
 
 /// The motion database and its search structure.

@@ -96,6 +96,8 @@ pub fn train(args: &TrainArgs) -> CliResult {
         summary.checkpoint.display(),
         curve.display()
     );
+    let run = summary.run_dir.display();
+    eprintln!("next: watch it with `mmrl play --checkpoint {run} --out {run}/play.html` (open the file in a browser), or measure it with `mmrl eval --checkpoint {run} --episodes 200 --seed 7`");
     Ok(())
 }
 

@@ -246,282 +246,37 @@ impl Database {
         source: Source,
         config: &MotionConfig,
     ) -> Result<Database, String> {
-        let first = clips.first().ok_or("no clips to build a database from")?;
-        let frame_time = first.bvh.frame_time;
-        for clip in &clips[1..] {
-            let same = clip.bvh.joints.len() == first.bvh.joints.len()
-                && clip
-                    .bvh
-                    .joints
-                    .iter()
-                    .zip(&first.bvh.joints)
-                    .all(|(a, b)| a.name == b.name && a.parent == b.parent);
-            if !same {
-                return Err(format!(
-                    "{}: its skeleton differs from {}'s",
-                    clip.name, first.name
-                ));
-            }
-            if (clip.bvh.frame_time - frame_time).abs() > 1e-4 * frame_time {
-                return Err(format!(
-                    "{}: frame time {} differs from {}'s {}",
-                    clip.name, clip.bvh.frame_time, first.name, frame_time
-                ));
-            }
-        }
-        let fps = 1.0 / frame_time;
-        let joints = first.bvh.joints.len();
-        let skeleton_units = Skeleton::from_bvh(&first.bvh, 1.0, &config.joints)?;
-        let hip_height = {
-            let mut heights: Vec<f32> = (0..first.bvh.frame_count())
-                .map(|f| first.bvh.world_positions(f)[skeleton_units.roles.hips].y)
-                .collect();
-            heights.sort_by(f32::total_cmp);
-            heights.get(heights.len() / 2).copied().unwrap_or(1.0)
-        };
-        let scale = unit_scale(config.units, hip_height);
-        let skeleton = Skeleton::from_bvh(&first.bvh, scale, &config.joints)?;
-
-        // Local poses, in metres, original clips then their mirrors.
-        let mut out_clips = Vec::new();
-        let mut local_t: Vec<Vec3> = Vec::new();
-        let mut local_r: Vec<Quat> = Vec::new();
-        let mut t = vec![Vec3::ZERO; joints];
-        let mut r = vec![Quat::IDENTITY; joints];
-        for clip in &clips {
-            let start = local_t.len() / joints;
-            for f in 0..clip.bvh.frame_count() {
-                clip.bvh.local_pose(f, &mut t, &mut r);
-                local_t.extend(t.iter().map(|v| *v * scale));
-                local_r.extend(r.iter().map(|q| q.normalize()));
-            }
-            let end = local_t.len() / joints;
-            if end - start < 2 {
-                return Err(format!("{}: a clip needs at least 2 frames", clip.name));
-            }
-            out_clips.push(Clip {
-                name: clip.name.clone(),
-                start,
-                end,
-                mirrored: false,
-            });
-        }
-        if config.mirror {
-            let originals = out_clips.clone();
-            let mut mt = vec![Vec3::ZERO; joints];
-            let mut mr = vec![Quat::IDENTITY; joints];
-            for clip in originals {
-                let start = local_t.len() / joints;
-                for f in clip.start..clip.end {
-                    let range = f * joints..(f + 1) * joints;
-                    mirror_pose(
-                        &skeleton,
-                        &local_t[range.clone()],
-                        &local_r[range],
-                        &mut mt,
-                        &mut mr,
-                    );
-                    local_t.extend_from_slice(&mt);
-                    local_r.extend_from_slice(&mr);
-                }
-                let end = local_t.len() / joints;
-                out_clips.push(Clip {
-                    name: format!("{} (mirrored)", clip.name),
-                    start,
-                    end,
-                    mirrored: true,
-                });
-            }
-        }
-        let frames = local_t.len() / joints;
-
-        // World positions of the joints the features need, frame by frame.
-        let roles = skeleton.roles;
-        let mut world_p = vec![Vec3::ZERO; joints];
-        let mut world_r = vec![Quat::IDENTITY; joints];
-        let mut hips = Vec::with_capacity(frames);
-        let mut feet = Vec::with_capacity(frames);
-        let mut raw_forward = Vec::with_capacity(frames);
-        for f in 0..frames {
-            let range = f * joints..(f + 1) * joints;
-            forward_kinematics(
-                &skeleton.parents,
-                &local_t[range.clone()],
-                &local_r[range],
-                &mut world_p,
-                &mut world_r,
-            );
-            hips.push(world_p[roles.hips]);
-            feet.push([world_p[roles.left_foot], world_p[roles.right_foot]]);
-            let axis = match config.forward {
-                Forward::HipLine => None,
-                Forward::PosX => Some(Vec3::X),
-                Forward::NegX => Some(Vec3::NEG_X),
-                Forward::PosY => Some(Vec3::Y),
-                Forward::NegY => Some(Vec3::NEG_Y),
-                Forward::PosZ => Some(Vec3::Z),
-                Forward::NegZ => Some(Vec3::NEG_Z),
-            };
-            let forward = match axis {
-                // Left hip minus right hip points left; left x up points forward.
-                None => (world_p[roles.left_up_leg] - world_p[roles.right_up_leg]).cross(Vec3::Y),
-                Some(a) => world_r[roles.hips] * a,
-            };
-            raw_forward.push(Vec3::new(forward.x, 0.0, forward.z).normalize_or(Vec3::Z));
-        }
-
-        // The ground-projected, smoothed root.
+        let fps = 1.0 / common_frame_time(&clips)?;
+        let (skeleton, scale) = metric_skeleton(&clips[0].bvh, config)?;
+        let mut poses = local_poses(&clips, &skeleton, scale, config.mirror)?;
+        let tracks = joint_tracks(&poses, &skeleton, config.forward);
         let sigma = config.root_smoothing_s * fps;
-        let mut root_positions = Vec::with_capacity(frames);
-        let mut root_rotations = Vec::with_capacity(frames);
-        for clip in &out_clips {
-            let ground: Vec<Vec3> = hips[clip.start..clip.end]
-                .iter()
-                .map(|h| Vec3::new(h.x, 0.0, h.z))
-                .collect();
-            root_positions.extend(smooth(&ground, sigma));
-            let dirs = smooth(&raw_forward[clip.start..clip.end], sigma);
-            root_rotations.extend(dirs.iter().map(|d| yaw_rotation(d.normalize_or(Vec3::Z))));
-        }
-
-        // The hips become relative to the root, so a pose can be placed anywhere; joints above
-        // them (a static `joint_Root` and the like) become identities, so that blending the
-        // hips never swings the body around a far-away parent.
-        let mut above_hips = vec![false; joints];
-        let mut a = skeleton.parents[roles.hips];
-        while let Some(j) = a {
-            above_hips[j] = true;
-            a = skeleton.parents[j];
-        }
-        for f in 0..frames {
-            let inv = root_rotations[f].inverse();
-            let base = f * joints;
-            forward_kinematics(
-                &skeleton.parents,
-                &local_t[base..base + joints],
-                &local_r[base..base + joints],
-                &mut world_p,
-                &mut world_r,
-            );
-            for j in 0..joints {
-                if j == roles.hips {
-                    local_t[base + j] = inv * (world_p[j] - root_positions[f]);
-                    local_r[base + j] = inv * world_r[j];
-                } else if above_hips[j] {
-                    local_t[base + j] = Vec3::ZERO;
-                    local_r[base + j] = Quat::IDENTITY;
-                } else if skeleton.parents[j].is_none() {
-                    local_t[base + j] = inv * (local_t[base + j] - root_positions[f]);
-                    local_r[base + j] = inv * local_r[base + j];
-                }
-            }
-        }
-
-        // Features.
-        let future_frames = config
-            .future_seconds
-            .map(|s| ((s * fps).round() as usize).max(1));
-        let dt = 1.0 / fps;
-        let velocity = |values: &[Vec3], i: usize, clip: &Clip| -> Vec3 {
-            let a = if i > clip.start { i - 1 } else { i };
-            let b = if i + 1 < clip.end { i + 1 } else { i };
-            (values[b] - values[a]) / ((b - a).max(1) as f32 * dt)
-        };
-        let left_feet: Vec<Vec3> = feet.iter().map(|f| f[0]).collect();
-        let right_feet: Vec<Vec3> = feet.iter().map(|f| f[1]).collect();
-        let mut raw_features = Vec::with_capacity(frames);
-        let mut clip_of = Vec::with_capacity(frames);
-        let mut searchable = Vec::new();
-        let margin = (config.searchable_margin_s * fps).round() as usize;
-        for (c, clip) in out_clips.iter().enumerate() {
-            for i in clip.start..clip.end {
-                let p = root_positions[i];
-                let inv = root_rotations[i].inverse();
-                let mut f = [0f32; FEATURE_DIM];
-                let put = |f: &mut Feature, at: usize, v: Vec3| {
-                    f[at..at + 3].copy_from_slice(&v.to_array())
-                };
-                put(&mut f, 0, inv * (left_feet[i] - p));
-                put(&mut f, 3, inv * (right_feet[i] - p));
-                put(&mut f, 6, inv * velocity(&left_feet, i, clip));
-                put(&mut f, 9, inv * velocity(&right_feet, i, clip));
-                put(&mut f, 12, inv * velocity(&hips, i, clip));
-                for (k, &ahead) in future_frames.iter().enumerate() {
-                    let j = (i + ahead).min(clip.end - 1);
-                    let d = inv * (root_positions[j] - p);
-                    f[15 + 2 * k] = d.x;
-                    f[16 + 2 * k] = d.z;
-                    let dir = inv * (root_rotations[j] * Vec3::Z);
-                    f[21 + 2 * k] = dir.x;
-                    f[22 + 2 * k] = dir.z;
-                }
-                raw_features.push(f);
-                clip_of.push(c as u32);
-                if i + future_frames[2] + margin < clip.end {
-                    searchable.push(i as u32);
-                }
-            }
-        }
-        if searchable.is_empty() {
-            return Err(format!(
-                "no searchable frames: every clip is shorter than motion.future_seconds ({} s) plus the margin",
-                config.future_seconds[2]
-            ));
-        }
-        let normalization = Normalization::fit(&raw_features, &config.weights);
-        let features = raw_features
+        let (root_positions, root_rotations) = smoothed_root(&poses.clips, &tracks, sigma);
+        make_hips_relative_to_root(&mut poses, &skeleton, &root_positions, &root_rotations);
+        let features = trajectory_features(
+            &poses.clips,
+            &tracks,
+            &root_positions,
+            &root_rotations,
+            fps,
+            config,
+        )?;
+        let feet = foot_contacts(
+            &poses.clips,
+            &tracks.feet,
+            &features.clip_of,
+            &root_rotations,
+            fps,
+            config,
+        );
+        let normalization = Normalization::fit(&features.raw, &config.weights);
+        let normalized = features
+            .raw
             .iter()
             .map(|f| normalization.normalize(f))
             .collect();
-
-        // Foot ground levels and the clips' own foot sliding.
-        let foot_ground =
-            [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
-        let mut meter = SlidingMeter::new(foot_ground);
-        for clip in &out_clips {
-            meter.cut();
-            for f in &feet[clip.start..clip.end] {
-                meter.add(*f, dt);
-            }
-        }
-
-        // Low feet: within the contact height of their ground level. Planted: low and slow.
-        let low: Vec<[bool; 2]> = feet
-            .iter()
-            .map(|f| [0, 1].map(|s| f[s].y - foot_ground[s] < config.contact_height_m))
-            .collect();
-        let contacts: Vec<[bool; 2]> = (0..frames)
-            .map(|i| {
-                let clip = &out_clips[clip_of[i] as usize];
-                [0, 1].map(|s| {
-                    let foot: &[Vec3] = if s == 0 { &left_feet } else { &right_feet };
-                    let v = velocity(foot, i, clip);
-                    low[i][s] && (v.x * v.x + v.z * v.z).sqrt() < config.contact_speed_m_per_s
-                })
-            })
-            .collect();
-
-        // How often the clips' low feet move faster than a planted foot: clean synthetic
-        // contacts almost never, mocap heel strikes and toe-offs often.
-        let low_frames = low.iter().flatten().filter(|&&l| l).count();
-        let low_moving = (0..frames)
-            .flat_map(|i| [0, 1].map(|s| low[i][s] && !contacts[i][s]))
-            .filter(|&m| m)
-            .count();
-        let low_feet_moving_fraction = low_moving as f32 / low_frames.max(1) as f32;
-        let planted_steps = (0..frames)
-            .map(|i| {
-                let clip = &out_clips[clip_of[i] as usize];
-                [0, 1].map(|s| {
-                    if i == clip.start || !low[i][s] || !low[i - 1][s] {
-                        return Vec3::ZERO;
-                    }
-                    (root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s])).with_y(0.0)
-                })
-            })
-            .collect();
-
-        let max_root_speed = out_clips
+        let max_root_speed = poses
+            .clips
             .iter()
             .flat_map(|c| c.start..c.end - 1)
             .map(|i| (root_positions[i + 1] - root_positions[i]).length() * fps)
@@ -529,26 +284,26 @@ impl Database {
         Ok(Database {
             max_root_speed,
             source,
-            contacts,
-            low_feet: low,
-            planted_steps,
-            foot_heights: feet.iter().map(|f| [f[0].y, f[1].y]).collect(),
-            low_feet_moving_fraction,
+            contacts: feet.contacts,
+            low_feet: feet.low,
+            planted_steps: feet.planted_steps,
+            foot_heights: tracks.feet.iter().map(|f| [f[0].y, f[1].y]).collect(),
+            low_feet_moving_fraction: feet.low_moving_fraction,
             skeleton,
             fps,
-            clips: out_clips,
-            clip_of,
-            local_translations: local_t,
-            local_rotations: local_r,
+            clips: poses.clips,
+            clip_of: features.clip_of,
+            local_translations: poses.translations,
+            local_rotations: poses.rotations,
             root_positions,
             root_rotations,
-            foot_ground,
-            raw_foot_sliding_cm_per_s: meter.cm_per_s(),
-            raw_features,
-            features,
+            foot_ground: feet.ground,
+            raw_foot_sliding_cm_per_s: feet.raw_sliding_cm_per_s,
+            raw_features: features.raw,
+            features: normalized,
             normalization,
-            searchable,
-            future_frames,
+            searchable: features.searchable,
+            future_frames: features.future_frames,
         })
     }
 
@@ -630,5 +385,392 @@ impl Database {
             FootHold::Auto => FootHold::Planted,
             other => other,
         }
+    }
+}
+// ---- Database::build, stage by stage ----
+
+/// The clips' common frame time; every clip must share the first one's skeleton and rate.
+fn common_frame_time(clips: &[SourceClip]) -> Result<f32, String> {
+    let first = clips.first().ok_or("no clips to build a database from")?;
+    let frame_time = first.bvh.frame_time;
+    for clip in &clips[1..] {
+        let same = clip.bvh.joints.len() == first.bvh.joints.len()
+            && clip
+                .bvh
+                .joints
+                .iter()
+                .zip(&first.bvh.joints)
+                .all(|(a, b)| a.name == b.name && a.parent == b.parent);
+        if !same {
+            return Err(format!(
+                "{}: its skeleton differs from {}'s",
+                clip.name, first.name
+            ));
+        }
+        if (clip.bvh.frame_time - frame_time).abs() > 1e-4 * frame_time {
+            return Err(format!(
+                "{}: frame time {} differs from {}'s {}",
+                clip.name, clip.bvh.frame_time, first.name, frame_time
+            ));
+        }
+    }
+    Ok(frame_time)
+}
+
+/// The skeleton in metres, and the scale from the file's units (`motion.units`, or guessed
+/// from the median standing hip height of the first clip).
+fn metric_skeleton(first: &Bvh, config: &MotionConfig) -> Result<(Skeleton, f32), String> {
+    let in_file_units = Skeleton::from_bvh(first, 1.0, &config.joints)?;
+    let hip_height = {
+        let mut heights: Vec<f32> = (0..first.frame_count())
+            .map(|f| first.world_positions(f)[in_file_units.roles.hips].y)
+            .collect();
+        heights.sort_by(f32::total_cmp);
+        heights.get(heights.len() / 2).copied().unwrap_or(1.0)
+    };
+    let scale = unit_scale(config.units, hip_height);
+    Ok((Skeleton::from_bvh(first, scale, &config.joints)?, scale))
+}
+
+/// Every frame's local pose, frame-major (`frame * joints + j`), and the clips' frame ranges.
+struct Poses {
+    clips: Vec<Clip>,
+    translations: Vec<Vec3>,
+    rotations: Vec<Quat>,
+}
+
+/// Local poses in metres: the original clips, then (with `mirror`) their mirror images.
+fn local_poses(
+    clips: &[SourceClip],
+    skeleton: &Skeleton,
+    scale: f32,
+    mirror: bool,
+) -> Result<Poses, String> {
+    let joints = skeleton.parents.len();
+    let mut out_clips = Vec::new();
+    let mut local_t: Vec<Vec3> = Vec::new();
+    let mut local_r: Vec<Quat> = Vec::new();
+    let mut t = vec![Vec3::ZERO; joints];
+    let mut r = vec![Quat::IDENTITY; joints];
+    for clip in clips {
+        let start = local_t.len() / joints;
+        for f in 0..clip.bvh.frame_count() {
+            clip.bvh.local_pose(f, &mut t, &mut r);
+            local_t.extend(t.iter().map(|v| *v * scale));
+            local_r.extend(r.iter().map(|q| q.normalize()));
+        }
+        let end = local_t.len() / joints;
+        if end - start < 2 {
+            return Err(format!("{}: a clip needs at least 2 frames", clip.name));
+        }
+        out_clips.push(Clip {
+            name: clip.name.clone(),
+            start,
+            end,
+            mirrored: false,
+        });
+    }
+    if mirror {
+        let originals = out_clips.clone();
+        let mut mt = vec![Vec3::ZERO; joints];
+        let mut mr = vec![Quat::IDENTITY; joints];
+        for clip in originals {
+            let start = local_t.len() / joints;
+            for f in clip.start..clip.end {
+                let range = f * joints..(f + 1) * joints;
+                mirror_pose(
+                    skeleton,
+                    &local_t[range.clone()],
+                    &local_r[range],
+                    &mut mt,
+                    &mut mr,
+                );
+                local_t.extend_from_slice(&mt);
+                local_r.extend_from_slice(&mr);
+            }
+            let end = local_t.len() / joints;
+            out_clips.push(Clip {
+                name: format!("{} (mirrored)", clip.name),
+                start,
+                end,
+                mirrored: true,
+            });
+        }
+    }
+    Ok(Poses {
+        clips: out_clips,
+        translations: local_t,
+        rotations: local_r,
+    })
+}
+
+/// World tracks of the joints the features need, frame by frame.
+struct Tracks {
+    hips: Vec<Vec3>,
+    /// Left and right foot.
+    feet: Vec<[Vec3; 2]>,
+    /// Ground-projected facing before smoothing.
+    raw_forward: Vec<Vec3>,
+}
+
+fn joint_tracks(poses: &Poses, skeleton: &Skeleton, forward: Forward) -> Tracks {
+    let joints = skeleton.parents.len();
+    let frames = poses.translations.len() / joints;
+    let roles = skeleton.roles;
+    let mut world_p = vec![Vec3::ZERO; joints];
+    let mut world_r = vec![Quat::IDENTITY; joints];
+    let mut tracks = Tracks {
+        hips: Vec::with_capacity(frames),
+        feet: Vec::with_capacity(frames),
+        raw_forward: Vec::with_capacity(frames),
+    };
+    let axis = match forward {
+        Forward::HipLine => None,
+        Forward::PosX => Some(Vec3::X),
+        Forward::NegX => Some(Vec3::NEG_X),
+        Forward::PosY => Some(Vec3::Y),
+        Forward::NegY => Some(Vec3::NEG_Y),
+        Forward::PosZ => Some(Vec3::Z),
+        Forward::NegZ => Some(Vec3::NEG_Z),
+    };
+    for f in 0..frames {
+        let range = f * joints..(f + 1) * joints;
+        forward_kinematics(
+            &skeleton.parents,
+            &poses.translations[range.clone()],
+            &poses.rotations[range],
+            &mut world_p,
+            &mut world_r,
+        );
+        tracks.hips.push(world_p[roles.hips]);
+        tracks
+            .feet
+            .push([world_p[roles.left_foot], world_p[roles.right_foot]]);
+        let forward = match axis {
+            // Left hip minus right hip points left; left x up points forward.
+            None => (world_p[roles.left_up_leg] - world_p[roles.right_up_leg]).cross(Vec3::Y),
+            Some(a) => world_r[roles.hips] * a,
+        };
+        tracks
+            .raw_forward
+            .push(Vec3::new(forward.x, 0.0, forward.z).normalize_or(Vec3::Z));
+    }
+    tracks
+}
+
+/// The ground-projected root, smoothed over `sigma` frames within each clip: positions and
+/// facing rotations.
+fn smoothed_root(clips: &[Clip], tracks: &Tracks, sigma: f32) -> (Vec<Vec3>, Vec<Quat>) {
+    let frames = tracks.hips.len();
+    let mut root_positions = Vec::with_capacity(frames);
+    let mut root_rotations = Vec::with_capacity(frames);
+    for clip in clips {
+        let ground: Vec<Vec3> = tracks.hips[clip.start..clip.end]
+            .iter()
+            .map(|h| Vec3::new(h.x, 0.0, h.z))
+            .collect();
+        root_positions.extend(smooth(&ground, sigma));
+        let dirs = smooth(&tracks.raw_forward[clip.start..clip.end], sigma);
+        root_rotations.extend(dirs.iter().map(|d| yaw_rotation(d.normalize_or(Vec3::Z))));
+    }
+    (root_positions, root_rotations)
+}
+
+/// The hips become relative to the root, so a pose can be placed anywhere; joints above them
+/// (a static `joint_Root` and the like) become identities, so that blending the hips never
+/// swings the body around a far-away parent.
+fn make_hips_relative_to_root(
+    poses: &mut Poses,
+    skeleton: &Skeleton,
+    root_positions: &[Vec3],
+    root_rotations: &[Quat],
+) {
+    let joints = skeleton.parents.len();
+    let roles = skeleton.roles;
+    let (local_t, local_r) = (&mut poses.translations, &mut poses.rotations);
+    let mut world_p = vec![Vec3::ZERO; joints];
+    let mut world_r = vec![Quat::IDENTITY; joints];
+    let mut above_hips = vec![false; joints];
+    let mut a = skeleton.parents[roles.hips];
+    while let Some(j) = a {
+        above_hips[j] = true;
+        a = skeleton.parents[j];
+    }
+    for f in 0..root_positions.len() {
+        let inv = root_rotations[f].inverse();
+        let base = f * joints;
+        forward_kinematics(
+            &skeleton.parents,
+            &local_t[base..base + joints],
+            &local_r[base..base + joints],
+            &mut world_p,
+            &mut world_r,
+        );
+        for j in 0..joints {
+            if j == roles.hips {
+                local_t[base + j] = inv * (world_p[j] - root_positions[f]);
+                local_r[base + j] = inv * world_r[j];
+            } else if above_hips[j] {
+                local_t[base + j] = Vec3::ZERO;
+                local_r[base + j] = Quat::IDENTITY;
+            } else if skeleton.parents[j].is_none() {
+                local_t[base + j] = inv * (local_t[base + j] - root_positions[f]);
+                local_r[base + j] = inv * local_r[base + j];
+            }
+        }
+    }
+}
+
+/// The velocity of `values` (one per frame) at frame `i` of `clip`: a central difference,
+/// one-sided at the clip's ends.
+fn velocity(values: &[Vec3], i: usize, clip: &Clip, dt: f32) -> Vec3 {
+    let a = if i > clip.start { i - 1 } else { i };
+    let b = if i + 1 < clip.end { i + 1 } else { i };
+    (values[b] - values[a]) / ((b - a).max(1) as f32 * dt)
+}
+
+/// Every frame's raw 27-d feature, its clip, and the frames whose future lies inside it.
+struct RawFeatures {
+    raw: Vec<Feature>,
+    clip_of: Vec<u32>,
+    searchable: Vec<u32>,
+    future_frames: [usize; 3],
+}
+
+/// Feet positions and velocities, hip velocity, and the root's position and facing at the
+/// three future times, all in the root's frame.
+fn trajectory_features(
+    clips: &[Clip],
+    tracks: &Tracks,
+    root_positions: &[Vec3],
+    root_rotations: &[Quat],
+    fps: f32,
+    config: &MotionConfig,
+) -> Result<RawFeatures, String> {
+    let future_frames = config
+        .future_seconds
+        .map(|s| ((s * fps).round() as usize).max(1));
+    let dt = 1.0 / fps;
+    let frames = tracks.hips.len();
+    let left_feet: Vec<Vec3> = tracks.feet.iter().map(|f| f[0]).collect();
+    let right_feet: Vec<Vec3> = tracks.feet.iter().map(|f| f[1]).collect();
+    let mut out = RawFeatures {
+        raw: Vec::with_capacity(frames),
+        clip_of: Vec::with_capacity(frames),
+        searchable: Vec::new(),
+        future_frames,
+    };
+    let margin = (config.searchable_margin_s * fps).round() as usize;
+    for (c, clip) in clips.iter().enumerate() {
+        for i in clip.start..clip.end {
+            let p = root_positions[i];
+            let inv = root_rotations[i].inverse();
+            let mut f = [0f32; FEATURE_DIM];
+            let put =
+                |f: &mut Feature, at: usize, v: Vec3| f[at..at + 3].copy_from_slice(&v.to_array());
+            put(&mut f, 0, inv * (left_feet[i] - p));
+            put(&mut f, 3, inv * (right_feet[i] - p));
+            put(&mut f, 6, inv * velocity(&left_feet, i, clip, dt));
+            put(&mut f, 9, inv * velocity(&right_feet, i, clip, dt));
+            put(&mut f, 12, inv * velocity(&tracks.hips, i, clip, dt));
+            for (k, &ahead) in future_frames.iter().enumerate() {
+                let j = (i + ahead).min(clip.end - 1);
+                let d = inv * (root_positions[j] - p);
+                f[15 + 2 * k] = d.x;
+                f[16 + 2 * k] = d.z;
+                let dir = inv * (root_rotations[j] * Vec3::Z);
+                f[21 + 2 * k] = dir.x;
+                f[22 + 2 * k] = dir.z;
+            }
+            out.raw.push(f);
+            out.clip_of.push(c as u32);
+            if i + future_frames[2] + margin < clip.end {
+                out.searchable.push(i as u32);
+            }
+        }
+    }
+    if out.searchable.is_empty() {
+        return Err(format!(
+            "no searchable frames: every clip is shorter than motion.future_seconds ({} s) plus the margin",
+            config.future_seconds[2]
+        ));
+    }
+    Ok(out)
+}
+
+/// What the feet do: their ground levels, when they are low and planted, how far a low foot
+/// moves, and the clips' own foot sliding.
+struct FootContacts {
+    ground: [f32; 2],
+    raw_sliding_cm_per_s: f32,
+    low: Vec<[bool; 2]>,
+    contacts: Vec<[bool; 2]>,
+    low_moving_fraction: f32,
+    planted_steps: Vec<[Vec3; 2]>,
+}
+
+fn foot_contacts(
+    clips: &[Clip],
+    feet: &[[Vec3; 2]],
+    clip_of: &[u32],
+    root_rotations: &[Quat],
+    fps: f32,
+    config: &MotionConfig,
+) -> FootContacts {
+    let dt = 1.0 / fps;
+    let frames = feet.len();
+    let foot_ground =
+        [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
+    let mut meter = SlidingMeter::new(foot_ground);
+    for clip in clips {
+        meter.cut();
+        for f in &feet[clip.start..clip.end] {
+            meter.add(*f, dt);
+        }
+    }
+    let left_feet: Vec<Vec3> = feet.iter().map(|f| f[0]).collect();
+    let right_feet: Vec<Vec3> = feet.iter().map(|f| f[1]).collect();
+
+    // Low feet: within the contact height of their ground level. Planted: low and slow.
+    let low: Vec<[bool; 2]> = feet
+        .iter()
+        .map(|f| [0, 1].map(|s| f[s].y - foot_ground[s] < config.contact_height_m))
+        .collect();
+    let contacts: Vec<[bool; 2]> = (0..frames)
+        .map(|i| {
+            let clip = &clips[clip_of[i] as usize];
+            [0, 1].map(|s| {
+                let foot: &[Vec3] = if s == 0 { &left_feet } else { &right_feet };
+                let v = velocity(foot, i, clip, dt);
+                low[i][s] && (v.x * v.x + v.z * v.z).sqrt() < config.contact_speed_m_per_s
+            })
+        })
+        .collect();
+
+    // How often the clips' low feet move faster than a planted foot: clean synthetic
+    // contacts almost never, mocap heel strikes and toe-offs often.
+    let low_frames = low.iter().flatten().filter(|&&l| l).count();
+    let low_moving = (0..frames)
+        .flat_map(|i| [0, 1].map(|s| low[i][s] && !contacts[i][s]))
+        .filter(|&m| m)
+        .count();
+    let planted_steps = (0..frames)
+        .map(|i| {
+            let clip = &clips[clip_of[i] as usize];
+            [0, 1].map(|s| {
+                if i == clip.start || !low[i][s] || !low[i - 1][s] {
+                    return Vec3::ZERO;
+                }
+                (root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s])).with_y(0.0)
+            })
+        })
+        .collect();
+    FootContacts {
+        ground: foot_ground,
+        raw_sliding_cm_per_s: meter.cm_per_s(),
+        low,
+        contacts,
+        low_moving_fraction: low_moving as f32 / low_frames.max(1) as f32,
+        planted_steps,
     }
 }

@@ -485,18 +485,22 @@ struct Metrics {
 /// Reads `steps`, `mean_return` and `success_rate` (found by name in the header) from a
 /// metrics CSV. Empty fields read as missing values (NaN).
 fn read_metrics(path: &Path) -> Result<Metrics, OutputError> {
-    let text = std::fs::read_to_string(path)
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_path(path)
         .map_err(|e| OutputError::new(path, format!("cannot read: {e}")))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| OutputError::new(path, "empty file: expected a header line"))?;
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    let names: Vec<String> = reader
+        .headers()
+        .map_err(|e| OutputError::new(path, format!("cannot read the header: {e}")))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if names.iter().all(|n| n.is_empty()) {
+        return Err(OutputError::new(path, "empty file: expected a header line"));
+    }
     let column = |name: &str| {
-        names.iter().position(|n| *n == name).ok_or_else(|| {
+        names.iter().position(|n| n == name).ok_or_else(|| {
             OutputError::new(
                 path,
                 format!("no column {name:?} in the header ({})", names.join(",")),
@@ -513,18 +517,22 @@ fn read_metrics(path: &Path) -> Result<Metrics, OutputError> {
         mean_return: Vec::new(),
         success_rate: Vec::new(),
     };
-    for (i, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    for record in reader.records() {
+        let record = record.map_err(|e| OutputError::new(path, e.to_string()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.iter().all(str::is_empty) {
+            continue;
+        }
         let mut values = [0f64; 3];
         for (v, &c) in values.iter_mut().zip(&columns) {
-            let field = fields.get(c).copied().unwrap_or("");
+            let field = record.get(c).unwrap_or("");
             *v = if field.is_empty() {
                 f64::NAN
             } else {
                 field.parse().map_err(|_| {
                     OutputError::new(
                         path,
-                        format!("line {}: {:?} is not a number ({})", i + 1, field, names[c]),
+                        format!("line {line}: {field:?} is not a number ({})", names[c]),
                     )
                 })?
             };
@@ -532,7 +540,7 @@ fn read_metrics(path: &Path) -> Result<Metrics, OutputError> {
         if !values[0].is_finite() {
             return Err(OutputError::new(
                 path,
-                format!("line {}: steps must be a number", i + 1),
+                format!("line {line}: steps must be a number"),
             ));
         }
         m.steps.push(values[0]);

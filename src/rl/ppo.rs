@@ -89,7 +89,7 @@ pub fn compute_gae(r: &mut Rollout, gamma: f64, lambda: f64) {
 
 /// One row of `metrics.csv`. Episode statistics are over the episodes that ended during the
 /// update's rollout (`None` if none did).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Metrics {
     pub update: u64,
     pub steps: u64,
@@ -103,13 +103,13 @@ pub struct Metrics {
     pub entropy: f64,
     pub approx_kl: f64,
     pub clip_fraction: f64,
-    /// Mean squared difference from the teacher's actions (0 without a teacher; absent from
-    /// checkpoints written before the teacher term).
-    #[serde(default)]
-    pub teacher_loss: f64,
     pub explained_variance: Option<f64>,
     pub learning_rate: f64,
     pub steps_per_s: f64,
+    /// Mean squared difference from the teacher's actions (0 without a teacher; absent from
+    /// checkpoints and metrics written before the teacher term).
+    #[serde(default)]
+    pub teacher_loss: f64,
 }
 
 /// Everything a checkpoint must hold to continue a run, besides weights and optimizer state.

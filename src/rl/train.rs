@@ -16,7 +16,6 @@
 //! where the uninterrupted longer run would not have.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -65,47 +64,46 @@ pub struct TrainSummary {
 }
 
 pub const METRICS_FILE: &str = "metrics.csv";
-const METRICS_HEADER: &str = "update,steps,wall_time_s,mean_return,success_rate,collision_rate,mean_episode_length,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,learning_rate,steps_per_s,teacher_loss";
+/// The header of `metrics.csv`: [`Metrics`]' field names, in order.
+fn metrics_header() -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.serialize(Metrics::default()).expect("metrics serialize");
+    let text = w.into_inner().expect("in memory");
+    let end = text
+        .iter()
+        .position(|&b| b == b'\n')
+        .map_or(text.len(), |i| i + 1);
+    text[..end].to_vec()
+}
 
-fn csv_row(m: &Metrics) -> String {
-    let o = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
-    format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        m.update,
-        m.steps,
-        m.wall_time_s,
-        o(m.mean_return),
-        o(m.success_rate),
-        o(m.collision_rate),
-        o(m.mean_episode_length),
-        m.policy_loss,
-        m.value_loss,
-        m.entropy,
-        m.approx_kl,
-        m.clip_fraction,
-        o(m.explained_variance),
-        m.learning_rate,
-        m.steps_per_s,
-        m.teacher_loss
-    )
+/// Appends `row` to `metrics.csv` (open for appending) and flushes it.
+fn append_metrics(file: &mut fs::File, row: &Metrics) -> csv::Result<()> {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(file);
+    w.serialize(row)?;
+    w.flush()?;
+    Ok(())
 }
 
 /// Keeps the header and the rows of updates `<= update` (after a resume).
 fn truncate_metrics(path: &Path, update: u64) -> Result<(), RlError> {
-    let text = if path.exists() {
-        fs::read_to_string(path).map_err(|e| RlError::io(path, e))?
-    } else {
-        String::new()
-    };
-    let mut out = format!("{METRICS_HEADER}\n");
-    for line in text.lines().skip(1) {
-        let row_update = line.split(',').next().and_then(|u| u.parse::<u64>().ok());
-        if row_update.is_some_and(|u| u <= update) {
-            out.push_str(line);
-            out.push('\n');
+    let mut out = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_writer(metrics_header());
+    if path.exists() {
+        let mut reader = csv::Reader::from_path(path).map_err(|e| RlError::io(path, e))?;
+        for row in reader.deserialize::<Metrics>() {
+            let row = row.map_err(|e| RlError::io(path, e))?;
+            if row.update <= update {
+                out.serialize(&row).map_err(|e| RlError::io(path, e))?;
+            }
         }
     }
-    checkpoint::write_atomic(path, out.as_bytes())
+    let bytes = out
+        .into_inner()
+        .map_err(|e| RlError::io(path, e.to_string()))?;
+    checkpoint::write_atomic(path, &bytes)
 }
 
 fn make_envs<E: Env>(n: usize, threads: usize, make_env: &(dyn Fn(usize) -> E + Sync)) -> Vec<E> {
@@ -208,7 +206,7 @@ pub fn train<E: Env>(
             return Err(RlError::io(dir, "already holds a run (metrics.csv or checkpoints/); resume it or pick another folder"));
         }
         let ppo = Ppo::new(setup.policy, setup.ppo, setup.seed, envs)?;
-        checkpoint::write_atomic(&metrics_path, format!("{METRICS_HEADER}\n").as_bytes())?;
+        checkpoint::write_atomic(&metrics_path, &metrics_header())?;
         (ppo, 0.0, u64::MAX, None)
     };
     checkpoint::write_atomic(
@@ -274,9 +272,7 @@ pub fn train<E: Env>(
             }
         };
         row.wall_time_s = wall_offset + start.elapsed().as_secs_f64();
-        writeln!(csv, "{}", csv_row(&row))
-            .and_then(|_| csv.flush())
-            .map_err(|e| RlError::io(&metrics_path, e))?;
+        append_metrics(&mut csv, &row).map_err(|e| RlError::io(&metrics_path, e))?;
         bar.set_position(ppo.steps);
         bar.set_message(format!(
             "{:.0} steps/s, return {}, success {}",

@@ -60,7 +60,7 @@ fn run_training(
     };
     let summary = match exp.task.kind {
         TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
-        _ => {
+        TaskKind::Goal | TaskKind::Obstacles => {
             let (db, search) = load_database(exp)?;
             rl::train(&setup, &|_| taught_env(exp, &db, &search))?
         }
@@ -167,7 +167,7 @@ pub fn eval(
             ))
         }
         TaskKind::PointMass => eval_point_mass(&mut policy, episodes, seed),
-        _ => {
+        TaskKind::Goal | TaskKind::Obstacles => {
             let (db, search) = load_database(&exp)?;
             let size = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
                 .observation_spec()

@@ -419,7 +419,8 @@ pub fn plot_path(rec: &Recording) -> Image {
     let reached = rec.goals.iter().filter(|g| g.reached).count();
     let task = match rec.task {
         crate::tasks::TaskKind::Obstacles => "obstacle task",
-        _ => "goal task",
+        crate::tasks::TaskKind::Goal => "goal task",
+        crate::tasks::TaskKind::PointMass => "point-mass task",
     };
     let ended = if rec.end == crate::tasks::recording::End::Collision {
         ", ended by a collision"

@@ -80,30 +80,23 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
         .collect();
     let brute = BruteForce::new(&db);
     let kdtree = KdSearch::new(&db);
-    let t = Instant::now();
-    let kd: Vec<_> = qs.iter().map(|(q, _)| kdtree.nearest(q)).collect();
-    let kd_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let bounded: Vec<_> = qs
-        .iter()
-        .zip(&bounds)
-        .map(|((q, _), b)| kdtree.nearest_within(q, *b))
-        .collect();
-    let bounded_s = t.elapsed().as_secs_f64();
-    let blocks = &search;
-    let t = Instant::now();
-    let bl: Vec<_> = qs.iter().map(|(q, _)| blocks.nearest(q)).collect();
-    let bl_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let bl_bounded: Vec<_> = qs
-        .iter()
-        .zip(&bounds)
-        .map(|((q, _), b)| blocks.nearest_within(q, *b))
-        .collect();
-    let bl_bounded_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let bf: Vec<_> = qs.iter().map(|(q, _)| brute.nearest(q)).collect();
-    let bf_s = t.elapsed().as_secs_f64();
+    // Each search answers every query, timed: plain, then bounded as the matcher asks.
+    let answer = |search: &dyn Fn(&Feature) -> Match| {
+        timed(|| qs.iter().map(|(q, _)| search(q)).collect::<Vec<_>>())
+    };
+    let answer_within = |search: &dyn Fn(&Feature, f32) -> Option<Match>| {
+        timed(|| {
+            qs.iter()
+                .zip(&bounds)
+                .map(|((q, _), b)| search(q, *b))
+                .collect::<Vec<_>>()
+        })
+    };
+    let (kd, kd_s) = answer(&|q| kdtree.nearest(q));
+    let (bounded, bounded_s) = answer_within(&|q, b| kdtree.nearest_within(q, b));
+    let (bl, bl_s) = answer(&|q| search.nearest(q));
+    let (bl_bounded, bl_bounded_s) = answer_within(&|q, b| search.nearest_within(q, b));
+    let (bf, bf_s) = answer(&|q| brute.nearest(q));
     let bounded_ok = |m: &Option<Match>, i: usize| match m {
         Some(m) => agree(m, &bf[i]),
         // Nothing within the bound: brute force must find nothing better either.
@@ -144,6 +137,13 @@ pub fn search(config: &ConfigArgs, queries: usize, json: bool) -> CliResult {
         json,
     );
     Ok(())
+}
+
+/// `f()` and the seconds it took.
+fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let start = Instant::now();
+    let out = f();
+    (out, start.elapsed().as_secs_f64())
 }
 
 #[derive(serde::Serialize)]

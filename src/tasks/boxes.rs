@@ -188,18 +188,22 @@ impl SensorGrid {
     }
 }
 
+/// A still box of `length` x `width` centred at `center`, its length along `angle` (tests).
+#[cfg(test)]
+pub(crate) fn still_box(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
+    MovingBox {
+        center,
+        axis: Vec2::from_angle(angle),
+        half_extents: Vec2::new(length / 2.0, width / 2.0),
+        velocity: Vec2::ZERO,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn unit_box(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
-        MovingBox {
-            center,
-            axis: Vec2::from_angle(angle),
-            half_extents: Vec2::new(length / 2.0, width / 2.0),
-            velocity: Vec2::ZERO,
-        }
-    }
+    use crate::tasks::boxes::still_box as unit_box;
 
     #[test]
     fn circle_box_collision_matches_hand_computed_cases() {

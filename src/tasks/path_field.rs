@@ -338,15 +338,7 @@ pub fn reachable(
 mod tests {
     use super::*;
 
-    /// A box of `length` x `width` centred at `center`, its length along `angle`.
-    fn rotated_box(center: Vec2, angle: f32, length: f32, width: f32) -> MovingBox {
-        MovingBox {
-            center,
-            axis: Vec2::from_angle(angle),
-            half_extents: Vec2::new(length / 2.0, width / 2.0),
-            velocity: Vec2::ZERO,
-        }
-    }
+    use crate::tasks::boxes::still_box as rotated_box;
 
     #[test]
     fn an_enclosed_goal_is_unreachable() {

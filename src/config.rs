@@ -11,6 +11,7 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::config::{CheckpointConfig, PolicyConfig, PpoConfig};
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::TaskConfig;
+use crate::validate::{require, ConfigError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -113,16 +114,12 @@ impl Experiment {
     }
 
     /// Checks every section; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.experiment.name.is_empty()
-            || self.experiment.name.contains(['/', '\\'])
-            || self.experiment.name.starts_with('.')
-        {
-            return Err(format!(
-                "experiment.name must be a plain folder name, got {:?}",
-                self.experiment.name
-            ));
-        }
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let name = &self.experiment.name;
+        let plain = !name.is_empty() && !name.contains(['/', '\\']) && !name.starts_with('.');
+        require(plain, "experiment.name", || {
+            format!("must be a plain folder name, got {name:?}")
+        })?;
         self.motion.validate()?;
         self.task.validate()?;
         self.scripted.validate()?;

@@ -18,3 +18,4 @@ pub mod output;
 pub mod profile;
 pub mod rl;
 pub mod tasks;
+pub mod validate;

@@ -390,7 +390,7 @@ fn config_validation_names_keys() {
         ..PpoConfig::default()
     };
     assert_eq!(
-        ppo.validate().unwrap_err(),
+        ppo.validate().unwrap_err().to_string(),
         "ppo.gamma must be in (0, 1], got 1.5"
     );
     let ppo = PpoConfig {
@@ -400,26 +400,27 @@ fn config_validation_names_keys() {
     assert!(ppo
         .validate()
         .unwrap_err()
+        .to_string()
         .starts_with("ppo.minibatch_size must be <="));
     let ppo = PpoConfig {
         learning_rate: -1.0,
         ..PpoConfig::default()
     };
     assert_eq!(
-        ppo.validate().unwrap_err(),
+        ppo.validate().unwrap_err().to_string(),
         "ppo.learning_rate must be > 0, got -1"
     );
     let ppo = PpoConfig {
         target_kl: Some(0.0),
         ..PpoConfig::default()
     };
-    assert!(ppo.validate().unwrap_err().starts_with("ppo.target_kl"));
+    assert!(ppo.validate().unwrap_err().to_string().starts_with("ppo.target_kl"));
     let ppo = PpoConfig {
         teacher_fraction: -1.0,
         ..PpoConfig::default()
     };
     assert_eq!(
-        ppo.validate().unwrap_err(),
+        ppo.validate().unwrap_err().to_string(),
         "ppo.teacher_fraction must be >= 0, got -1"
     );
     let policy = PolicyConfig {
@@ -427,7 +428,7 @@ fn config_validation_names_keys() {
         ..PolicyConfig::default()
     };
     assert_eq!(
-        policy.validate().unwrap_err(),
+        policy.validate().unwrap_err().to_string(),
         "policy.hidden_sizes[1] must be >= 1, got 0"
     );
     let policy = PolicyConfig {
@@ -435,13 +436,13 @@ fn config_validation_names_keys() {
         ..PolicyConfig::default()
     };
     assert_eq!(
-        policy.validate().unwrap_err(),
+        policy.validate().unwrap_err().to_string(),
         "policy.mixture_components must be in [1, 16], got 0"
     );
     let mut policy = PolicyConfig::default();
     policy.encoder.conv2_stride = 0;
     assert_eq!(
-        policy.validate().unwrap_err(),
+        policy.validate().unwrap_err().to_string(),
         "policy.encoder.conv2_stride must be >= 1, got 0"
     );
     assert!(PpoConfig::default().validate().is_ok());

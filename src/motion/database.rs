@@ -230,7 +230,7 @@ fn mirror_pose(
 impl Database {
     /// Loads the configured data (a BVH folder, else the synthetic database) and builds it.
     pub fn load(config: &MotionConfig) -> Result<Database, String> {
-        config.validate()?;
+        config.validate().map_err(|e| e.to_string())?;
         match &config.bvh_dir {
             Some(dir) => {
                 let clips = load_bvh_dir(dir)?;

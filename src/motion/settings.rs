@@ -1,6 +1,7 @@
 //! The `[motion]` section of an experiment: where the data comes from and how it is matched.
 
 use crate::motion::skeleton::RoleNames;
+use crate::validate::{non_negative, positive, require, ConfigError};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -153,35 +154,29 @@ impl Default for MotionConfig {
 
 impl MotionConfig {
     /// Checks values; the error names the key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let f = &self.future_seconds;
-        if !(f[0] > 0.0 && f[0] < f[1] && f[1] < f[2] && f[2] <= 10.0) {
-            return Err(format!(
-                "motion.future_seconds must be increasing, in (0, 10] s, got {f:?}"
-            ));
-        }
+        let increasing = f[0] > 0.0 && f[0] < f[1] && f[1] < f[2] && f[2] <= 10.0;
+        require(increasing, "motion.future_seconds", || {
+            format!("must be increasing, in (0, 10] s, got {f:?}")
+        })?;
         let w = &self.weights;
-        for (key, v) in [
+        for (name, v) in [
             ("foot_position", w.foot_position),
             ("foot_velocity", w.foot_velocity),
             ("hip_velocity", w.hip_velocity),
             ("trajectory_position", w.trajectory_position),
             ("trajectory_direction", w.trajectory_direction),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("motion.weights.{key} must be >= 0, got {v}"));
-            }
+            non_negative(&format!("motion.weights.{name}"), v)?;
         }
-        let positive = [
+        for (name, v) in [
             ("step_seconds", self.step_seconds),
             ("blend_halflife_s", self.blend_halflife_s),
-        ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("motion.{key} must be > 0, got {v}"));
-            }
+        ] {
+            positive(&format!("motion.{name}"), v)?;
         }
-        for (key, v) in [
+        for (name, v) in [
             ("searchable_margin_s", self.searchable_margin_s),
             ("root_smoothing_s", self.root_smoothing_s),
             ("jump_cost_bias", self.jump_cost_bias),
@@ -189,17 +184,12 @@ impl MotionConfig {
             ("contact_speed_m_per_s", self.contact_speed_m_per_s),
             ("foot_unlock_radius_m", self.foot_unlock_radius_m),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("motion.{key} must be >= 0, got {v}"));
-            }
+            non_negative(&format!("motion.{name}"), v)?;
         }
         if let Some(dir) = &self.bvh_dir {
-            if !dir.is_dir() {
-                return Err(format!(
-                    "motion.bvh_dir: folder {} does not exist",
-                    dir.display()
-                ));
-            }
+            require(dir.is_dir(), "motion.bvh_dir", || {
+                format!("names no folder: {}", dir.display())
+            })?;
         }
         Ok(())
     }

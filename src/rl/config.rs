@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::validate::{at_least, non_negative, positive, require, ConfigError};
+
 /// Hidden-layer nonlinearity of the MLP trunks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -201,32 +203,8 @@ impl Default for CheckpointConfig {
     }
 }
 
-fn check(ok: bool, msg: impl FnOnce() -> String) -> Result<(), String> {
-    if ok {
-        Ok(())
-    } else {
-        Err(msg())
-    }
-}
-
-fn positive_f64(key: &str, v: f64) -> Result<(), String> {
-    check(v.is_finite() && v > 0.0, || {
-        format!("{key} must be > 0, got {v}")
-    })
-}
-
-fn non_negative_f64(key: &str, v: f64) -> Result<(), String> {
-    check(v.is_finite() && v >= 0.0, || {
-        format!("{key} must be >= 0, got {v}")
-    })
-}
-
-fn at_least(key: &str, v: usize, min: usize) -> Result<(), String> {
-    check(v >= min, || format!("{key} must be >= {min}, got {v}"))
-}
-
 impl EncoderConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         at_least("policy.encoder.conv1_filters", self.conv1_filters, 1)?;
         at_least("policy.encoder.conv1_kernel", self.conv1_kernel, 1)?;
         at_least("policy.encoder.conv1_stride", self.conv1_stride, 1)?;
@@ -238,19 +216,19 @@ impl EncoderConfig {
 }
 
 impl PolicyConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         for (i, &h) in self.hidden_sizes.iter().enumerate() {
-            check(h >= 1, || {
-                format!("policy.hidden_sizes[{i}] must be >= 1, got {h}")
-            })?;
+            at_least(&format!("policy.hidden_sizes[{i}]"), h, 1)?;
         }
         let s = self.init_log_std;
-        check(s.is_finite() && (-5.0..=2.0).contains(&s), || {
-            format!("policy.init_log_std must be in [-5, 2], got {s}")
-        })?;
+        require(
+            s.is_finite() && (-5.0..=2.0).contains(&s),
+            "policy.init_log_std",
+            || format!("must be in [-5, 2], got {s}"),
+        )?;
         let k = self.mixture_components;
-        check((1..=16).contains(&k), || {
-            format!("policy.mixture_components must be in [1, 16], got {k}")
+        require((1..=16).contains(&k), "policy.mixture_components", || {
+            format!("must be in [1, 16], got {k}")
         })?;
         self.encoder.validate()
     }
@@ -267,47 +245,49 @@ impl PpoConfig {
         self.total_steps / self.batch_size().max(1) as u64
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         at_least("ppo.num_envs", self.num_envs, 1)?;
         at_least("ppo.rollout_steps", self.rollout_steps, 1)?;
         at_least("ppo.epochs", self.epochs, 1)?;
         at_least("ppo.minibatch_size", self.minibatch_size, 1)?;
         let batch = self.batch_size();
-        check(self.minibatch_size <= batch, || {
+        require(self.minibatch_size <= batch, "ppo.minibatch_size", || {
             format!(
-                "ppo.minibatch_size must be <= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
+                "must be <= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
                 self.minibatch_size
             )
         })?;
-        check(self.total_steps >= batch as u64, || {
+        require(self.total_steps >= batch as u64, "ppo.total_steps", || {
             format!(
-                "ppo.total_steps must be >= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
+                "must be >= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
                 self.total_steps
             )
         })?;
         let g = self.gamma;
-        check(g > 0.0 && g <= 1.0, || {
-            format!("ppo.gamma must be in (0, 1], got {g}")
+        require(g > 0.0 && g <= 1.0, "ppo.gamma", || {
+            format!("must be in (0, 1], got {g}")
         })?;
         let l = self.gae_lambda;
-        check((0.0..=1.0).contains(&l), || {
-            format!("ppo.gae_lambda must be in [0, 1], got {l}")
+        require((0.0..=1.0).contains(&l), "ppo.gae_lambda", || {
+            format!("must be in [0, 1], got {l}")
         })?;
-        positive_f64("ppo.clip_coef", self.clip_coef)?;
-        non_negative_f64("ppo.ent_coef", self.ent_coef)?;
-        non_negative_f64("ppo.vf_coef", self.vf_coef)?;
-        positive_f64("ppo.learning_rate", self.learning_rate)?;
-        positive_f64("ppo.max_grad_norm", self.max_grad_norm)?;
+        positive("ppo.clip_coef", self.clip_coef)?;
+        non_negative("ppo.ent_coef", self.ent_coef)?;
+        non_negative("ppo.vf_coef", self.vf_coef)?;
+        positive("ppo.learning_rate", self.learning_rate)?;
+        positive("ppo.max_grad_norm", self.max_grad_norm)?;
         if let Some(kl) = self.target_kl {
-            positive_f64("ppo.target_kl", kl)?;
+            positive("ppo.target_kl", kl)?;
         }
-        non_negative_f64("ppo.teacher_coef", self.teacher_coef)?;
+        non_negative("ppo.teacher_coef", self.teacher_coef)?;
         let f = self.teacher_fraction;
-        non_negative_f64("ppo.teacher_fraction", f)?;
+        non_negative("ppo.teacher_fraction", f)?;
         let labels = self.teacher_label_fraction;
-        check(labels > 0.0 && labels <= 1.0, || {
-            format!("ppo.teacher_label_fraction must be in (0, 1], got {labels}")
-        })?;
+        require(
+            labels > 0.0 && labels <= 1.0,
+            "ppo.teacher_label_fraction",
+            || format!("must be in (0, 1], got {labels}"),
+        )?;
         Ok(())
     }
 
@@ -328,7 +308,7 @@ impl PpoConfig {
 }
 
 impl CheckpointConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! The one error type of the RL layer. Every message is one line and names the file, key or
 //! quantity it is about.
 
+use crate::validate::ConfigError;
 use std::path::{Path, PathBuf};
 
 /// Errors from training, checkpoints and inspection.
@@ -9,7 +10,7 @@ pub enum RlError {
     /// A configuration value is out of range; the message names the full key
     /// (e.g. `ppo.gamma must be in (0, 1], got 1.5`).
     #[error("invalid config: {0}")]
-    Config(String),
+    Config(#[from] ConfigError),
     /// Reading or writing a file failed.
     #[error("{}: {message}", path.display())]
     Io { path: PathBuf, message: String },

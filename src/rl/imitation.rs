@@ -275,7 +275,9 @@ pub fn fit_teacher<E: Env>(
 
     // 2. Fit with the teacher term alone.
     let start = Instant::now();
-    let mut model = policy.init(spec, act_dim, opts.seed, &backend::train_device())?;
+    let mut model = policy
+        .init(spec, act_dim, opts.seed, &backend::train_device())
+        .map_err(|e| e.to_string())?;
     let mut optim = burn::optim::AdamConfig::new().with_epsilon(1e-5).init();
     let coefs = LossCoefs {
         clip_coef: 0.2,

@@ -13,6 +13,7 @@
 //! field paths below, e.g. `policy.trunk.layers.0.weight`, `value.encoder.conv1.bias`.
 //! A [`Linear`] weight is stored `[inputs, outputs]`.
 
+use crate::validate::ConfigError;
 use burn::module::Param;
 use burn::nn::Linear;
 use burn::prelude::*;
@@ -88,13 +89,16 @@ impl ConvEncoder {
         cfg: &EncoderConfig,
         rng: &mut ChaCha8Rng,
         device: &Device,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ConfigError> {
         let [c, h, w] = grid;
         let small = || {
-            format!(
-                "policy.encoder: grid [{c}, {h}, {w}] is too small for conv1 kernel {} stride {} then conv2 kernel {} stride {}",
+            ConfigError {
+            key: "policy.encoder".into(),
+            rule: format!(
+                "is too small for the grid [{c}, {h}, {w}]: conv1 kernel {} stride {} then conv2 kernel {} stride {}",
                 cfg.conv1_kernel, cfg.conv1_stride, cfg.conv2_kernel, cfg.conv2_stride
-            )
+            ),
+        }
         };
         let o1h = conv_out(h, cfg.conv1_kernel, cfg.conv1_stride).ok_or_else(small)?;
         let o1w = conv_out(w, cfg.conv1_kernel, cfg.conv1_stride).ok_or_else(small)?;
@@ -232,7 +236,7 @@ fn body(
     cfg: &PolicyConfig,
     rng: &mut ChaCha8Rng,
     device: &Device,
-) -> Result<(Option<ConvEncoder>, Mlp, usize), String> {
+) -> Result<(Option<ConvEncoder>, Mlp, usize), ConfigError> {
     let (encoder, inputs) = match spec.grid {
         None => (None, spec.state),
         Some(grid) => {
@@ -342,7 +346,7 @@ impl PolicyConfig {
         action_size: usize,
         seed: u64,
         device: &Device,
-    ) -> Result<ActorCritic, String> {
+    ) -> Result<ActorCritic, ConfigError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (encoder, trunk, width) = body(spec, self, &mut rng, device)?;
         let k = self.mixture_components;

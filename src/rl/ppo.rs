@@ -64,6 +64,7 @@ use super::rollout::{
 use super::seeding::{episode_seed, rng_for, RngState};
 use super::teacher_memory::TeacherMemory;
 use crate::profile::{self, Section};
+use crate::validate::ConfigError;
 
 /// Generalized advantage estimation over an env-major rollout. `rewards` already include the
 /// truncation bootstrap.
@@ -192,17 +193,17 @@ impl<E: Env> Ppo<E> {
         seed: u64,
         envs: Vec<E>,
     ) -> Result<Self, RlError> {
-        policy.validate().map_err(RlError::Config)?;
-        cfg.validate().map_err(RlError::Config)?;
+        policy.validate()?;
+        cfg.validate()?;
         let (spec, act) = check_specs(&envs)?;
         if cfg.teacher_mirror && !envs[0].mirror(&mut vec![0.0; spec.size()], &mut vec![0.0; act]) {
-            return Err(RlError::Config(
-                "ppo.teacher_mirror needs a mirror-symmetric task (a motion task with motion.mirror = true)".into(),
-            ));
+            return Err(RlError::Config(ConfigError {
+                key: "ppo.teacher_mirror".into(),
+                rule: "needs a mirror-symmetric task (a motion task with motion.mirror = true)"
+                    .into(),
+            }));
         }
-        let model = policy
-            .init(spec, act, seed, &backend::train_device())
-            .map_err(RlError::Config)?;
+        let model = policy.init(spec, act, seed, &backend::train_device())?;
         let optim = AdamConfig::new().with_epsilon(1e-5).init();
         let offset = spec.size() - spec.state;
         let slots = envs

@@ -141,9 +141,9 @@ pub fn train<E: Env>(
     make_env: &(dyn Fn(usize) -> E + Sync),
 ) -> Result<TrainSummary, RlError> {
     backend::tune_allocator();
-    setup.policy.validate().map_err(RlError::Config)?;
-    setup.ppo.validate().map_err(RlError::Config)?;
-    setup.checkpoint.validate().map_err(RlError::Config)?;
+    setup.policy.validate()?;
+    setup.ppo.validate()?;
+    setup.checkpoint.validate()?;
     let dir = setup.out_dir;
     fs::create_dir_all(dir).map_err(|e| RlError::io(dir, e))?;
     let metrics_path = dir.join(METRICS_FILE);

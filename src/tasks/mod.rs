@@ -11,6 +11,7 @@ pub mod scripted;
 pub mod space_time;
 pub mod task_env;
 
+use crate::validate::{at_least, non_negative, positive, require, ConfigError};
 use serde::{Deserialize, Serialize};
 
 /// Which task an experiment runs.
@@ -114,92 +115,67 @@ impl Default for TaskConfig {
 }
 
 impl TaskConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        for (key, v) in [
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let key = |name: &str| format!("task.{name}");
+        for (name, v) in [
             ("goal_range_m", self.goal_range_m),
             ("success_radius_m", self.success_radius_m),
             ("reward_distance_scale", self.reward_distance_scale),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("task.{key} must be > 0, got {v}"));
-            }
-        }
-        for (key, v) in [
-            ("reward_progress_scale", self.reward_progress_scale),
-            ("reward_jump_scale", self.reward_jump_scale),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("task.{key} must be >= 0, got {v}"));
-            }
-        }
-        if !(self.goal_min_distance_m >= 0.0 && self.goal_min_distance_m < self.goal_range_m) {
-            return Err(format!(
-                "task.goal_min_distance_m must be in [0, task.goal_range_m), got {}",
-                self.goal_min_distance_m
-            ));
-        }
-        for (key, v) in [
             ("obstacle_max_length", self.obstacle_max_length),
             ("area_size", self.area_size),
             ("character_radius_m", self.character_radius_m),
             ("sensor_size_m", self.sensor_size_m),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("task.{key} must be > 0, got {v}"));
-            }
+            positive(&key(name), v)?;
         }
-        if !(0.0..=1.0).contains(&self.obstacle_curriculum) {
-            return Err(format!(
-                "task.obstacle_curriculum must be a fraction of training in [0, 1], got {}",
-                self.obstacle_curriculum
-            ));
+        for (name, v) in [
+            ("reward_progress_scale", self.reward_progress_scale),
+            ("reward_jump_scale", self.reward_jump_scale),
+            ("obstacle_max_speed", self.obstacle_max_speed),
+            ("clearance_m", self.clearance_m),
+        ] {
+            non_negative(&key(name), v)?;
         }
-        if !(self.obstacle_max_speed.is_finite() && self.obstacle_max_speed >= 0.0) {
-            return Err(format!(
-                "task.obstacle_max_speed must be >= 0, got {}",
-                self.obstacle_max_speed
-            ));
-        }
+        let d = self.goal_min_distance_m;
+        require(
+            d >= 0.0 && d < self.goal_range_m,
+            "task.goal_min_distance_m",
+            || format!("must be in [0, task.goal_range_m), got {d}"),
+        )?;
+        let c = self.obstacle_curriculum;
+        require((0.0..=1.0).contains(&c), "task.obstacle_curriculum", || {
+            format!("must be a fraction of training in [0, 1], got {c}")
+        })?;
         let [w0, w1] = self.obstacle_width;
-        if !(w0 > 0.0 && w0 <= w1 && w1.is_finite()) {
-            return Err(format!(
-                "task.obstacle_width must be [min, max] with 0 < min <= max, got {:?}",
-                self.obstacle_width
-            ));
-        }
-        if !(self.clearance_m.is_finite() && self.clearance_m >= 0.0) {
-            return Err(format!(
-                "task.clearance_m must be >= 0, got {}",
-                self.clearance_m
-            ));
-        }
-        if !(1..=64).contains(&self.sensor_cells) {
-            return Err(format!(
-                "task.sensor_cells must be in 1..=64, got {}",
-                self.sensor_cells
-            ));
-        }
-        if !self.sensor_second_channel_s.is_finite() {
-            return Err(format!(
-                "task.sensor_second_channel_s must be a number of seconds, got {}",
-                self.sensor_second_channel_s
-            ));
-        }
-        if !(1..=2).contains(&self.sensor_channels) {
-            return Err(format!(
-                "task.sensor_channels must be 1 or 2, got {}",
-                self.sensor_channels
-            ));
-        }
-        if self.kind == TaskKind::Obstacles && 2.0 * self.goal_range_m > self.area_size {
-            return Err(format!(
-                "task.goal_range_m ({}) must keep goals inside task.area_size ({})",
+        require(
+            w0 > 0.0 && w0 <= w1 && w1.is_finite(),
+            "task.obstacle_width",
+            || {
+                format!(
+                    "must be [min, max] with 0 < min <= max, got {:?}",
+                    self.obstacle_width
+                )
+            },
+        )?;
+        let cells = self.sensor_cells;
+        require((1..=64).contains(&cells), "task.sensor_cells", || {
+            format!("must be in 1..=64, got {cells}")
+        })?;
+        let ahead = self.sensor_second_channel_s;
+        require(ahead.is_finite(), "task.sensor_second_channel_s", || {
+            format!("must be a number of seconds, got {ahead}")
+        })?;
+        let channels = self.sensor_channels;
+        require((1..=2).contains(&channels), "task.sensor_channels", || {
+            format!("must be 1 or 2, got {channels}")
+        })?;
+        let inside = self.kind != TaskKind::Obstacles || 2.0 * self.goal_range_m <= self.area_size;
+        require(inside, "task.goal_range_m", || {
+            format!(
+                "({}) must keep goals inside task.area_size ({})",
                 self.goal_range_m, self.area_size
-            ));
-        }
-        if self.max_steps == 0 {
-            return Err("task.max_steps must be >= 1".into());
-        }
-        Ok(())
+            )
+        })?;
+        at_least("task.max_steps", self.max_steps as usize, 1)
     }
 }

@@ -1,5 +1,6 @@
 //! `[scripted]`: the scripted controller's settings, and their checks.
 
+use crate::validate::{at_least, non_negative, positive, require, ConfigError};
 use serde::{Deserialize, Serialize};
 
 /// Longest play-out (`scripted.horizon_s`).
@@ -108,7 +109,7 @@ impl Default for ScriptedConfig {
 }
 
 impl ScriptedConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         for (key, v) in [
             ("walk_speed", self.walk_speed),
             ("run_speed", self.run_speed),
@@ -118,37 +119,29 @@ impl ScriptedConfig {
             ("rotation_halflife", self.rotation_halflife),
             ("horizon_s", self.horizon_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("scripted.{key} must be > 0, got {v}"));
-            }
+            positive(&format!("scripted.{key}"), v)?;
         }
         for (key, v) in [
             ("follow_policy", self.follow_policy),
             ("seeing_margin_m", self.seeing_margin_m),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("scripted.{key} must be >= 0, got {v}"));
-            }
+            non_negative(&format!("scripted.{key}"), v)?;
         }
-        if self.follow_policy > 0.0 && self.teacher_sight == Sight::Sensor {
-            return Err(
-                "scripted.follow_policy needs scripted.teacher_sight = \"all\" or \"range\" \
-                 (the teacher on the sensor does not follow the policy)"
-                    .into(),
-            );
-        }
-        if self.horizon_s > MAX_PLAY_OUT_S {
-            return Err(format!(
-                "scripted.horizon_s must be <= {MAX_PLAY_OUT_S}, got {}",
-                self.horizon_s
-            ));
-        }
-        if self.directions < 4 {
-            return Err(format!(
-                "scripted.directions must be >= 4, got {}",
-                self.directions
-            ));
-        }
-        Ok(())
+        let sees = self.teacher_sight != Sight::Sensor;
+        require(
+            self.follow_policy == 0.0 || sees,
+            "scripted.follow_policy",
+            || {
+                "needs scripted.teacher_sight = \"all\" or \"range\" \
+             (the teacher on the sensor does not follow the policy)"
+                    .into()
+            },
+        )?;
+        require(
+            self.horizon_s <= MAX_PLAY_OUT_S,
+            "scripted.horizon_s",
+            || format!("must be <= {MAX_PLAY_OUT_S}, got {}", self.horizon_s),
+        )?;
+        at_least("scripted.directions", self.directions, 4)
     }
 }

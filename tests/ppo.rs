@@ -414,7 +414,11 @@ fn config_validation_names_keys() {
         target_kl: Some(0.0),
         ..PpoConfig::default()
     };
-    assert!(ppo.validate().unwrap_err().to_string().starts_with("ppo.target_kl"));
+    assert!(ppo
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .starts_with("ppo.target_kl"));
     let ppo = PpoConfig {
         teacher_fraction: -1.0,
         ..PpoConfig::default()

@@ -332,3 +332,21 @@ fn a_closed_output_pipe_ends_quietly() {
     assert!(out.status.success(), "{:?} {err}", out.status);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn commands_that_play_a_character_refuse_the_point_mass_task() {
+    for args in [
+        &["baseline", "--episodes", "1"][..],
+        &["bench", "env", "--seconds", "0.1"][..],
+    ] {
+        let mut args = args.to_vec();
+        args.extend(["--set", "task.kind=\"point_mass\""]);
+        let (code, _, err) = mmrl(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(
+            err.trim(),
+            "error: task.kind = \"point_mass\" has no character; use \"goal\" or \"obstacles\"",
+            "{args:?}"
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! `mmrl bench`: search and environment speed, measured in one run.
 
 use crate::cli::commands::{
-    load_database, load_experiment, print_report, report_scripted, taught_env,
+    load_database, load_experiment, needs_motion_task, print_report, report_scripted, taught_env,
 };
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
@@ -157,6 +157,7 @@ struct EnvBench {
 
 pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
     let exp = load_experiment(config)?;
+    needs_motion_task(&exp)?;
     let (db, search) = load_database(&exp)?;
     let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
     let mut obs = vec![0f32; env.observation_spec().size()];

@@ -7,6 +7,7 @@ use mmrl::motion::database::Database;
 use mmrl::tasks::baseline::run_baseline;
 use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::TaughtEnv;
+use mmrl::tasks::TaskKind;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -45,6 +46,16 @@ pub fn find_config(path: &Path) -> PathBuf {
         .into_iter()
         .find(|p| p.is_file())
         .unwrap_or_else(|| path.to_path_buf())
+}
+
+/// Refuses the point-mass task, which has no character, for commands that play one.
+pub fn needs_motion_task(exp: &Experiment) -> Result<(), CliError> {
+    match exp.task.kind {
+        TaskKind::Goal | TaskKind::Obstacles => Ok(()),
+        TaskKind::PointMass => Err(CliError::input(
+            "task.kind = \"point_mass\" has no character; use \"goal\" or \"obstacles\"",
+        )),
+    }
 }
 
 /// The motion database and its search structure.
@@ -110,6 +121,7 @@ pub fn report_scripted(
     seed: u64,
     json: bool,
 ) -> CliResult {
+    needs_motion_task(exp)?;
     let (db, search) = load_database(exp)?;
     let summary = run_baseline(
         db,

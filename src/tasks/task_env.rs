@@ -19,7 +19,11 @@ pub enum TaskEnv {
 }
 
 impl TaskEnv {
-    /// The env for `config.kind` (which must be a motion task).
+    /// The env for `config.kind`.
+    ///
+    /// # Panics
+    ///
+    /// For `TaskKind::PointMass`, which has no character (the command line refuses it first).
     pub fn new(
         db: Arc<Database>,
         search: Arc<BlockSearch>,
@@ -28,7 +32,8 @@ impl TaskEnv {
     ) -> Self {
         match config.kind {
             TaskKind::Obstacles => TaskEnv::Obstacles(ObstacleEnv::new(db, search, motion, config)),
-            _ => TaskEnv::Goal(GoalEnv::new(db, search, motion, config)),
+            TaskKind::Goal => TaskEnv::Goal(GoalEnv::new(db, search, motion, config)),
+            TaskKind::PointMass => panic!("task.kind = \"point_mass\" has no motion task env"),
         }
     }
 

@@ -161,7 +161,7 @@ pub fn run_episodes(
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
     summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
-    if let TaskEnv::Obstacles(e) = &env {
+    if let Some(e) = env.obstacles() {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
         let c = &e.collisions;
         let per_collision = |x: f64| (c.count > 0).then(|| (x / c.count as f64) as f32);

@@ -310,10 +310,7 @@ impl Recording {
         let db = &g.matcher.db;
         let sk = &db.skeleton;
         let mut rec = Self {
-            task: match env {
-                TaskEnv::Goal(_) => TaskKind::Goal,
-                TaskEnv::Obstacles(_) => TaskKind::Obstacles,
-            },
+            task: env.kind(),
             fps: db.fps,
             step_frames: g.matcher.step_frames,
             joints: sk.names.clone(),
@@ -324,17 +321,14 @@ impl Recording {
             success_radius_m: g.config.success_radius_m,
             frames: Vec::new(),
             goals: Vec::new(),
-            obstacles: match env {
-                TaskEnv::Goal(_) => None,
-                TaskEnv::Obstacles(e) => Some(RecordedObstacles {
-                    half_extents: e.boxes.iter().map(|b| b.half_extents).collect(),
-                    axes: e.boxes.iter().map(|b| b.axis).collect(),
-                    samples: Vec::new(),
-                    area_center: e.origin,
-                    area_size: e.inner.config.area_size,
-                    character_radius_m: e.inner.config.character_radius_m,
-                }),
-            },
+            obstacles: env.obstacles().map(|e| RecordedObstacles {
+                half_extents: e.boxes.iter().map(|b| b.half_extents).collect(),
+                axes: e.boxes.iter().map(|b| b.axis).collect(),
+                samples: Vec::new(),
+                area_center: e.origin,
+                area_size: e.inner.config.area_size,
+                character_radius_m: e.inner.config.character_radius_m,
+            }),
             events: Vec::new(),
             end: End::Time,
         };
@@ -364,7 +358,7 @@ impl Recording {
     }
 
     fn sample_obstacles(&mut self, env: &TaskEnv) {
-        if let (Some(obstacles), TaskEnv::Obstacles(e)) = (&mut self.obstacles, env) {
+        if let (Some(obstacles), Some(e)) = (&mut self.obstacles, env.obstacles()) {
             obstacles.samples.push(ObstacleSample {
                 frame: self.frames.len().saturating_sub(1),
                 centers: e.boxes.iter().map(|b| b.center).collect(),
@@ -392,10 +386,7 @@ fn random_goal(env: &TaskEnv, rng: &mut impl Rng) -> Vec3 {
     let g = env.goal_env();
     let c = &g.config;
     let here = ground(g.matcher.root_position);
-    let center = match env {
-        TaskEnv::Goal(_) => Vec2::ZERO,
-        TaskEnv::Obstacles(e) => e.origin,
-    };
+    let center = env.obstacles().map_or(Vec2::ZERO, |e| e.origin);
     let r = c.goal_range_m;
     let mut first = None;
     for _ in 0..GOAL_TRIES {
@@ -404,9 +395,9 @@ fn random_goal(env: &TaskEnv, rng: &mut impl Rng) -> Vec3 {
             continue;
         }
         first.get_or_insert(p);
-        let usable = match env {
-            TaskEnv::Goal(_) => true,
-            TaskEnv::Obstacles(e) => {
+        let usable = match env.obstacles() {
+            None => true,
+            Some(e) => {
                 let clear = c.clearance_m + c.character_radius_m;
                 e.boxes.iter().all(|b| b.distance(p) >= clear)
                     && reachable(

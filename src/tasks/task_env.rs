@@ -11,11 +11,103 @@ use crate::tasks::{TaskConfig, TaskKind};
 use glam::Vec3;
 use std::sync::Arc;
 
-// One per env slot, built once and never moved in a loop: the size difference costs nothing.
-#[allow(clippy::large_enum_variant)]
-pub enum TaskEnv {
-    Goal(GoalEnv),
-    Obstacles(ObstacleEnv),
+/// What every motion task gives the commands that run it and the teacher that labels it. A
+/// new task is a file with its env (an [`Env`]), its `impl MotionTask` here, a [`TaskKind`],
+/// and one line in [`TaskEnv::new`]; the compiler names every match on [`TaskKind`] that must
+/// learn it. (The impls live here so that the tasks' files need not import this one.)
+pub trait MotionTask: Env {
+    fn kind(&self) -> TaskKind;
+    /// The goal task underneath (the character, its goal, its pose output).
+    fn goal_env(&self) -> &GoalEnv;
+    fn goal_env_mut(&mut self) -> &mut GoalEnv;
+    /// The scripted controller's velocity (world) for the wanted `desired` one (towards the
+    /// goal), around what the task puts in the way as `sight` sees it; `policy_query` is the
+    /// taught policy's query, followed as `scripted.follow_policy` says.
+    fn scripted_velocity(
+        &mut self,
+        scripted: &ScriptedConfig,
+        desired: Vec3,
+        sight: Sight,
+        policy_query: Option<&[f32]>,
+    ) -> Vec3;
+    /// The moving boxes, for a task that has them (recordings draw them, evaluations report
+    /// how collisions happened).
+    fn obstacles(&self) -> Option<&ObstacleEnv> {
+        None
+    }
+}
+
+impl MotionTask for GoalEnv {
+    fn kind(&self) -> TaskKind {
+        TaskKind::Goal
+    }
+
+    fn goal_env(&self) -> &GoalEnv {
+        self
+    }
+
+    fn goal_env_mut(&mut self) -> &mut GoalEnv {
+        self
+    }
+
+    /// Nothing in the way: the wanted velocity itself.
+    fn scripted_velocity(
+        &mut self,
+        _scripted: &ScriptedConfig,
+        desired: Vec3,
+        _sight: Sight,
+        _policy_query: Option<&[f32]>,
+    ) -> Vec3 {
+        desired
+    }
+}
+
+impl MotionTask for ObstacleEnv {
+    fn kind(&self) -> TaskKind {
+        TaskKind::Obstacles
+    }
+
+    fn goal_env(&self) -> &GoalEnv {
+        &self.inner
+    }
+
+    fn goal_env_mut(&mut self) -> &mut GoalEnv {
+        &mut self.inner
+    }
+
+    /// Seeing the boxes themselves, [`ObstacleEnv::velocity_seeing`]; through the sensor, the
+    /// game-style planner on the grid ([`ScriptedConfig::avoid`]).
+    fn scripted_velocity(
+        &mut self,
+        scripted: &ScriptedConfig,
+        desired: Vec3,
+        sight: Sight,
+        policy_query: Option<&[f32]>,
+    ) -> Vec3 {
+        if sight != Sight::Sensor {
+            return self.velocity_seeing(scripted, desired, sight, policy_query);
+        }
+        let g = &self.inner;
+        let [x, z] = g.goal_in_root_frame();
+        scripted.avoid(
+            desired,
+            &g.matcher,
+            g.config.character_radius_m,
+            &self.grid,
+            self.sensor(),
+            self.sensor_second(),
+            glam::Vec2::new(x, z),
+        )
+    }
+
+    fn obstacles(&self) -> Option<&ObstacleEnv> {
+        Some(self)
+    }
+}
+
+/// The task the config names, behind one type.
+pub struct TaskEnv {
+    task: Box<dyn MotionTask>,
 }
 
 impl TaskEnv {
@@ -30,26 +122,30 @@ impl TaskEnv {
         motion: &MotionConfig,
         config: &TaskConfig,
     ) -> Self {
-        match config.kind {
-            TaskKind::Obstacles => TaskEnv::Obstacles(ObstacleEnv::new(db, search, motion, config)),
-            TaskKind::Goal => TaskEnv::Goal(GoalEnv::new(db, search, motion, config)),
+        let task: Box<dyn MotionTask> = match config.kind {
+            TaskKind::Goal => Box::new(GoalEnv::new(db, search, motion, config)),
+            TaskKind::Obstacles => Box::new(ObstacleEnv::new(db, search, motion, config)),
             TaskKind::PointMass => panic!("task.kind = \"point_mass\" has no motion task env"),
-        }
+        };
+        Self { task }
+    }
+
+    pub fn kind(&self) -> TaskKind {
+        self.task.kind()
     }
 
     /// The goal task underneath (the character, its goal, its pose output).
     pub fn goal_env(&self) -> &GoalEnv {
-        match self {
-            TaskEnv::Goal(e) => e,
-            TaskEnv::Obstacles(e) => &e.inner,
-        }
+        self.task.goal_env()
     }
 
     pub fn goal_env_mut(&mut self) -> &mut GoalEnv {
-        match self {
-            TaskEnv::Goal(e) => e,
-            TaskEnv::Obstacles(e) => &mut e.inner,
-        }
+        self.task.goal_env_mut()
+    }
+
+    /// The moving boxes, for a task that has them.
+    pub fn obstacles(&self) -> Option<&ObstacleEnv> {
+        self.task.obstacles()
     }
 
     /// The scripted controller's wanted velocity: to the goal, around the obstacles it sees
@@ -81,68 +177,34 @@ impl TaskEnv {
     ) -> Vec3 {
         let g = self.goal_env();
         let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
-        match self {
-            TaskEnv::Goal(_) => v,
-            TaskEnv::Obstacles(e) if sight != Sight::Sensor => {
-                e.velocity_seeing(scripted, v, sight, policy_query)
-            }
-            TaskEnv::Obstacles(e) => {
-                let g = &e.inner;
-                let [x, z] = g.goal_in_root_frame();
-                scripted.avoid(
-                    v,
-                    &g.matcher,
-                    e.inner.config.character_radius_m,
-                    &e.grid,
-                    e.sensor(),
-                    e.sensor_second(),
-                    glam::Vec2::new(x, z),
-                )
-            }
-        }
+        self.task
+            .scripted_velocity(scripted, v, sight, policy_query)
     }
 }
 
 impl Env for TaskEnv {
     fn observation_spec(&self) -> ObservationSpec {
-        match self {
-            TaskEnv::Goal(e) => e.observation_spec(),
-            TaskEnv::Obstacles(e) => e.observation_spec(),
-        }
+        self.task.observation_spec()
     }
 
     fn action_size(&self) -> usize {
-        match self {
-            TaskEnv::Goal(e) => e.action_size(),
-            TaskEnv::Obstacles(e) => e.action_size(),
-        }
+        self.task.action_size()
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        match self {
-            TaskEnv::Goal(e) => e.reset(seed, obs),
-            TaskEnv::Obstacles(e) => e.reset(seed, obs),
-        }
+        self.task.reset(seed, obs)
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
-        match self {
-            TaskEnv::Goal(e) => e.step(action, obs),
-            TaskEnv::Obstacles(e) => e.step(action, obs),
-        }
+        self.task.step(action, obs)
     }
 
     fn set_training_progress(&mut self, fraction: f32) {
-        if let TaskEnv::Obstacles(e) = self {
-            e.set_training_progress(fraction);
-        }
+        self.task.set_training_progress(fraction)
     }
 
     fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
-        match self {
-            TaskEnv::Goal(e) => e.mirror(obs, action),
-            TaskEnv::Obstacles(e) => e.mirror(obs, action),
-        }
+        self.task.mirror(obs, action)
     }
 }
 

@@ -10,6 +10,9 @@
 //! assert_eq!(nearest_component(&means, &[0.9, 0.8]), 1);
 //! ```
 
+use rand::Rng;
+use rand_distr::StandardNormal;
+
 /// `ln(2 pi)`, in every Gaussian's log-density.
 pub const LOG_2PI: f32 = 1.837_877_1;
 
@@ -80,6 +83,46 @@ pub fn mixture_log_prob(
     max + sum.ln()
 }
 
+/// A policy's action distribution in one state, on the host: one Gaussian (`log_weights`
+/// empty) or a mixture of `K` sharing one std, means component-major (`K * action`). The
+/// loss computes the same density in tensors, with gradients (`rl::loss`).
+pub struct Mixture<'a> {
+    pub means: &'a [f32],
+    pub log_weights: &'a [f32],
+    pub std: &'a [f32],
+    pub inv_std: &'a [f32],
+    /// `sum(log std)`.
+    pub log_std_sum: f32,
+}
+
+impl Mixture<'_> {
+    /// Draws an action into `action`: a component by weight (a mixture only), then `mean +
+    /// std * eps`. Returns the component and the action's log-density.
+    pub fn sample(&self, rng: &mut impl Rng, action: &mut [f32]) -> (usize, f32) {
+        let ad = action.len();
+        let one = self.log_weights.is_empty();
+        let c = if one {
+            0
+        } else {
+            draw_component(self.log_weights, rng.random())
+        };
+        let mean = &self.means[c * ad..(c + 1) * ad];
+        let mut sq = 0f32;
+        for j in 0..ad {
+            let eps: f32 = rng.sample(StandardNormal);
+            action[j] = mean[j] + self.std[j] * eps;
+            sq += eps * eps;
+        }
+        // log pi(a) = -|eps|^2/2 - sum(log std) - d/2 ln(2 pi) for one Gaussian.
+        let density = if one {
+            -0.5 * sq
+        } else {
+            mixture_log_prob(action, self.means, self.log_weights, self.inv_std)
+        };
+        (c, density - self.log_std_sum - 0.5 * ad as f32 * LOG_2PI)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +158,42 @@ mod tests {
             0,
             "one component"
         );
+    }
+
+    #[test]
+    fn a_sample_reports_its_own_density() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (std, inv_std) = ([0.5f32, 2.0], [2.0f32, 0.5]);
+        let log_std_sum = std.iter().map(|s| s.ln()).sum();
+        let means = [1.0f32, -1.0, /* component 1: */ 4.0, 4.0];
+        let gaussian = |a: &[f32], mean: &[f32]| {
+            let sq: f32 = (0..2)
+                .map(|j| ((a[j] - mean[j]) * inv_std[j]).powi(2))
+                .sum();
+            -0.5 * sq - log_std_sum - LOG_2PI
+        };
+        let mut action = [0f32; 2];
+        // One Gaussian: the density of the action drawn.
+        let one = Mixture {
+            means: &means[..2],
+            log_weights: &[],
+            std: &std,
+            inv_std: &inv_std,
+            log_std_sum,
+        };
+        let (c, log_prob) = one.sample(&mut rng, &mut action);
+        assert_eq!(c, 0);
+        assert!((log_prob - gaussian(&action, &means[..2])).abs() < 1e-5);
+        // A mixture that puts (almost) all its weight on component 1 draws it, and the
+        // density is that component's.
+        let two = Mixture {
+            means: &means,
+            log_weights: &[-30.0, 0.0],
+            ..one
+        };
+        let (c, log_prob) = two.sample(&mut rng, &mut action);
+        assert_eq!(c, 1);
+        assert!((log_prob - gaussian(&action, &means[2..])).abs() < 1e-4);
     }
 }

@@ -2,14 +2,12 @@
 //! envs for a whole rollout (one batched forward per step, actions sampled, the teacher asked).
 
 use burn::prelude::*;
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use super::config::TeacherFollows;
 use super::env::{Done, Env, EpisodeInfo};
-use super::mixture::{draw_component, likeliest, mixture_log_prob, LOG_2PI};
+use super::mixture::{likeliest, Mixture};
 use super::networks::ActorCritic;
 use super::normalizer::{Moments, ObsNormalizer};
 use super::seeding::{episode_seed, RngState};
@@ -261,29 +259,23 @@ pub(crate) fn run_worker<E: Env>(
         final_obs.clear();
         for (i, slot) in slots.iter_mut().enumerate() {
             let k = i * ctx.steps + t;
-            // A mixture first draws its component c ~ w; then a = mean_c + std * eps.
             let means_i = &means[i * kc * ad..(i + 1) * kc * ad];
-            let (log_weights_i, c) = if kc == 1 {
-                (&[][..], 0)
+            let log_weights_i = if kc == 1 {
+                &[][..]
             } else {
-                let lw = &log_weights[i * kc..(i + 1) * kc];
-                (lw, draw_component(lw, slot.rng.random()))
+                &log_weights[i * kc..(i + 1) * kc]
             };
-            let mean = &means_i[c * ad..(c + 1) * ad];
+            let policy = Mixture {
+                means: means_i,
+                log_weights: log_weights_i,
+                std: &ctx.std,
+                inv_std: &ctx.inv_std,
+                log_std_sum: ctx.log_std_sum,
+            };
             let action = &mut out.actions[k * ad..(k + 1) * ad];
-            let mut sq = 0f32;
-            for j in 0..ad {
-                let eps: f32 = slot.rng.sample(StandardNormal);
-                action[j] = mean[j] + ctx.std[j] * eps;
-                sq += eps * eps;
-            }
-            // log pi(a) = -|eps|^2/2 - sum(log std) - d/2 ln(2 pi) for one Gaussian.
-            let density = if kc == 1 {
-                -0.5 * sq
-            } else {
-                mixture_log_prob(action, means_i, log_weights_i, &ctx.inv_std)
-            };
-            out.logprobs[k] = density - ctx.log_std_sum - 0.5 * ad as f32 * LOG_2PI;
+            let (c, log_prob) = policy.sample(&mut slot.rng, action);
+            let mean = &means_i[c * ad..(c + 1) * ad];
+            out.logprobs[k] = log_prob;
             out.values[k] = value[i];
             if ctx.teach && !ctx.labelled[slot.index] {
                 out.teacher_mask[k] = 0.0;

@@ -11,7 +11,7 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::config::{CheckpointConfig, PolicyConfig, PpoConfig};
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::TaskConfig;
-use crate::validate::{require, ConfigError};
+use crate::validate::{require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -127,6 +127,19 @@ impl Experiment {
         self.ppo.validate()?;
         self.checkpoint.validate()?;
         Ok(())
+    }
+
+    /// Every section's numeric ranges (its `RANGES`), as `(section, ranges)`: what
+    /// [`Self::validate`] checks and docs/configuration.md lists.
+    pub fn ranges() -> [(&'static str, &'static [Range]); 6] {
+        [
+            ("motion", crate::motion::settings::RANGES),
+            ("task", crate::tasks::RANGES),
+            ("scripted", crate::tasks::scripted::RANGES),
+            ("policy", crate::rl::config::POLICY_RANGES),
+            ("ppo", crate::rl::config::PPO_RANGES),
+            ("checkpoint", crate::rl::config::CHECKPOINT_RANGES),
+        ]
     }
 
     /// The resolved config as TOML (saved with checkpoints).

@@ -52,7 +52,8 @@ fn config_errors_name_the_key_and_exit_2() {
     let (code, _, err) = mmrl(&["db", "--set", "scripted.seeing_margin_m=-0.1"]);
     assert_eq!(code, 2);
     assert!(
-        err.contains("scripted.seeing_margin_m must be >= 0") && err.lines().count() == 1,
+        err.contains("scripted.seeing_margin_m must be in [0, 2], got -0.1")
+            && err.lines().count() == 1,
         "{err}"
     );
 
@@ -348,5 +349,44 @@ fn commands_that_play_a_character_refuse_the_point_mass_task() {
             "error: task.kind = \"point_mass\" has no character; use \"goal\" or \"obstacles\"",
             "{args:?}"
         );
+    }
+}
+
+#[test]
+fn config_values_that_would_crash_or_hang_are_one_line_errors_within_5_s() {
+    let obstacles = format!("{}/configs/obstacles.toml", env!("CARGO_MANIFEST_DIR"));
+    for (set, says) in [
+        (
+            "task.area_size=1e30",
+            "task.area_size must be in (0, 200], got 1e30",
+        ),
+        (
+            "task.obstacle_count=100000",
+            "task.obstacle_count must be in [0, 1000], got 100000",
+        ),
+        (
+            "task.obstacle_max_length=1e9",
+            "task.obstacle_max_length must be in (0, 50], got 1e9",
+        ),
+        (
+            "task.character_radius_m=50",
+            "task.character_radius_m must be in (0, 2], got 50",
+        ),
+        // In range, but 1,000 boxes of up to 10 m never leave a way through 40 x 40 m.
+        (
+            "task.obstacle_count=1000",
+            "no passable layout in 1000 draws: fewer, shorter or thinner boxes",
+        ),
+    ] {
+        let start = std::time::Instant::now();
+        let args = ["baseline", "--config", &obstacles, "--set", set];
+        let (code, _, err) = mmrl(&[&args[..], &["--episodes", "2"]].concat());
+        let took = start.elapsed();
+        assert_eq!(code, 2, "{set}: {err}");
+        assert!(
+            err.contains(says) && err.trim().lines().count() == 1,
+            "{set}: {err}"
+        );
+        assert!(took.as_secs_f32() < 5.0, "{set}: {took:?}");
     }
 }

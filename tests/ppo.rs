@@ -408,7 +408,7 @@ fn config_validation_names_keys() {
     };
     assert_eq!(
         ppo.validate().unwrap_err().to_string(),
-        "ppo.learning_rate must be > 0, got -1"
+        "ppo.learning_rate must be in (0, 1], got -1"
     );
     let ppo = PpoConfig {
         target_kl: Some(0.0),
@@ -425,7 +425,7 @@ fn config_validation_names_keys() {
     };
     assert_eq!(
         ppo.validate().unwrap_err().to_string(),
-        "ppo.teacher_fraction must be >= 0, got -1"
+        "ppo.teacher_fraction must be in [0, 100], got -1"
     );
     let policy = PolicyConfig {
         hidden_sizes: vec![32, 0],
@@ -433,7 +433,7 @@ fn config_validation_names_keys() {
     };
     assert_eq!(
         policy.validate().unwrap_err().to_string(),
-        "policy.hidden_sizes[1] must be >= 1, got 0"
+        "policy.hidden_sizes[1] must be in [1, 4096], got 0"
     );
     let policy = PolicyConfig {
         mixture_components: 0,
@@ -447,7 +447,7 @@ fn config_validation_names_keys() {
     policy.encoder.conv2_stride = 0;
     assert_eq!(
         policy.validate().unwrap_err().to_string(),
-        "policy.encoder.conv2_stride must be >= 1, got 0"
+        "policy.encoder.conv2_stride must be in [1, 16], got 0"
     );
     assert!(PpoConfig::default().validate().is_ok());
     assert!(PolicyConfig::default().validate().is_ok());

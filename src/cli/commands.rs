@@ -5,6 +5,7 @@ use mmrl::config::Experiment;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::tasks::baseline::run_baseline;
+use mmrl::tasks::obstacles::ObstacleEnv;
 use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::TaughtEnv;
 use mmrl::tasks::TaskKind;
@@ -58,10 +59,17 @@ pub fn needs_motion_task(exp: &Experiment) -> Result<(), CliError> {
     }
 }
 
-/// The motion database and its search structure.
+/// The motion database and its search structure. For the obstacle task, also checks that
+/// its boxes can be laid out with a way through (an error that says what to change, before
+/// any run starts).
 pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<BlockSearch>), CliError> {
     let db = Arc::new(Database::load(&exp.motion)?);
     let search = Arc::new(BlockSearch::new(&db));
+    if exp.task.kind == TaskKind::Obstacles {
+        ObstacleEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
+            .check_layouts(exp.experiment.seed)
+            .map_err(|e| CliError::input(format!("task: {e}")))?;
+    }
     Ok((db, search))
 }
 

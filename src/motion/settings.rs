@@ -1,7 +1,7 @@
 //! The `[motion]` section of an experiment: where the data comes from and how it is matched.
 
 use crate::motion::skeleton::RoleNames;
-use crate::validate::{non_negative, positive, require, ConfigError};
+use crate::validate::{check_ranges, require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -152,40 +152,33 @@ impl Default for MotionConfig {
     }
 }
 
+/// `[motion]`'s ranges (see [`Range`]).
+pub const RANGES: &[Range] = &[
+    Range::above("future_seconds", 0.0, 10.0),
+    Range::closed("weights.foot_position", 0.0, 100.0),
+    Range::closed("weights.foot_velocity", 0.0, 100.0),
+    Range::closed("weights.hip_velocity", 0.0, 100.0),
+    Range::closed("weights.trajectory_position", 0.0, 100.0),
+    Range::closed("weights.trajectory_direction", 0.0, 100.0),
+    Range::closed("searchable_margin_s", 0.0, 10.0),
+    Range::closed("root_smoothing_s", 0.0, 5.0),
+    Range::above("step_seconds", 0.0, 2.0),
+    Range::above("blend_halflife_s", 0.0, 5.0),
+    Range::closed("same_frame_window", 0.0, 1000.0),
+    Range::closed("jump_cost_bias", 0.0, 1000.0),
+    Range::closed("contact_height_m", 0.0, 1.0),
+    Range::closed("contact_speed_m_per_s", 0.0, 10.0),
+    Range::closed("foot_unlock_radius_m", 0.0, 1.0),
+];
+
 impl MotionConfig {
-    /// Checks values; the error names the key.
+    /// Every key in its range ([`RANGES`]), the future times increasing, the folder there.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        check_ranges("motion", self, RANGES)?;
         let f = &self.future_seconds;
-        let increasing = f[0] > 0.0 && f[0] < f[1] && f[1] < f[2] && f[2] <= 10.0;
-        require(increasing, "motion.future_seconds", || {
-            format!("must be increasing, in (0, 10] s, got {f:?}")
+        require(f[0] < f[1] && f[1] < f[2], "motion.future_seconds", || {
+            format!("must be increasing, got {f:?}")
         })?;
-        let w = &self.weights;
-        for (name, v) in [
-            ("foot_position", w.foot_position),
-            ("foot_velocity", w.foot_velocity),
-            ("hip_velocity", w.hip_velocity),
-            ("trajectory_position", w.trajectory_position),
-            ("trajectory_direction", w.trajectory_direction),
-        ] {
-            non_negative(&format!("motion.weights.{name}"), v)?;
-        }
-        for (name, v) in [
-            ("step_seconds", self.step_seconds),
-            ("blend_halflife_s", self.blend_halflife_s),
-        ] {
-            positive(&format!("motion.{name}"), v)?;
-        }
-        for (name, v) in [
-            ("searchable_margin_s", self.searchable_margin_s),
-            ("root_smoothing_s", self.root_smoothing_s),
-            ("jump_cost_bias", self.jump_cost_bias),
-            ("contact_height_m", self.contact_height_m),
-            ("contact_speed_m_per_s", self.contact_speed_m_per_s),
-            ("foot_unlock_radius_m", self.foot_unlock_radius_m),
-        ] {
-            non_negative(&format!("motion.{name}"), v)?;
-        }
         if let Some(dir) = &self.bvh_dir {
             require(dir.is_dir(), "motion.bvh_dir", || {
                 format!("names no folder: {}", dir.display())

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::validate::{at_least, non_negative, positive, require, ConfigError};
+use crate::validate::{check_ranges, require, ConfigError, Range};
 
 /// Hidden-layer nonlinearity of the MLP trunks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -203,36 +203,63 @@ impl Default for CheckpointConfig {
     }
 }
 
-impl EncoderConfig {
+/// `[policy]`'s ranges, the encoder's included (see [`Range`]).
+pub const POLICY_RANGES: &[Range] = &[
+    Range::closed("hidden_sizes", 1.0, 4096.0),
+    Range::closed("init_log_std", -5.0, 2.0),
+    Range::closed("mixture_components", 1.0, 16.0),
+    Range::closed("encoder.conv1_filters", 1.0, 256.0),
+    Range::closed("encoder.conv1_kernel", 1.0, 16.0),
+    Range::closed("encoder.conv1_stride", 1.0, 16.0),
+    Range::closed("encoder.conv2_filters", 1.0, 256.0),
+    Range::closed("encoder.conv2_kernel", 1.0, 16.0),
+    Range::closed("encoder.conv2_stride", 1.0, 16.0),
+    Range::closed("encoder.dense", 1.0, 4096.0),
+];
+
+/// Most hidden layers an MLP may have.
+pub const MAX_HIDDEN_LAYERS: usize = 8;
+
+impl PolicyConfig {
+    /// Every key in its range ([`POLICY_RANGES`]).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        at_least("policy.encoder.conv1_filters", self.conv1_filters, 1)?;
-        at_least("policy.encoder.conv1_kernel", self.conv1_kernel, 1)?;
-        at_least("policy.encoder.conv1_stride", self.conv1_stride, 1)?;
-        at_least("policy.encoder.conv2_filters", self.conv2_filters, 1)?;
-        at_least("policy.encoder.conv2_kernel", self.conv2_kernel, 1)?;
-        at_least("policy.encoder.conv2_stride", self.conv2_stride, 1)?;
-        at_least("policy.encoder.dense", self.dense, 1)
+        check_ranges("policy", self, POLICY_RANGES)?;
+        let layers = self.hidden_sizes.len();
+        require(layers <= MAX_HIDDEN_LAYERS, "policy.hidden_sizes", || {
+            format!("must list at most {MAX_HIDDEN_LAYERS} layers, got {layers}")
+        })
     }
 }
 
-impl PolicyConfig {
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        for (i, &h) in self.hidden_sizes.iter().enumerate() {
-            at_least(&format!("policy.hidden_sizes[{i}]"), h, 1)?;
-        }
-        let s = self.init_log_std;
-        require(
-            s.is_finite() && (-5.0..=2.0).contains(&s),
-            "policy.init_log_std",
-            || format!("must be in [-5, 2], got {s}"),
-        )?;
-        let k = self.mixture_components;
-        require((1..=16).contains(&k), "policy.mixture_components", || {
-            format!("must be in [1, 16], got {k}")
-        })?;
-        self.encoder.validate()
-    }
-}
+/// `[ppo]`'s ranges (see [`Range`]); [`PpoConfig::validate`] bounds the batch and the teacher
+/// memory too.
+pub const PPO_RANGES: &[Range] = &[
+    Range::closed("total_steps", 1.0, 1e10),
+    Range::closed("num_envs", 1.0, 1024.0),
+    Range::closed("rollout_steps", 1.0, 100_000.0),
+    Range::closed("epochs", 1.0, 100.0),
+    Range::closed("minibatch_size", 1.0, MAX_BATCH as f64),
+    Range::above("gamma", 0.0, 1.0),
+    Range::closed("gae_lambda", 0.0, 1.0),
+    Range::above("clip_coef", 0.0, 10.0),
+    Range::closed("ent_coef", 0.0, 10.0),
+    Range::closed("vf_coef", 0.0, 100.0),
+    Range::above("learning_rate", 0.0, 1.0),
+    Range::above("max_grad_norm", 0.0, 1e6),
+    Range::closed("threads", 0.0, 256.0),
+    Range::above("target_kl", 0.0, 10.0),
+    Range::closed("teacher_coef", 0.0, 1000.0),
+    Range::closed("teacher_fraction", 0.0, 100.0),
+    Range::closed("teacher_memory", 0.0, 1000.0),
+    Range::above("teacher_label_fraction", 0.0, 1.0),
+];
+
+/// Most samples in one batch (`num_envs * rollout_steps`): the rollout's buffers stay within
+/// a few hundred MB with the obstacle task's 529-number observations.
+pub const MAX_BATCH: usize = 1 << 18;
+
+/// Most states the teacher memory may hold (`teacher_memory * batch`).
+pub const MAX_TEACHER_MEMORY_STATES: usize = 1 << 20;
 
 impl PpoConfig {
     /// Samples per update: `num_envs * rollout_steps`.
@@ -245,12 +272,16 @@ impl PpoConfig {
         self.total_steps / self.batch_size().max(1) as u64
     }
 
+    /// Every key in its range ([`PPO_RANGES`]), and the batch, minibatch, run length and
+    /// teacher memory consistent and bounded.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        at_least("ppo.num_envs", self.num_envs, 1)?;
-        at_least("ppo.rollout_steps", self.rollout_steps, 1)?;
-        at_least("ppo.epochs", self.epochs, 1)?;
-        at_least("ppo.minibatch_size", self.minibatch_size, 1)?;
+        check_ranges("ppo", self, PPO_RANGES)?;
         let batch = self.batch_size();
+        require(batch <= MAX_BATCH, "ppo.rollout_steps", || {
+            format!(
+                "makes a batch of ppo.num_envs * ppo.rollout_steps = {batch}, above {MAX_BATCH}"
+            )
+        })?;
         require(self.minibatch_size <= batch, "ppo.minibatch_size", || {
             format!(
                 "must be <= ppo.num_envs * ppo.rollout_steps (= {batch}), got {}",
@@ -263,30 +294,16 @@ impl PpoConfig {
                 self.total_steps
             )
         })?;
-        let g = self.gamma;
-        require(g > 0.0 && g <= 1.0, "ppo.gamma", || {
-            format!("must be in (0, 1], got {g}")
-        })?;
-        let l = self.gae_lambda;
-        require((0.0..=1.0).contains(&l), "ppo.gae_lambda", || {
-            format!("must be in [0, 1], got {l}")
-        })?;
-        positive("ppo.clip_coef", self.clip_coef)?;
-        non_negative("ppo.ent_coef", self.ent_coef)?;
-        non_negative("ppo.vf_coef", self.vf_coef)?;
-        positive("ppo.learning_rate", self.learning_rate)?;
-        positive("ppo.max_grad_norm", self.max_grad_norm)?;
-        if let Some(kl) = self.target_kl {
-            positive("ppo.target_kl", kl)?;
-        }
-        non_negative("ppo.teacher_coef", self.teacher_coef)?;
-        let f = self.teacher_fraction;
-        non_negative("ppo.teacher_fraction", f)?;
-        let labels = self.teacher_label_fraction;
+        let remembered = self.teacher_memory * batch;
         require(
-            labels > 0.0 && labels <= 1.0,
-            "ppo.teacher_label_fraction",
-            || format!("must be in (0, 1], got {labels}"),
+            remembered <= MAX_TEACHER_MEMORY_STATES,
+            "ppo.teacher_memory",
+            || {
+                format!(
+                    "keeps {remembered} states (ppo.teacher_memory * batch), \
+                     above {MAX_TEACHER_MEMORY_STATES}"
+                )
+            },
         )?;
         Ok(())
     }
@@ -307,9 +324,12 @@ impl PpoConfig {
     }
 }
 
+/// `[checkpoint]`'s ranges (see [`Range`]).
+pub const CHECKPOINT_RANGES: &[Range] = &[Range::closed("interval_updates", 0.0, 1e9)];
+
 impl CheckpointConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        Ok(())
+        check_ranges("checkpoint", self, CHECKPOINT_RANGES)
     }
 }
 

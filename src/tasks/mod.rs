@@ -11,7 +11,7 @@ pub mod scripted;
 pub mod space_time;
 pub mod task_env;
 
-use crate::validate::{at_least, non_negative, positive, require, ConfigError};
+use crate::validate::{check_ranges, require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 
 /// Which task an experiment runs.
@@ -114,60 +114,42 @@ impl Default for TaskConfig {
     }
 }
 
+/// `[task]`'s ranges (see [`Range`]).
+pub const RANGES: &[Range] = &[
+    Range::above("goal_range_m", 0.0, 500.0),
+    Range::closed("goal_min_distance_m", 0.0, 500.0),
+    Range::above("success_radius_m", 0.0, 10.0),
+    Range::closed("max_steps", 1.0, 100_000.0),
+    Range::above("reward_distance_scale", 0.0, 100.0),
+    Range::closed("reward_progress_scale", 0.0, 100.0),
+    Range::closed("reward_jump_scale", 0.0, 100.0),
+    Range::closed("obstacle_count", 0.0, 1000.0),
+    Range::closed("obstacle_curriculum", 0.0, 1.0),
+    Range::closed("obstacle_max_speed", 0.0, 5.0),
+    Range::above("obstacle_max_length", 0.0, 50.0),
+    Range::above("obstacle_width", 0.0, 5.0),
+    Range::above("area_size", 0.0, 200.0),
+    Range::above("character_radius_m", 0.0, 2.0),
+    Range::closed("clearance_m", 0.0, 20.0),
+    Range::closed("sensor_cells", 1.0, 64.0),
+    Range::above("sensor_size_m", 0.0, 50.0),
+    Range::closed("sensor_channels", 1.0, 2.0),
+    Range::closed("sensor_second_channel_s", -5.0, 5.0),
+];
+
 impl TaskConfig {
+    /// Every key in its range ([`RANGES`]), and the keys that bound each other consistent.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let key = |name: &str| format!("task.{name}");
-        for (name, v) in [
-            ("goal_range_m", self.goal_range_m),
-            ("success_radius_m", self.success_radius_m),
-            ("reward_distance_scale", self.reward_distance_scale),
-            ("obstacle_max_length", self.obstacle_max_length),
-            ("area_size", self.area_size),
-            ("character_radius_m", self.character_radius_m),
-            ("sensor_size_m", self.sensor_size_m),
-        ] {
-            positive(&key(name), v)?;
-        }
-        for (name, v) in [
-            ("reward_progress_scale", self.reward_progress_scale),
-            ("reward_jump_scale", self.reward_jump_scale),
-            ("obstacle_max_speed", self.obstacle_max_speed),
-            ("clearance_m", self.clearance_m),
-        ] {
-            non_negative(&key(name), v)?;
-        }
+        check_ranges("task", self, RANGES)?;
         let d = self.goal_min_distance_m;
         require(
             d >= 0.0 && d < self.goal_range_m,
             "task.goal_min_distance_m",
             || format!("must be in [0, task.goal_range_m), got {d}"),
         )?;
-        let c = self.obstacle_curriculum;
-        require((0.0..=1.0).contains(&c), "task.obstacle_curriculum", || {
-            format!("must be a fraction of training in [0, 1], got {c}")
-        })?;
         let [w0, w1] = self.obstacle_width;
-        require(
-            w0 > 0.0 && w0 <= w1 && w1.is_finite(),
-            "task.obstacle_width",
-            || {
-                format!(
-                    "must be [min, max] with 0 < min <= max, got {:?}",
-                    self.obstacle_width
-                )
-            },
-        )?;
-        let cells = self.sensor_cells;
-        require((1..=64).contains(&cells), "task.sensor_cells", || {
-            format!("must be in 1..=64, got {cells}")
-        })?;
-        let ahead = self.sensor_second_channel_s;
-        require(ahead.is_finite(), "task.sensor_second_channel_s", || {
-            format!("must be a number of seconds, got {ahead}")
-        })?;
-        let channels = self.sensor_channels;
-        require((1..=2).contains(&channels), "task.sensor_channels", || {
-            format!("must be 1 or 2, got {channels}")
+        require(w0 <= w1, "task.obstacle_width", || {
+            format!("must be [min, max] with min <= max, got [{w0}, {w1}]")
         })?;
         let inside = self.kind != TaskKind::Obstacles || 2.0 * self.goal_range_m <= self.area_size;
         require(inside, "task.goal_range_m", || {
@@ -176,6 +158,6 @@ impl TaskConfig {
                 self.goal_range_m, self.area_size
             )
         })?;
-        at_least("task.max_steps", self.max_steps as usize, 1)
+        Ok(())
     }
 }

@@ -36,6 +36,29 @@ const SPACE_TIME_HALF_WINDOW_M: f32 = 7.5;
 const SPACE_TIME_CELL_M: f32 = 0.3;
 const SPACE_TIME_HORIZON_S: f32 = 5.0;
 
+/// Most boxes drawn for one place in a layout, each too near the start or the goal, before
+/// the layout gives up.
+pub const MAX_BOX_DRAWS: usize = 1000;
+/// Most layouts drawn for one episode, each with the goal walled off, before it gives up.
+pub const MAX_LAYOUT_DRAWS: usize = 1000;
+
+/// Boxes that cannot be laid out as the config asks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum LayoutError {
+    #[error(
+        "no box clear of the start and the goal in {MAX_BOX_DRAWS} draws: a larger \
+         task.area_size, or a smaller task.clearance_m, task.character_radius_m or \
+         task.obstacle_max_length"
+    )]
+    NoClearBox,
+    #[error(
+        "no passable layout in {MAX_LAYOUT_DRAWS} draws: fewer, shorter or thinner boxes \
+         (task.obstacle_count, task.obstacle_max_length, task.obstacle_width), a smaller \
+         task.character_radius_m or a larger task.area_size"
+    )]
+    NoPassableLayout,
+}
+
 /// Ground-plane point of a world position.
 #[inline]
 pub fn ground(p: Vec3) -> Vec2 {
@@ -79,6 +102,9 @@ pub struct ObstacleEnv {
     /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
     pub layouts: u64,
     pub layouts_resampled: u64,
+    /// Episodes whose layout has fewer boxes than asked, because no layout of them all had
+    /// a way through in [`MAX_LAYOUT_DRAWS`] draws.
+    pub layouts_thinned: u64,
     /// Collisions so far, and how they happened: see [`CollisionStats`].
     pub collisions: CollisionStats,
     /// Boxes in the next layouts: `obstacle_count`, or fewer early in a training curriculum.
@@ -118,6 +144,7 @@ impl ObstacleEnv {
             second: vec![0.0; cells * cells],
             layouts: 0,
             layouts_resampled: 0,
+            layouts_thinned: 0,
             collisions: CollisionStats::default(),
             box_count: config.obstacle_count,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
@@ -137,51 +164,76 @@ impl ObstacleEnv {
         &self.inner.config
     }
 
-    /// One random box clear of the start and the goal.
-    fn sample_box(&self, rng: &mut impl Rng) -> MovingBox {
+    /// One random box clear of the start and the goal, or `None` after [`MAX_BOX_DRAWS`]
+    /// boxes that were not.
+    fn sample_box(&self, rng: &mut impl Rng) -> Option<MovingBox> {
         let c = self.config();
         let half = c.area_size / 2.0;
         let goal = ground(self.inner.goal);
-        loop {
+        let clear = c.clearance_m + c.character_radius_m;
+        let length = 0.5f32.min(c.obstacle_max_length)..=c.obstacle_max_length;
+        let width = c.obstacle_width[0]..=c.obstacle_width[1];
+        (0..MAX_BOX_DRAWS).find_map(|_| {
             let b = MovingBox {
                 center: self.origin
                     + Vec2::new(rng.random_range(-half..half), rng.random_range(-half..half)),
                 axis: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::PI)),
                 half_extents: Vec2::new(
-                    rng.random_range(0.5f32.min(c.obstacle_max_length)..=c.obstacle_max_length)
-                        / 2.0,
-                    rng.random_range(c.obstacle_width[0]..=c.obstacle_width[1]) / 2.0,
+                    rng.random_range(length.clone()) / 2.0,
+                    rng.random_range(width.clone()) / 2.0,
                 ),
                 velocity: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::TAU))
                     * rng.random_range(0.0..=1.0f32)
                     * c.obstacle_max_speed,
             };
-            let clear = c.clearance_m + c.character_radius_m;
-            if b.distance(self.origin) >= clear && b.distance(goal) >= clear {
-                return b;
-            }
-        }
+            (b.distance(self.origin) >= clear && b.distance(goal) >= clear).then_some(b)
+        })
     }
 
-    /// Draws box layouts until the goal can be reached from the start. Leaves `paths` solved
-    /// for the layout drawn.
-    fn sample_layout(&mut self, rng: &mut impl Rng) {
+    /// Draws layouts of `count` boxes until the goal can be reached from the start, at most
+    /// [`MAX_LAYOUT_DRAWS`] of them. Leaves `paths` solved for the layout drawn.
+    fn try_layout(&mut self, count: usize, rng: &mut impl Rng) -> Result<(), LayoutError> {
         let radius = self.config().character_radius_m;
         let goal = ground(self.inner.goal);
         self.paths.recenter(self.origin);
-        loop {
+        for _ in 0..MAX_LAYOUT_DRAWS {
             self.layouts += 1;
             self.boxes.clear();
-            for _ in 0..self.box_count {
-                let b = self.sample_box(rng);
+            for _ in 0..count {
+                let b = self.sample_box(rng).ok_or(LayoutError::NoClearBox)?;
                 self.boxes.push(b);
             }
             self.paths.compute(&self.boxes, radius, goal, None);
             if self.paths.connects(self.origin, goal) {
-                return;
+                return Ok(());
             }
             self.layouts_resampled += 1;
         }
+        Err(LayoutError::NoPassableLayout)
+    }
+
+    /// A layout of `box_count` boxes with a way through; should none be found (a config at
+    /// the edge of the possible that [`Self::check_layouts`] let pass), one of fewer boxes,
+    /// halving the count until one is (or there are none), counted in `layouts_thinned`.
+    fn sample_layout(&mut self, rng: &mut impl Rng) {
+        let mut count = self.box_count;
+        while self.try_layout(count, rng).is_err() && count > 0 {
+            self.layouts_thinned += 1;
+            count /= 2;
+        }
+    }
+
+    /// Whether the config's boxes can be laid out with a way through: one episode's start and
+    /// goal (from `seed`) and up to [`MAX_LAYOUT_DRAWS`] layouts of `task.obstacle_count`
+    /// boxes. Commands call it once before they run, so that an impossible config is an error
+    /// that says what to change, not a run that never gets going.
+    pub fn check_layouts(&mut self, seed: u64) -> Result<(), LayoutError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.inner.reset_episode(&mut rng);
+        self.origin = ground(self.inner.matcher.root_position);
+        let result = self.try_layout(self.config().obstacle_count, &mut rng);
+        self.boxes.clear();
+        result
     }
 
     fn sense(&mut self) {

@@ -1,6 +1,6 @@
 //! `[scripted]`: the scripted controller's settings, and their checks.
 
-use crate::validate::{at_least, non_negative, positive, require, ConfigError};
+use crate::validate::{check_ranges, require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 
 /// Longest play-out (`scripted.horizon_s`).
@@ -108,25 +108,24 @@ impl Default for ScriptedConfig {
     }
 }
 
+/// `[scripted]`'s ranges (see [`Range`]).
+pub const RANGES: &[Range] = &[
+    Range::above("walk_speed", 0.0, 20.0),
+    Range::above("run_speed", 0.0, 20.0),
+    Range::above("run_distance", 0.0, 1000.0),
+    Range::above("slow_distance", 0.0, 100.0),
+    Range::above("velocity_halflife", 0.0, 10.0),
+    Range::above("rotation_halflife", 0.0, 10.0),
+    Range::above("horizon_s", 0.0, MAX_PLAY_OUT_S as f64),
+    Range::closed("directions", 4.0, 256.0),
+    Range::closed("follow_policy", 0.0, 1000.0),
+    Range::closed("seeing_margin_m", 0.0, 2.0),
+];
+
 impl ScriptedConfig {
+    /// Every key in its range ([`RANGES`]), and the keys that need each other set alike.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        for (key, v) in [
-            ("walk_speed", self.walk_speed),
-            ("run_speed", self.run_speed),
-            ("run_distance", self.run_distance),
-            ("slow_distance", self.slow_distance),
-            ("velocity_halflife", self.velocity_halflife),
-            ("rotation_halflife", self.rotation_halflife),
-            ("horizon_s", self.horizon_s),
-        ] {
-            positive(&format!("scripted.{key}"), v)?;
-        }
-        for (key, v) in [
-            ("follow_policy", self.follow_policy),
-            ("seeing_margin_m", self.seeing_margin_m),
-        ] {
-            non_negative(&format!("scripted.{key}"), v)?;
-        }
+        check_ranges("scripted", self, RANGES)?;
         let sees = self.teacher_sight != Sight::Sensor;
         require(
             self.follow_policy == 0.0 || sees,
@@ -137,11 +136,6 @@ impl ScriptedConfig {
                     .into()
             },
         )?;
-        require(
-            self.horizon_s <= MAX_PLAY_OUT_S,
-            "scripted.horizon_s",
-            || format!("must be <= {MAX_PLAY_OUT_S}, got {}", self.horizon_s),
-        )?;
-        at_least("scripted.directions", self.directions, 4)
+        Ok(())
     }
 }

@@ -236,3 +236,69 @@ fn a_bare_config_name_is_found_in_configs_and_training_says_what_to_run_next() {
         "error: no_such_config: no such config file, here or in configs/"
     );
 }
+
+#[test]
+fn two_trainings_started_on_one_run_folder_never_both_write() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let config = point_mass_config(dir.path(), 50_000_000);
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_mmrl"))
+            .args([
+                "--config",
+                &config,
+                "--out",
+                run.to_str().unwrap(),
+                "--quiet",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut runs = vec![spawn(), spawn()];
+    // One refuses at once; the other trains on (50M steps) until killed.
+    let start = Instant::now();
+    let refused = loop {
+        if let Some(i) = runs
+            .iter_mut()
+            .position(|c| c.try_wait().unwrap().is_some())
+        {
+            break runs.swap_remove(i);
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "neither refused");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut trains = runs.pop().unwrap();
+    assert!(trains.try_wait().unwrap().is_none(), "both stopped");
+    let refusal = refused.wait_with_output().unwrap();
+    trains.kill().unwrap();
+    trains.wait().unwrap();
+    let err = String::from_utf8_lossy(&refusal.stderr);
+    assert_eq!(refusal.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("is writing this run folder") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    // What the folder holds is the one training's: a header and whole rows.
+    let rows = metrics_updates(&run);
+    assert_eq!(rows, (1..=rows.len() as u64).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_resume_with_another_network_names_the_key_that_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let config = point_mass_config(dir.path(), 2 * 8 * 64);
+    let (code, _, err) = train(&config, &run, &[]);
+    assert_eq!(code, 0, "{err}");
+    let longer = point_mass_config(dir.path(), 4 * 8 * 64);
+    let wider = ["--set", "policy.hidden_sizes=[64, 64]", "--resume"];
+    let (code, _, err) = train(&longer, &run, &wider);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("policy.hidden_sizes: checkpoint [32, 32], config [64, 64]")
+            && err.trim().lines().count() == 1,
+        "{err}"
+    );
+}

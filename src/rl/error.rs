@@ -20,6 +20,9 @@ pub enum RlError {
     /// A checkpoint file is unreadable, or its contents do not match `meta.json`.
     #[error("{}: {message}", path.display())]
     Checkpoint { path: PathBuf, message: String },
+    /// Another training is writing the run folder (it holds `RUN/lock`).
+    #[error("{}: {message}", path.display())]
+    RunInUse { path: PathBuf, message: String },
     /// A NaN or infinity appeared in an observation, reward, loss or gradient. Training stops;
     /// the checkpoints written before are left untouched. `update` is the 1-based number of the
     /// update that failed.

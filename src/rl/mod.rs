@@ -7,6 +7,7 @@
 //! - [`normalizer`]: running observation / reward statistics.
 //! - [`ppo`]: the algorithm, top to bottom.
 //! - [`train`]: the run driver (progress, metrics.csv, checkpoints, resume).
+//! - [`run_lock`]: one training per run folder.
 //! - [`checkpoint`]: saving, loading ([`load_policy`]) and [`inspect`].
 //! - [`point_mass`]: a tiny built-in env for tests.
 //! - [`bench`]: update throughput.
@@ -31,6 +32,7 @@ pub mod normalizer;
 pub mod point_mass;
 pub mod ppo;
 pub mod rollout;
+pub mod run_lock;
 pub mod seeding;
 pub mod teacher_memory;
 pub mod train;

@@ -36,6 +36,63 @@ pub struct Architecture {
     pub policy: PolicyConfig,
 }
 
+impl Architecture {
+    /// The first setting in which this architecture (a checkpoint's) and `configured` differ,
+    /// named by the config key that sets it, e.g.
+    /// `policy.hidden_sizes: checkpoint [32,32], config [64,64]`; `None` when they agree.
+    pub fn difference(&self, configured: &Architecture) -> Option<String> {
+        let (ours, theirs) = (json(self), json(configured));
+        first_difference(&ours, &theirs, "").map(|(path, a, b)| {
+            let key = match path.as_str() {
+                "observation.state" => "task (the observation's state size)".to_string(),
+                "observation.grid" => {
+                    "task.sensor_channels / task.sensor_cells (the sensor grid)".to_string()
+                }
+                "action_size" => "task.kind (the action size)".to_string(),
+                _ => path,
+            };
+            format!("{key}: checkpoint {a}, config {b}")
+        })
+    }
+}
+
+fn json(arch: &Architecture) -> serde_json::Value {
+    serde_json::to_value(arch).expect("an architecture serializes to JSON")
+}
+
+/// The dotted path of the first leaf (or array) where `a` and `b` differ, and both values.
+fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    path: &str,
+) -> Option<(String, String, String)> {
+    use serde_json::Value::Object;
+    match (a, b) {
+        (Object(x), Object(y)) => x.iter().find_map(|(k, va)| {
+            let vb = y.get(k).unwrap_or(&serde_json::Value::Null);
+            let sub = if path.is_empty() {
+                k.clone()
+            } else {
+                format!("{path}.{k}")
+            };
+            first_difference(va, vb, &sub)
+        }),
+        _ if a == b => None,
+        _ => Some((path.to_string(), shown(a), shown(b))),
+    }
+}
+
+/// A JSON value as a config shows it: arrays as `[32, 32]`.
+fn shown(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Array(items) => {
+            let items: Vec<String> = items.iter().map(shown).collect();
+            format!("[{}]", items.join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
 /// A linear layer with an orthogonal `[inputs, outputs]` weight times `gain` and a zero bias.
 fn linear(
     inputs: usize,

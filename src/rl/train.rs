@@ -16,6 +16,7 @@
 //! where the uninterrupted longer run would not have.
 
 use std::fs;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -29,6 +30,7 @@ use super::config::{CheckpointConfig, PolicyConfig, PpoConfig};
 use super::env::Env;
 use super::error::RlError;
 use super::ppo::{Metrics, Ppo};
+use super::run_lock::RunLock;
 
 /// What to train and where.
 pub struct TrainSetup<'a> {
@@ -76,23 +78,28 @@ fn metrics_header() -> Vec<u8> {
     text[..end].to_vec()
 }
 
-/// Appends `row` to `metrics.csv` (open for appending) and flushes it.
+/// Appends `row` to `metrics.csv` (open for appending) in one write, so that a run killed
+/// mid-write leaves at most a torn last line, which a resume drops.
 fn append_metrics(file: &mut fs::File, row: &Metrics) -> csv::Result<()> {
     let mut w = csv::WriterBuilder::new()
         .has_headers(false)
-        .from_writer(file);
+        .from_writer(Vec::new());
     w.serialize(row)?;
-    w.flush()?;
+    let line = w.into_inner().map_err(|e| e.into_error())?;
+    file.write_all(&line)?;
     Ok(())
 }
 
-/// Keeps the header and the rows of updates `<= update` (after a resume).
+/// Keeps the header and the rows of updates `<= update` (after a resume). A last line
+/// without its newline (the run was killed while writing it) is dropped.
 fn truncate_metrics(path: &Path, update: u64) -> Result<(), RlError> {
     let mut out = csv::WriterBuilder::new()
         .has_headers(false)
         .from_writer(metrics_header());
     if path.exists() {
-        let mut reader = csv::Reader::from_path(path).map_err(|e| RlError::io(path, e))?;
+        let text = fs::read(path).map_err(|e| RlError::io(path, e))?;
+        let whole_lines = text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let mut reader = csv::Reader::from_reader(&text[..whole_lines]);
         for row in reader.deserialize::<Metrics>() {
             let row = row.map_err(|e| RlError::io(path, e))?;
             if row.update <= update {
@@ -146,6 +153,7 @@ pub fn train<E: Env>(
     setup.checkpoint.validate()?;
     let dir = setup.out_dir;
     fs::create_dir_all(dir).map_err(|e| RlError::io(dir, e))?;
+    let _lock = RunLock::acquire(dir)?;
     let metrics_path = dir.join(METRICS_FILE);
 
     let envs = make_envs(
@@ -158,13 +166,10 @@ pub fn train<E: Env>(
         let meta = checkpoint::read_meta(&ckpt)?;
         let mut ppo = Ppo::build(setup.policy, setup.ppo, setup.seed, envs)?;
         let meta_path = ckpt.join(checkpoint::META_FILE);
-        if meta.architecture != ppo.arch {
+        if let Some(difference) = meta.architecture.difference(&ppo.arch) {
             return Err(RlError::checkpoint(
                 &meta_path,
-                format!(
-                    "architecture {:?} differs from the configured {:?}",
-                    meta.architecture, ppo.arch
-                ),
+                format!("the network differs from the config's: {difference}"),
             ));
         }
         if meta.seed != setup.seed {

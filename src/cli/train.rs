@@ -108,7 +108,11 @@ pub fn train(args: &TrainArgs) -> CliResult {
         curve.display()
     );
     let run = summary.run_dir.display();
-    eprintln!("next: watch it with `mmrl play --checkpoint {run} --out {run}/play.html` (open the file in a browser), or measure it with `mmrl eval --checkpoint {run} --episodes 200 --seed 7`");
+    let eval = format!("`mmrl eval --checkpoint {run} --episodes 200 --seed 7`");
+    match exp.task.kind {
+        TaskKind::Goal | TaskKind::Obstacles => eprintln!("next: watch it with `mmrl play --checkpoint {run} --out {run}/play.html` (open the file in a browser), or measure it with {eval}"),
+        TaskKind::PointMass => eprintln!("next: measure it with {eval}"),
+    }
     Ok(())
 }
 

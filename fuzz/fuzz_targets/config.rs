@@ -1,0 +1,7 @@
+//! `cargo +nightly fuzz run config`: see tests/fuzz_harness/mod.rs for what one input does.
+#![no_main]
+
+#[path = "../../tests/fuzz_harness/mod.rs"]
+mod fuzz_harness;
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| fuzz_harness::config(data));

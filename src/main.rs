@@ -68,6 +68,7 @@ fn run(cli: Cli) -> CliResult {
         }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, component, json),
         Some(Command::Play(args)) => cli::play::play(&args),
         Some(Command::Plot { dir }) => cli::play::plot(&dir),
+        Some(Command::Serve(args)) => cli::serve::serve(&args),
     }
 }
 

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod commands;
 pub mod play;
+pub mod serve;
 pub mod train;
 
 use clap::{Args, Parser, Subcommand};
@@ -145,6 +146,8 @@ pub enum Command {
     Play(play::PlayArgs),
     /// Plot a run's learning curve: DIR/metrics.csv into DIR/learning_curve.png.
     Plot { dir: PathBuf },
+    /// Run the task live and serve it to the browser: click the ground to set a goal.
+    Serve(serve::ServeArgs),
 }
 
 #[derive(Subcommand, Debug)]

@@ -505,6 +505,11 @@ pub struct InspectReport {
     pub steps: u64,
     pub updates: u64,
     pub wall_time_s: f64,
+    pub seed: u64,
+    pub threads: usize,
+    /// The motion data it was trained on: `motion.bvh_dir` of its config.toml, or the
+    /// built-in synthetic database.
+    pub database: String,
     pub last_metrics: Option<Metrics>,
     pub architecture: Architecture,
     pub layers: Vec<LayerInfo>,
@@ -561,6 +566,7 @@ pub fn inspect(dir: &Path) -> Result<InspectReport, RlError> {
         reward_enabled: reward.enabled,
         reward_std: reward.stats.var[0].sqrt(),
     };
+    let database = trained_on(&ckpt);
     Ok(InspectReport {
         checkpoint: ckpt,
         experiment: meta.experiment,
@@ -569,12 +575,29 @@ pub fn inspect(dir: &Path) -> Result<InspectReport, RlError> {
         steps: meta.steps,
         updates: meta.updates,
         wall_time_s: meta.wall_time_s,
+        seed: meta.seed,
+        threads: meta.threads,
+        database,
         last_metrics: meta.last_metrics,
         architecture: meta.architecture,
         total_params: layers.iter().map(|l| l.params).sum(),
         layers,
         normalizer,
     })
+}
+
+/// The motion data a checkpoint's config names (`motion.bvh_dir`), read from its config.toml.
+fn trained_on(ckpt: &Path) -> String {
+    let config = fs::read_to_string(ckpt.join(CONFIG_FILE)).unwrap_or_default();
+    let table: toml::Table = config.parse().unwrap_or_default();
+    match table
+        .get("motion")
+        .and_then(|m| m.get("bvh_dir"))
+        .and_then(|d| d.as_str())
+    {
+        Some(dir) => format!("BVH files in {dir}"),
+        None => "the built-in synthetic database".into(),
+    }
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -591,8 +614,8 @@ impl fmt::Display for InspectReport {
         )?;
         writeln!(
             f,
-            "trained     {} steps, {} updates, {:.1} s",
-            self.steps, self.updates, self.wall_time_s
+            "trained     {} steps, {} updates, {:.1} s; seed {}, {} threads, on {}",
+            self.steps, self.updates, self.wall_time_s, self.seed, self.threads, self.database
         )?;
         if let Some(m) = &self.last_metrics {
             writeln!(

@@ -3,6 +3,7 @@
 pub mod baseline;
 pub mod boxes;
 pub mod goal;
+pub mod live;
 pub mod obstacles;
 pub mod path_field;
 pub mod reachability;

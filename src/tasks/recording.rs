@@ -374,7 +374,7 @@ impl Recording {
 
 /// Writes the goal into the observation. Both tasks end their observation with the goal in
 /// the root frame (see `goal.rs` and `obstacles.rs`), and a new goal changes nothing else.
-fn observe_goal(env: &TaskEnv, obs: &mut [f32]) {
+pub(crate) fn observe_goal(env: &TaskEnv, obs: &mut [f32]) {
     let n = obs.len();
     obs[n - 2..].copy_from_slice(&env.goal_env().goal_in_root_frame());
 }

@@ -1,0 +1,294 @@
+//! A task played live, one control step at a time, with goals set from outside (`mmrl serve`):
+//! the character never resets. It walks to each goal it is given and stands there until the
+//! next one comes (a goal reached is cleared from the state, and stays where it stands). The policy or the scripted controller writes each step's query, and either
+//! can take over at any step.
+//!
+//! A collision is counted, and the simulation carries on: the character goes on from where it
+//! stands, the boxes keep moving (a box that stays against the character counts once), and
+//! the goal stays set.
+//!
+//! ```no_run
+//! # use mmrl::tasks::{live::*, task_env::TaskEnv};
+//! # fn demo(env: TaskEnv, scripted: mmrl::tasks::scripted::ScriptedConfig) {
+//! let mut sim = LiveSim::new(env, None, scripted, 1);
+//! sim.set_goal(3.0, 4.0).unwrap();
+//! let mut frames = Vec::new();
+//! while sim.state().goals_reached == 0 {
+//!     frames.clear();
+//!     sim.step(&mut frames); // the frames of one control step (0.2 s)
+//! }
+//! # }
+//! ```
+
+use crate::motion::matching::FrameEvent;
+use crate::motion::pose::PoseTracker;
+use crate::rl::env::Env;
+use crate::tasks::obstacles::ground;
+use crate::tasks::recording::observe_goal;
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::task_env::TaskEnv;
+use glam::{Vec2, Vec3};
+use serde::Serialize;
+use std::sync::mpsc;
+
+/// The goal task's live area, in goal ranges around the start: room to walk far beyond
+/// where training put goals, and a bound on what a click can ask.
+pub const GOAL_AREA_RANGES: f32 = 5.0;
+
+/// What writes the query.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Controller {
+    Policy,
+    Scripted,
+}
+
+/// A policy: the deterministic action for a raw observation.
+pub type PolicyFn = Box<dyn FnMut(&[f32], &mut [f32]) + Send>;
+
+/// One frame as shown: the root on the ground, its yaw, every joint's world position.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LiveFrame {
+    pub time_s: f64,
+    pub root: [f32; 2],
+    pub root_yaw: f32,
+    pub database_frame: usize,
+    pub positions: Vec<[f32; 3]>,
+}
+
+/// What `GET /api/state` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LiveState {
+    pub root: [f32; 2],
+    pub goal: Option<[f32; 2]>,
+    pub goals_reached: u64,
+    pub collisions: u64,
+    pub controller: Controller,
+    pub time_s: f64,
+    /// The clip playing.
+    pub clip: String,
+    /// Ground speed over the last step (m/s).
+    pub speed_m_per_s: f32,
+}
+
+/// The task, its controllers and the live counters.
+pub struct LiveSim {
+    env: TaskEnv,
+    policy: Option<PolicyFn>,
+    scripted: ScriptedConfig,
+    controller: Controller,
+    seed: u64,
+    /// Where the character started (the goal task's area is around it).
+    start: Vec2,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    frames: mpsc::Receiver<LiveFrame>,
+    goal: Option<Vec2>,
+    /// Where the character stands when it has no goal: the last one reached, or the start.
+    resting: Vec2,
+    goals_reached: u64,
+    collisions: u64,
+    touching: bool,
+    time_s: f64,
+    speed: f32,
+}
+
+impl LiveSim {
+    /// Starts `env` from `seed` with no goal (the character stands where it starts). With
+    /// `policy`, the policy drives; without, the scripted controller.
+    pub fn new(
+        mut env: TaskEnv,
+        policy: Option<PolicyFn>,
+        scripted: ScriptedConfig,
+        seed: u64,
+    ) -> Self {
+        let (sender, frames) = mpsc::channel();
+        let fps = env.goal_env().matcher.db.fps as f64;
+        let mut shown = 0u64;
+        {
+            let g = env.goal_env_mut();
+            g.track_poses();
+            g.output.as_mut().expect("poses are tracked").on_frame =
+                Some(Box::new(move |event: &FrameEvent, pose: &PoseTracker| {
+                    shown += 1;
+                    let _ = sender.send(LiveFrame::new(shown as f64 / fps, event, pose));
+                }));
+        }
+        let obs = vec![0f32; env.observation_spec().size()];
+        let action = vec![0f32; env.action_size()];
+        let controller = if policy.is_some() {
+            Controller::Policy
+        } else {
+            Controller::Scripted
+        };
+        let mut sim = Self {
+            env,
+            policy,
+            scripted,
+            controller,
+            seed,
+            start: Vec2::ZERO,
+            obs,
+            action,
+            frames,
+            goal: None,
+            resting: Vec2::ZERO,
+            goals_reached: 0,
+            collisions: 0,
+            touching: false,
+            time_s: 0.0,
+            speed: 0.0,
+        };
+        sim.reset();
+        sim
+    }
+
+    /// Back to the start: a new start frame and boxes from the seed, no goal, counters zero.
+    pub fn reset(&mut self) {
+        self.env.reset(self.seed, &mut self.obs);
+        while self.frames.try_recv().is_ok() {}
+        self.goal = None;
+        self.goals_reached = 0;
+        self.collisions = 0;
+        self.touching = false;
+        self.time_s = 0.0;
+        self.speed = 0.0;
+        self.start = self.root();
+        self.resting = self.start;
+        self.aim_at(self.start);
+    }
+
+    /// The task's database frame rate.
+    pub fn fps(&self) -> f32 {
+        self.env.goal_env().matcher.db.fps
+    }
+
+    pub fn env(&self) -> &TaskEnv {
+        &self.env
+    }
+
+    /// Whether a policy was given (else only the scripted controller can drive).
+    pub fn has_policy(&self) -> bool {
+        self.policy.is_some()
+    }
+
+    /// Sets the goal (ground `x`, `z`, m); for the obstacle task it must lie in the boxes'
+    /// area.
+    pub fn set_goal(&mut self, x: f32, z: f32) -> Result<(), String> {
+        if !x.is_finite() || !z.is_finite() {
+            return Err(format!(
+                "the goal must be two finite numbers, got ({x}, {z})"
+            ));
+        }
+        let goal = Vec2::new(x, z);
+        let (center, half) = self.area();
+        let offset = (goal - center).abs();
+        if offset.x > half || offset.y > half {
+            return Err(format!(
+                "the goal ({x}, {z}) is outside the task's area: {half} m around ({}, {})",
+                center.x, center.y
+            ));
+        }
+        self.goal = Some(goal);
+        self.aim_at(goal);
+        Ok(())
+    }
+
+    /// Who writes the query from the next step on; the policy only if there is one.
+    pub fn set_controller(&mut self, controller: Controller) -> Result<(), String> {
+        if controller == Controller::Policy && self.policy.is_none() {
+            return Err("no policy is loaded: serve a checkpoint to drive with one".into());
+        }
+        self.controller = controller;
+        Ok(())
+    }
+
+    /// One control step; the frames it played are appended to `out`.
+    pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
+        match (self.controller, self.policy.as_mut()) {
+            (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
+            _ => {
+                let v = self.env.scripted_velocity(&self.scripted, Sight::Sensor);
+                let matcher = &self.env.goal_env().matcher;
+                trajectory_towards(matcher, v, &self.scripted, &mut self.action);
+            }
+        }
+        let before = self.root();
+        let step = self.env.step(&self.action, &mut self.obs);
+        let start = out.len();
+        out.extend(self.frames.try_iter());
+        if let Some(last) = out[start..].last() {
+            self.time_s = last.time_s;
+        }
+        let seconds = self.env.goal_env().step_seconds();
+        self.speed = self.root().distance(before) / seconds;
+        let Some(info) = step.episode else {
+            self.touching = false;
+            return;
+        };
+        if info.collision && !self.touching {
+            self.collisions += 1;
+        }
+        self.touching = info.collision;
+        if let (true, Some(goal)) = (info.success, self.goal) {
+            self.goals_reached += 1;
+            self.goal = None;
+            self.resting = goal;
+        }
+        // The episode ended (reached, timed out, or a box): the task goes on from here.
+        let aim = self.goal.unwrap_or(self.resting);
+        self.aim_at(aim);
+    }
+
+    pub fn state(&self) -> LiveState {
+        let g = self.env.goal_env();
+        let frame = g.matcher.frame;
+        LiveState {
+            root: self.root().to_array(),
+            goal: self.goal.map(|g| g.to_array()),
+            goals_reached: self.goals_reached,
+            collisions: self.collisions,
+            controller: self.controller,
+            time_s: self.time_s,
+            clip: g.matcher.db.clip(frame).name.clone(),
+            speed_m_per_s: self.speed,
+        }
+    }
+
+    /// Where goals may be set: the square (centre, half its side) of the obstacle task's
+    /// boxes; for the goal task, [`GOAL_AREA_RANGES`] times its goal range around the start.
+    pub fn area(&self) -> (Vec2, f32) {
+        match self.env.obstacles() {
+            Some(e) => (e.origin, e.inner.config.area_size / 2.0),
+            None => (
+                self.start,
+                GOAL_AREA_RANGES * self.env.goal_env().config.goal_range_m,
+            ),
+        }
+    }
+
+    fn root(&self) -> Vec2 {
+        ground(self.env.goal_env().matcher.root_position)
+    }
+
+    /// Points the task at `goal` without a reset, and into the observation.
+    fn aim_at(&mut self, goal: Vec2) {
+        self.env
+            .goal_env_mut()
+            .set_goal(Vec3::new(goal.x, 0.0, goal.y));
+        observe_goal(&self.env, &mut self.obs);
+    }
+}
+
+impl LiveFrame {
+    fn new(time_s: f64, event: &FrameEvent, pose: &PoseTracker) -> Self {
+        let facing = event.root_rotation * Vec3::Z;
+        Self {
+            time_s,
+            root: ground(event.root_position).to_array(),
+            root_yaw: facing.x.atan2(facing.z),
+            database_frame: event.frame,
+            positions: pose.world_positions.iter().map(|p| p.to_array()).collect(),
+        }
+    }
+}

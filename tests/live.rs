@@ -1,0 +1,63 @@
+//! The live simulation `mmrl serve` runs: goals set from outside, no resets, counters.
+
+use mmrl::config::Experiment;
+use mmrl::motion::block_search::BlockSearch;
+use mmrl::motion::database::Database;
+use mmrl::tasks::live::{Controller, LiveSim};
+use mmrl::tasks::task_env::TaskEnv;
+use std::sync::Arc;
+
+fn sim(config: &str) -> LiveSim {
+    let path = format!("{}/configs/{config}", env!("CARGO_MANIFEST_DIR"));
+    let exp = Experiment::load(path.as_ref(), &[]).unwrap();
+    let db = Arc::new(Database::load(&exp.motion).unwrap());
+    let search = Arc::new(BlockSearch::new(&db));
+    let env = TaskEnv::new(db, search, &exp.motion, &exp.task);
+    LiveSim::new(env, None, exp.scripted, 3)
+}
+
+#[test]
+fn the_scripted_controller_walks_to_each_goal_it_is_given_without_a_reset() {
+    let mut sim = sim("goal.toml");
+    let mut frames = Vec::new();
+    for _ in 0..10 {
+        sim.step(&mut frames);
+    }
+    let start = sim.state();
+    assert_eq!((start.goal, start.goals_reached), (None, 0));
+    assert!(frames.len() >= 50, "{} frames in 10 steps", frames.len());
+    assert!(frames.windows(2).all(|w| w[1].time_s > w[0].time_s));
+    for (n, goal) in [[4.0, 3.0], [-2.0, 5.0]].iter().enumerate() {
+        sim.set_goal(goal[0], goal[1]).unwrap();
+        let mut steps = 0;
+        while sim.state().goals_reached == n as u64 {
+            frames.clear();
+            sim.step(&mut frames);
+            steps += 1;
+            assert!(steps < 200, "goal {goal:?} not reached in 40 s");
+        }
+        let state = sim.state();
+        let at = glam::Vec2::from(state.root);
+        assert!(at.distance(glam::Vec2::from(*goal)) < 0.6, "{state:?}");
+        assert_eq!(state.goal, None, "a reached goal is cleared");
+    }
+    // Standing at the last goal is no new success.
+    for _ in 0..10 {
+        sim.step(&mut frames);
+    }
+    assert_eq!(sim.state().goals_reached, 2);
+    sim.reset();
+    assert_eq!(sim.state().goals_reached, 0);
+}
+
+#[test]
+fn bad_goals_and_a_missing_policy_are_refused_with_the_reason() {
+    let mut sim = sim("obstacles.toml");
+    assert!(sim.set_goal(f32::NAN, 1.0).unwrap_err().contains("finite"));
+    let e = sim.set_goal(500.0, 0.0).unwrap_err();
+    assert!(e.contains("outside the task's area"), "{e}");
+    assert!(sim.set_goal(3.0, 3.0).is_ok());
+    assert!(sim.set_controller(Controller::Policy).is_err());
+    assert!(sim.set_controller(Controller::Scripted).is_ok());
+    assert_eq!(sim.state().goal, Some([3.0, 3.0]));
+}

@@ -1,0 +1,233 @@
+//! `mmrl serve`: the live simulation over HTTP, driven through its JSON API.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A running `mmrl serve`, stopped when dropped.
+struct Server {
+    child: Child,
+    address: String,
+}
+
+impl Server {
+    fn start(args: &[&str]) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mmrl"))
+            .arg("serve")
+            .args(args)
+            .args(["--port", "0"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // It prints the address it listens on: "... open http://127.0.0.1:PORT/ ...".
+        let mut err = BufReader::new(child.stderr.take().unwrap());
+        let mut line = String::new();
+        err.read_line(&mut line).unwrap();
+        let address = line
+            .split("http://")
+            .nth(1)
+            .and_then(|rest| rest.split('/').next())
+            .unwrap_or_else(|| panic!("no address in {line:?}"))
+            .to_string();
+        Server { child, address }
+    }
+
+    /// One request; the status and the body.
+    fn request(&self, method: &str, path: &str, body: &str) -> (u16, String) {
+        let mut s = TcpStream::connect(&self.address).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        write!(
+            s,
+            "{method} {path} HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n\
+             Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        )
+        .unwrap();
+        let mut text = String::new();
+        let _ = s.read_to_string(&mut text);
+        let status = text
+            .split(' ')
+            .nth(1)
+            .and_then(|c| c.parse().ok())
+            .unwrap_or(0);
+        let body = text
+            .split_once("\r\n\r\n")
+            .map_or("", |(_, b)| b)
+            .to_string();
+        (status, body)
+    }
+
+    fn state(&self) -> serde_json::Value {
+        let (status, body) = self.request("GET", "/api/state", "");
+        assert_eq!(status, 200, "{body}");
+        serde_json::from_str(&body).unwrap()
+    }
+
+    /// Sets a goal and waits until the character stands within the success radius of it.
+    fn reaches(&self, x: f32, z: f32, within: Duration) -> Duration {
+        let reached_before = self.state()["goals_reached"].as_u64().unwrap();
+        let (status, body) =
+            self.request("POST", "/api/goal", &format!("{{\"x\": {x}, \"z\": {z}}}"));
+        assert_eq!(status, 200, "{body}");
+        let start = Instant::now();
+        loop {
+            let state = self.state();
+            let root = &state["root"];
+            let d =
+                (root[0].as_f64().unwrap() - x as f64).hypot(root[1].as_f64().unwrap() - z as f64);
+            if state["goals_reached"].as_u64().unwrap() > reached_before && d < 0.5 {
+                return start.elapsed();
+            }
+            assert!(
+                start.elapsed() < within,
+                "not at ({x}, {z}) after {within:?}: {state}"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn the_scripted_character_walks_to_goals_set_through_the_api() {
+    let server = Server::start(&["--scripted", "--config", "configs/goal.toml"]);
+    let state = server.state();
+    assert_eq!(state["controller"], "scripted");
+    assert_eq!(state["goal"], serde_json::Value::Null);
+    let took = server.reaches(3.0, 2.0, Duration::from_secs(30));
+    println!("reached (3, 2) in {took:?}");
+    server.reaches(-1.0, -2.0, Duration::from_secs(30));
+    // The policy cannot be chosen without one.
+    let (status, body) = server.request("POST", "/api/controller", r#"{"controller": "policy"}"#);
+    assert_eq!(status, 400, "{body}");
+    assert!(body.contains("no policy"), "{body}");
+    let (status, _) = server.request("POST", "/api/reset", "");
+    assert_eq!(status, 200);
+    assert_eq!(server.state()["goals_reached"], 0);
+}
+
+#[test]
+fn the_shipped_goal_policy_walks_to_a_goal_set_through_the_api() {
+    let server = Server::start(&["--checkpoint", "checkpoints/pretrained/goal"]);
+    assert_eq!(server.state()["controller"], "policy");
+    let took = server.reaches(-3.0, 4.0, Duration::from_secs(30));
+    println!("the policy reached (-3, 4) in {took:?}");
+}
+
+#[test]
+fn bad_requests_get_json_errors_and_the_server_carries_on() {
+    let server = Server::start(&["--scripted", "--config", "configs/obstacles.toml"]);
+    for (method, path, body, status, says) in [
+        ("POST", "/api/goal", "{\"x\": 1", 400, "error"),
+        (
+            "POST",
+            "/api/goal",
+            "{\"x\": \"a\", \"z\": 1}",
+            400,
+            "error",
+        ),
+        (
+            "POST",
+            "/api/goal",
+            "{\"x\": 1e999, \"z\": 1}",
+            400,
+            "error",
+        ),
+        (
+            "POST",
+            "/api/goal",
+            "{\"x\": 500, \"z\": 0}",
+            400,
+            "outside the task's area",
+        ),
+        (
+            "POST",
+            "/api/controller",
+            "{\"controller\": \"joystick\"}",
+            400,
+            "error",
+        ),
+        ("GET", "/no/such/route", "", 404, "no such route"),
+    ] {
+        let (got, text) = server.request(method, path, body);
+        assert_eq!(got, status, "{method} {path} {body}: {text}");
+        let json: serde_json::Value =
+            serde_json::from_str(&text).unwrap_or_else(|_| panic!("{text}"));
+        assert!(
+            json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains(says) || says == "error"),
+            "{text}"
+        );
+    }
+    let huge = format!(
+        "{{\"x\": 1, \"z\": 1, \"pad\": \"{}\"}}",
+        "a".repeat(100_000)
+    );
+    let (got, _) = server.request("POST", "/api/goal", &huge);
+    assert_eq!(got, 413);
+    // Pages up to the cap may watch; one more is told why not.
+    let streams: Vec<TcpStream> = (0..16)
+        .map(|_| {
+            let mut s = TcpStream::connect(&server.address).unwrap();
+            write!(s, "GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+            s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+            let mut first = [0u8; 12];
+            s.read_exact(&mut first).unwrap();
+            assert_eq!(&first, b"HTTP/1.1 200");
+            s
+        })
+        .collect();
+    let (got, text) = server.request("GET", "/api/stream", "");
+    assert_eq!(got, 503, "{text}");
+    assert!(text.contains("pages are watching already"), "{text}");
+    drop(streams);
+    // Closed pages free their places, and the simulation went on meanwhile.
+    std::thread::sleep(Duration::from_millis(500));
+    let mut s = TcpStream::connect(&server.address).unwrap();
+    write!(s, "GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let mut first = [0u8; 12];
+    s.read_exact(&mut first).unwrap();
+    assert_eq!(&first, b"HTTP/1.1 200");
+    assert!(server.state()["time_s"].as_f64().unwrap() > 0.5);
+}
+
+#[test]
+fn a_click_on_the_page_sends_the_character_there() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    let playwright = root.join("tests/browser/node_modules/playwright-core");
+    if !std::path::Path::new(&chromium).is_file() || !playwright.is_dir() {
+        println!(
+            "skipping the page check: needs {chromium} (apt-get install chromium) and \
+             tests/browser/node_modules (npm ci --prefix tests/browser)"
+        );
+        return;
+    }
+    let server = Server::start(&["--checkpoint", "checkpoints/pretrained/goal"]);
+    let url = format!("http://{}/", server.address);
+    let screenshot = std::env::var("MMRL_SCREENSHOT").unwrap_or_default();
+    let out = Command::new("node")
+        .arg(root.join("tests/browser/click_goal.mjs"))
+        .args([url.as_str(), "2.5", "3", screenshot.as_str()])
+        .env("CHROMIUM", &chromium)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let report = String::from_utf8_lossy(&out.stdout);
+    println!("{report}");
+    let report: serde_json::Value = serde_json::from_str(report.trim()).unwrap();
+    let state = server.state();
+    assert_eq!(state["goals_reached"], 1, "{state}");
+    assert!(report["reached_ms"].as_f64().unwrap() > 0.0);
+}

@@ -61,3 +61,39 @@ fn bad_goals_and_a_missing_policy_are_refused_with_the_reason() {
     assert!(sim.set_controller(Controller::Scripted).is_ok());
     assert_eq!(sim.state().goal, Some([3.0, 3.0]));
 }
+
+#[test]
+fn the_overlays_show_the_query_its_answer_and_the_sensor() {
+    let mut sim = sim("obstacles.toml");
+    sim.set_goal(4.0, 4.0).unwrap();
+    let mut frames = Vec::new();
+    for _ in 0..10 {
+        sim.step(&mut frames);
+    }
+    let overlay = sim.overlay();
+    let root = glam::Vec2::from(sim.state().root);
+    for p in overlay.query.iter().chain(&overlay.matched) {
+        // A second ahead at most 4 m/s, from where the step began.
+        assert!(glam::Vec2::from(*p).distance(root) < 5.0, "{overlay:?}");
+    }
+    for f in overlay.query_facing.iter().chain(&overlay.matched_facing) {
+        assert!(
+            (glam::Vec2::from(*f).length() - 1.0).abs() < 1e-3,
+            "{overlay:?}"
+        );
+    }
+    let sensor = overlay
+        .sensor
+        .as_ref()
+        .expect("the obstacle task has a sensor");
+    assert_eq!((sensor.cells, sensor.values.len()), (16, 256));
+    assert!(sensor.values.iter().all(|v| (0.0..=1.0).contains(v)));
+    assert_eq!(sim_goal_only_overlay_has_no_sensor(), None);
+}
+
+fn sim_goal_only_overlay_has_no_sensor() -> Option<usize> {
+    let mut sim = sim("goal.toml");
+    let mut frames = Vec::new();
+    sim.step(&mut frames);
+    sim.overlay().sensor.as_ref().map(|s| s.cells)
+}

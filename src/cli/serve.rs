@@ -201,6 +201,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
         sim.step(&mut frames);
         let state = sim.state();
         let boxes = box_centers(&sim);
+        let overlay = sim.overlay().clone();
         for (i, frame) in frames.iter().enumerate() {
             next += frame_time;
             if let Some(wait) = next.checked_duration_since(Instant::now()) {
@@ -213,6 +214,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
                 "frame": frame,
                 "state": if last { Some(&state) } else { None },
                 "boxes": if last { boxes.as_ref() } else { None },
+                "overlay": if i == 0 { Some(&overlay) } else { None },
             });
             // No receivers is fine: nobody watches.
             let _ = shared.frames.send(event.to_string().into());

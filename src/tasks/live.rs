@@ -20,6 +20,7 @@
 //! # }
 //! ```
 
+use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
@@ -27,7 +28,7 @@ use crate::tasks::obstacles::ground;
 use crate::tasks::recording::observe_goal;
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
-use glam::{Vec2, Vec3};
+use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
 use std::sync::mpsc;
 
@@ -71,6 +72,33 @@ pub struct LiveState {
     pub speed_m_per_s: f32,
 }
 
+/// What the controller asked for and what it got, for the page's overlays (world ground
+/// points `[x, z]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct Overlay {
+    /// The last step's query: where it asked the root to be at the three future times, and
+    /// which way to face there.
+    pub query: [[f32; 2]; 3],
+    pub query_facing: [[f32; 2]; 3],
+    /// The same three points and facings of the database frame that answered it.
+    pub matched: [[f32; 2]; 3],
+    pub matched_facing: [[f32; 2]; 3],
+    /// The obstacle task's sensor grid as the policy sees it.
+    pub sensor: Option<SensorView>,
+}
+
+/// The sensor grid on the ground: `cells` x `cells` over `size_m` around `center`, rows
+/// along `forward`, columns to the left of it (`[forward.y, -forward.x]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SensorView {
+    pub cells: usize,
+    pub size_m: f32,
+    pub center: [f32; 2],
+    pub forward: [f32; 2],
+    /// Row-major, 0 (free) to 1 (covered).
+    pub values: Vec<f32>,
+}
+
 /// The task, its controllers and the live counters.
 pub struct LiveSim {
     env: TaskEnv,
@@ -89,6 +117,7 @@ pub struct LiveSim {
     goals_reached: u64,
     collisions: u64,
     touching: bool,
+    overlay: Overlay,
     time_s: f64,
     speed: f32,
 }
@@ -136,6 +165,7 @@ impl LiveSim {
             goals_reached: 0,
             collisions: 0,
             touching: false,
+            overlay: Overlay::default(),
             time_s: 0.0,
             speed: 0.0,
         };
@@ -214,9 +244,16 @@ impl LiveSim {
             }
         }
         let before = self.root();
+        let (at, facing) = {
+            let m = &self.env.goal_env().matcher;
+            (m.root_position, m.root_rotation)
+        };
         let step = self.env.step(&self.action, &mut self.obs);
         let start = out.len();
         out.extend(self.frames.try_iter());
+        if let Some(first) = out.get(start) {
+            self.overlay = self.overlay_of(at, facing, first.database_frame);
+        }
         if let Some(last) = out[start..].last() {
             self.time_s = last.time_s;
         }
@@ -252,6 +289,47 @@ impl LiveSim {
             time_s: self.time_s,
             clip: g.matcher.db.clip(frame).name.clone(),
             speed_m_per_s: self.speed,
+        }
+    }
+
+    /// The overlays of the last step.
+    pub fn overlay(&self) -> &Overlay {
+        &self.overlay
+    }
+
+    /// The query of the step that started with the root at `at` facing `facing`, the
+    /// trajectory of `matched` (the first frame it played), and the sensor now.
+    fn overlay_of(&self, at: Vec3, facing: Quat, matched: usize) -> Overlay {
+        let db = &self.env.goal_env().matcher.db;
+        let mut query = [0f32; TRAJECTORY_DIM];
+        query.copy_from_slice(&self.action[..TRAJECTORY_DIM]);
+        db.normalization.denormalize_part(POSE_DIM, &mut query);
+        let answer = &db.raw_features[matched][POSE_DIM..];
+        let world = |x: f32, z: f32, point: bool| {
+            let v = facing * Vec3::new(x, 0.0, z);
+            let p = if point { at + v } else { v.normalize_or_zero() };
+            [p.x, p.z]
+        };
+        let points = |t: &[f32]| std::array::from_fn(|k| world(t[2 * k], t[2 * k + 1], true));
+        let facings = |t: &[f32]| std::array::from_fn(|k| world(t[6 + 2 * k], t[7 + 2 * k], false));
+        let sensor = self.env.obstacles().map(|e| {
+            let m = &e.inner.matcher;
+            SensorView {
+                cells: e.grid.cells,
+                size_m: e.grid.size,
+                center: ground(m.root_position).to_array(),
+                forward: ground(m.root_rotation * Vec3::Z)
+                    .normalize_or(Vec2::Y)
+                    .to_array(),
+                values: e.sensor().to_vec(),
+            }
+        });
+        Overlay {
+            query: points(&query),
+            query_facing: facings(&query),
+            matched: points(answer),
+            matched_facing: facings(answer),
+            sensor,
         }
     }
 

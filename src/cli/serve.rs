@@ -41,8 +41,6 @@ pub const MAX_STREAMS: usize = 16;
 pub const STREAM_BUFFER: usize = 64;
 /// Largest request body (bytes).
 pub const MAX_BODY: usize = 4096;
-/// The page (its drawing code is the viewer's that `mmrl play --out X.html` writes).
-const PAGE: &str = include_str!("../output/live.html");
 /// The policy `mmrl serve` drives with when given no `--checkpoint` and no `--scripted`.
 const DEFAULT_CHECKPOINT: &str = "checkpoints/pretrained/goal";
 
@@ -106,7 +104,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
         frames: frames.clone(),
         header,
         streams: AtomicUsize::new(0),
-        page: PAGE.to_string(),
+        page: mmrl::output::html::live_page(),
     });
     let running = Arc::new(AtomicBool::new(true));
     let simulation = {

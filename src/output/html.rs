@@ -1,11 +1,22 @@
-//! The recording as one self-contained HTML page: the data embedded as JSON and a small
-//! hand-written 3-D viewer on a `<canvas>` (no network, no libraries).
+//! The recording as one self-contained HTML page (the data embedded as JSON and a small
+//! hand-written 3-D viewer on a `<canvas>`; no network, no libraries), and the live page of
+//! `mmrl serve`. Both draw with `scene.js`.
 
 use crate::tasks::recording::Recording;
 
 /// The viewer page; [`DATA_MARKER`] stands where the recording goes.
 const TEMPLATE: &str = include_str!("viewer.html");
 const DATA_MARKER: &str = "{\"recording\":null}";
+/// The page of `mmrl serve`, which streams what it shows.
+const LIVE: &str = include_str!("live.html");
+/// The 3-D drawing both pages share, spliced in where [`SCENE_MARKER`] stands.
+const SCENE: &str = include_str!("scene.js");
+const SCENE_MARKER: &str = "/* scene.js */";
+
+/// The page `mmrl serve` serves: the live viewer, which reads `/api/stream`.
+pub fn live_page() -> String {
+    LIVE.replacen(SCENE_MARKER, SCENE, 1)
+}
 
 /// The page showing `rec`.
 pub fn to_html(rec: &Recording) -> String {
@@ -22,7 +33,8 @@ pub fn to_html(rec: &Recording) -> String {
     // Inside <script>, "</" could close the element (a joint named "</script>"); "<\/" is the
     // same JSON string.
     let json = json.replace("</", "<\\/");
-    let (head, tail) = TEMPLATE
+    let template = TEMPLATE.replacen(SCENE_MARKER, SCENE, 1);
+    let (head, tail) = template
         .split_once(DATA_MARKER)
         .expect("the viewer template holds the data marker");
     [head, &json, tail].concat()

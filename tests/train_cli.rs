@@ -29,6 +29,22 @@ fn train(config: &str, run: &Path, extra: &[&str]) -> (i32, String, String) {
     mmrl(&args)
 }
 
+/// `mmrl --config CONFIG --out RUN --quiet` in the background, its stderr to `stderr`.
+fn spawn_training(config: &str, run: &Path, stderr: Stdio) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_mmrl"))
+        .args([
+            "--config",
+            config,
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+        ])
+        .stdout(Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
 /// `mmrl eval --checkpoint RUN --episodes N --seed 5 --json EXTRA...`, which must succeed.
 fn eval_json(run: &Path, episodes: usize, extra: &[&str]) -> serde_json::Value {
     let episodes = episodes.to_string();
@@ -58,18 +74,7 @@ fn a_killed_training_resumes_from_its_last_checkpoint_with_intact_files() {
     let run = dir.path().join("run");
     // A long run, killed once its first checkpoint is on disk.
     let config = point_mass_config(dir.path(), 50_000_000);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mmrl"))
-        .args([
-            "--config",
-            &config,
-            "--out",
-            run.to_str().unwrap(),
-            "--quiet",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_training(&config, &run, Stdio::null());
     let latest = run.join("checkpoints/latest.txt");
     let start = Instant::now();
     while !latest.exists() {
@@ -242,20 +247,7 @@ fn two_trainings_started_on_one_run_folder_never_both_write() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let config = point_mass_config(dir.path(), 50_000_000);
-    let spawn = || {
-        Command::new(env!("CARGO_BIN_EXE_mmrl"))
-            .args([
-                "--config",
-                &config,
-                "--out",
-                run.to_str().unwrap(),
-                "--quiet",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
+    let spawn = || spawn_training(&config, &run, Stdio::piped());
     let mut runs = vec![spawn(), spawn()];
     // One refuses at once; the other trains on (50M steps) until killed.
     let start = Instant::now();

@@ -80,16 +80,6 @@ pub fn train(args: &TrainArgs) -> CliResult {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("checkpoints").join(&exp.experiment.name));
-    if args.resume {
-        let ckpt = rl::checkpoint::resolve(&out_dir)?;
-        let meta = rl::checkpoint::read_meta(&ckpt)?;
-        eprintln!(
-            "resuming {} from update {} ({} steps)",
-            ckpt.display(),
-            meta.updates,
-            meta.steps
-        );
-    }
     let summary = run_training(&exp, &out_dir, args.resume, !args.quiet)?;
     let curve = summary.run_dir.join("learning_curve.png");
     mmrl::output::png::plot_learning_curve(&summary.run_dir.join(rl::train::METRICS_FILE), &curve)

@@ -205,6 +205,13 @@ pub fn train<E: Env>(
             .map_err(|e| RlError::checkpoint(&meta_path, e))?;
         ppo.reset_envs()?;
         truncate_metrics(&metrics_path, meta.updates)?;
+        // Said once every check has passed, so that a refused resume is one line.
+        eprintln!(
+            "resuming {} from update {} ({} steps)",
+            ckpt.display(),
+            meta.updates,
+            meta.steps
+        );
         (ppo, meta.wall_time_s, meta.updates, meta.last_metrics)
     } else {
         if dir.join(checkpoint::CHECKPOINTS_DIR).exists() || metrics_path.exists() {

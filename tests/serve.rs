@@ -113,6 +113,31 @@ fn the_scripted_character_walks_to_goals_set_through_the_api() {
     let (status, _) = server.request("POST", "/api/reset", "");
     assert_eq!(status, 200);
     assert_eq!(server.state()["goals_reached"], 0);
+    // Ctrl-C stops it cleanly, a page watching or not: exit 0, at once.
+    let mut watching = TcpStream::connect(&server.address).unwrap();
+    write!(watching, "GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let mut first = [0u8; 12];
+    watching.read_exact(&mut first).unwrap();
+    assert_eq!(&first, b"HTTP/1.1 200");
+    let mut server = server;
+    let pid = server.child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = server.child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "still running 5 s after Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status}");
 }
 
 #[test]

@@ -82,6 +82,8 @@ struct Shared {
     /// The first event of every stream: the skeleton, the task and the boxes' shapes.
     header: Arc<str>,
     streams: AtomicUsize,
+    /// Set by Ctrl-C: every stream ends at its next frame, so the server can stop.
+    stopping: AtomicBool,
     page: String,
 }
 
@@ -104,6 +106,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
         frames: frames.clone(),
         header,
         streams: AtomicUsize::new(0),
+        stopping: AtomicBool::new(false),
         page: mmrl::output::html::live_page(),
     });
     let running = Arc::new(AtomicBool::new(true));
@@ -128,9 +131,11 @@ pub fn serve(args: &ServeArgs) -> CliResult {
             "serving the {} task: open http://{local}/ (Ctrl-C stops)",
             task_name(&exp)
         );
+        let on_ctrl_c = shared.clone();
         axum::serve(listener, router(shared))
-            .with_graceful_shutdown(async {
+            .with_graceful_shutdown(async move {
                 let _ = tokio::signal::ctrl_c().await;
+                on_ctrl_c.stopping.store(true, Ordering::Relaxed);
             })
             .await
             .map_err(|e| CliError::runtime(format!("server: {e}")))
@@ -390,13 +395,16 @@ async fn stream(State(shared): State<Arc<Shared>>) -> Response {
         );
     }
     let header = Event::default().event("header").data(&*shared.header);
-    let frames = BroadcastStream::new(shared.frames.subscribe()).filter_map(move |frame| {
-        let _slot = &slot;
-        // A page that fell behind skips the frames it missed.
-        frame
-            .ok()
-            .map(|f| Ok::<_, std::convert::Infallible>(Event::default().data(&*f)))
-    });
+    let stopping = shared.clone();
+    let frames = BroadcastStream::new(shared.frames.subscribe())
+        .take_while(move |_| !stopping.stopping.load(Ordering::Relaxed))
+        .filter_map(move |frame| {
+            let _slot = &slot;
+            // A page that fell behind skips the frames it missed.
+            frame
+                .ok()
+                .map(|f| Ok::<_, std::convert::Infallible>(Event::default().data(&*f)))
+        });
     let events = tokio_stream::once(Ok(header)).chain(frames);
     Sse::new(events)
         .keep_alive(KeepAlive::default())

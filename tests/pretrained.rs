@@ -1,0 +1,53 @@
+//! The policies shipped in checkpoints/pretrained/: they load, match their config's network,
+//! and reach README's figures on a short evaluation.
+
+mod common;
+
+use common::mmrl;
+use mmrl::config::Experiment;
+
+/// Checks the shipped run `name` against `configs/<name>.toml` and evaluates it on `episodes`
+/// episodes; returns the success rate.
+fn check(name: &str, episodes: usize) -> f64 {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let run = format!("{root}/checkpoints/pretrained/{name}");
+    let policy = mmrl::rl::load_policy(run.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    let config = Experiment::load(format!("{root}/configs/{name}.toml").as_ref(), &[]).unwrap();
+    assert_eq!(
+        policy.meta.architecture.policy, config.policy,
+        "{name}: retrain it with configs/{name}.toml"
+    );
+    let shipped = Experiment::from_toml_str(&policy.config_toml, "shipped", &[]).unwrap();
+    assert_eq!(
+        shipped, config,
+        "{name}: its config.toml is not configs/{name}.toml"
+    );
+    let episodes = episodes.to_string();
+    let args = [
+        "eval",
+        "--checkpoint",
+        &run,
+        "--episodes",
+        &episodes,
+        "--seed",
+        "7",
+        "--json",
+    ];
+    let (code, out, err) = mmrl(&args);
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    report["success_rate"].as_f64().unwrap()
+}
+
+#[test]
+fn the_shipped_goal_policy_reaches_its_goals() {
+    let success = check("goal", 100);
+    assert!(success >= 0.95, "success {success} (README: 1.00)");
+}
+
+#[test]
+fn the_shipped_obstacle_policy_reaches_its_readme_figure() {
+    // README: 0.64 on 1,000 episodes; 100 episodes vary by about 0.05.
+    let success = check("obstacles", 100);
+    assert!(success >= 0.54, "success {success} (README: 0.64)");
+}

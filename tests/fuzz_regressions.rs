@@ -1,5 +1,6 @@
-//! Replays every input kept in `tests/data/fuzz/<target>/` (the fuzzers' seeds and every crash
-//! they found, fixed since) through what its fuzz target does (`tests/fuzz_harness/`).
+//! Replays every input kept in `tests/data/fuzz/<target>/` through what its fuzz target does
+//! (`tests/fuzz_harness/`): 30 inputs drawn from each fuzzer's corpus after 1M runs
+//! (`corpus-*`), and every crash a fuzzer finds, once fixed (none so far).
 
 mod fuzz_harness;
 

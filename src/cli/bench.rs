@@ -167,8 +167,7 @@ pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
     let start = Instant::now();
     while start.elapsed().as_secs_f32() < seconds {
         for _ in 0..256 {
-            let v = env.scripted_velocity(&exp.scripted, Sight::Sensor);
-            trajectory_towards(&env.goal_env().matcher, v, &exp.scripted, &mut traj);
+            env.scripted_query(&exp.scripted, Sight::Sensor, &mut traj);
             steps += 1;
             if env.step(&traj, &mut obs).done != Done::No {
                 episodes += 1;

@@ -4,7 +4,7 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskConfig;
 use std::sync::Arc;
@@ -191,10 +191,7 @@ pub fn run_baseline(
         task,
         episodes,
         seed,
-        |env, _, action| {
-            let v = env.scripted_velocity(scripted, sight);
-            trajectory_towards(&env.goal_env().matcher, v, scripted, action);
-        },
+        |env, _, action| env.scripted_query(scripted, sight, action),
     )
 }
 

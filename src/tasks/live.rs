@@ -26,7 +26,7 @@ use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
 use crate::tasks::obstacles::ground;
 use crate::tasks::recording::observe_goal;
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
@@ -237,11 +237,9 @@ impl LiveSim {
     pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
         match (self.controller, self.policy.as_mut()) {
             (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
-            _ => {
-                let v = self.env.scripted_velocity(&self.scripted, Sight::Sensor);
-                let matcher = &self.env.goal_env().matcher;
-                trajectory_towards(matcher, v, &self.scripted, &mut self.action);
-            }
+            _ => self
+                .env
+                .scripted_query(&self.scripted, Sight::Sensor, &mut self.action),
         }
         let before = self.root();
         let (at, facing) = {

@@ -21,7 +21,7 @@ use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::path_field::reachable;
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskKind;
 use glam::{Quat, Vec2, Vec3};
@@ -184,10 +184,7 @@ pub fn parse_goals(text: &str) -> Result<Vec<Vec2>, String> {
 
 /// The scripted (gamepad-like) controller as an action source for [`record`].
 pub fn scripted_controller(config: ScriptedConfig) -> impl FnMut(&mut TaskEnv, &[f32], &mut [f32]) {
-    move |env, _obs, action| {
-        let v = env.scripted_velocity(&config, Sight::Sensor);
-        trajectory_towards(&env.goal_env().matcher, v, &config, action);
-    }
+    move |env, _obs, action| env.scripted_query(&config, Sight::Sensor, action)
 }
 
 impl RecordedFrame {

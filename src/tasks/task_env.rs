@@ -154,6 +154,13 @@ impl TaskEnv {
         self.scripted_velocity_near(scripted, sight, None)
     }
 
+    /// The query the scripted controller writes in this state (12 normalized trajectory
+    /// numbers into `out`): towards the goal, around what `sight` sees.
+    pub fn scripted_query(&mut self, scripted: &ScriptedConfig, sight: Sight, out: &mut [f32]) {
+        let v = self.scripted_velocity(scripted, sight);
+        trajectory_towards(&self.goal_env().matcher, v, scripted, out);
+    }
+
     /// The query the scripted controller `teacher` asks for in this state, planning with its
     /// `teacher_sight` and following the policy's query `policy_mean` (the teacher of
     /// [`TaughtEnv`]).

@@ -12,6 +12,7 @@
 //! page that falls more than [`STREAM_BUFFER`] frames behind skips ahead.
 
 use crate::cli::commands::{load_database, load_experiment};
+use crate::cli::train::task_name;
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use axum::extract::rejection::JsonRejection;
 use axum::extract::{DefaultBodyLimit, State};
@@ -31,7 +32,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::sync::broadcast;
+use tokio::sync::{broadcast, oneshot};
 use tokio_stream::wrappers::BroadcastStream;
 use tokio_stream::StreamExt;
 
@@ -65,7 +66,7 @@ pub struct ServeArgs {
 }
 
 /// A request and where its answer goes.
-type Asked = (Request, mpsc::Sender<Result<(), String>>);
+type Asked = (Request, oneshot::Sender<Result<(), String>>);
 
 /// What a page or script asks of the simulation thread.
 enum Request {
@@ -76,7 +77,7 @@ enum Request {
 }
 
 struct Shared {
-    requests: Mutex<mpsc::Sender<Asked>>,
+    requests: mpsc::Sender<Asked>,
     state: Mutex<LiveState>,
     frames: broadcast::Sender<Arc<str>>,
     /// The first event of every stream: the skeleton, the task and the boxes' shapes.
@@ -101,7 +102,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
     let (requests, inbox) = mpsc::channel();
     let (frames, _) = broadcast::channel(STREAM_BUFFER);
     let shared = Arc::new(Shared {
-        requests: Mutex::new(requests),
+        requests,
         state: Mutex::new(sim.state()),
         frames: frames.clone(),
         header,
@@ -129,7 +130,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
             .map_err(|e| CliError::runtime(e.to_string()))?;
         eprintln!(
             "serving the {} task: open http://{local}/ (Ctrl-C stops)",
-            task_name(&exp)
+            task_name(exp.task.kind)
         );
         let on_ctrl_c = shared.clone();
         axum::serve(listener, router(shared))
@@ -144,14 +145,6 @@ pub fn serve(args: &ServeArgs) -> CliResult {
     let _ = simulation.join();
     runtime.shutdown_timeout(Duration::from_millis(200));
     served
-}
-
-fn task_name(exp: &Experiment) -> &'static str {
-    match exp.task.kind {
-        TaskKind::Goal => "goal",
-        TaskKind::Obstacles => "obstacle",
-        TaskKind::PointMass => "point-mass",
-    }
 }
 
 /// The experiment to serve and the policy to drive it with: a checkpoint's own config (with
@@ -287,31 +280,35 @@ fn body<T>(parsed: Result<Json<T>, JsonRejection>) -> Result<T, Response> {
     })
 }
 
-/// Hands `request` to the simulation and waits for its answer.
+/// Hands `request` to the simulation and waits for its answer: the state after it, or why
+/// not.
 async fn ask(shared: &Shared, request: Request) -> Response {
-    let (reply, answer) = mpsc::channel();
-    let sent = shared
-        .requests
-        .lock()
-        .expect("request lock")
-        .send((request, reply));
-    if sent.is_err() {
+    let (reply, answer) = oneshot::channel();
+    if shared.requests.send((request, reply)).is_err() {
         return error(
             StatusCode::SERVICE_UNAVAILABLE,
             "the simulation has stopped",
         );
     }
-    let answer = tokio::task::spawn_blocking(move || answer.recv_timeout(Duration::from_secs(5)))
-        .await
-        .ok()
-        .and_then(Result::ok);
-    match answer {
-        Some(Ok(())) => Json(shared.state.lock().expect("state lock").clone()).into_response(),
-        Some(Err(reason)) => error(StatusCode::BAD_REQUEST, reason),
-        None => error(
+    match tokio::time::timeout(Duration::from_secs(5), answer).await {
+        Ok(Ok(Ok(()))) => Json(shared.state.lock().expect("state lock").clone()).into_response(),
+        Ok(Ok(Err(reason))) => error(StatusCode::BAD_REQUEST, reason),
+        _ => error(
             StatusCode::SERVICE_UNAVAILABLE,
             "the simulation did not answer",
         ),
+    }
+}
+
+/// [`ask`] with the request a JSON body describes (or the body's error).
+async fn ask_with<T>(
+    shared: &Shared,
+    parsed: Result<Json<T>, JsonRejection>,
+    request: impl FnOnce(T) -> Request,
+) -> Response {
+    match body(parsed) {
+        Ok(b) => ask(shared, request(b)).await,
+        Err(e) => e,
     }
 }
 
@@ -334,10 +331,7 @@ async fn goal(
     State(shared): State<Arc<Shared>>,
     b: Result<Json<GoalBody>, JsonRejection>,
 ) -> Response {
-    match body(b) {
-        Ok(g) => ask(&shared, Request::Goal(g.x, g.z)).await,
-        Err(e) => e,
-    }
+    ask_with(&shared, b, |g| Request::Goal(g.x, g.z)).await
 }
 
 #[derive(Deserialize)]
@@ -350,10 +344,7 @@ async fn controller(
     State(shared): State<Arc<Shared>>,
     b: Result<Json<ControllerBody>, JsonRejection>,
 ) -> Response {
-    match body(b) {
-        Ok(c) => ask(&shared, Request::Controller(c.controller)).await,
-        Err(e) => e,
-    }
+    ask_with(&shared, b, |c| Request::Controller(c.controller)).await
 }
 
 async fn reset(State(shared): State<Arc<Shared>>) -> Response {
@@ -370,10 +361,7 @@ async fn pause(
     State(shared): State<Arc<Shared>>,
     b: Result<Json<PauseBody>, JsonRejection>,
 ) -> Response {
-    match body(b) {
-        Ok(p) => ask(&shared, Request::Pause(p.paused)).await,
-        Err(e) => e,
-    }
+    ask_with(&shared, b, |p| Request::Pause(p.paused)).await
 }
 
 /// Releases a stream's place when the page goes away.

@@ -26,7 +26,7 @@ impl From<RlError> for CliError {
     }
 }
 
-fn task_name(kind: TaskKind) -> &'static str {
+pub(crate) fn task_name(kind: TaskKind) -> &'static str {
     match kind {
         TaskKind::Goal => "goal",
         TaskKind::Obstacles => "obstacles",

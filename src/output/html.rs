@@ -12,10 +12,19 @@ const LIVE: &str = include_str!("live.html");
 /// The 3-D drawing both pages share, spliced in where [`SCENE_MARKER`] stands.
 const SCENE: &str = include_str!("scene.js");
 const SCENE_MARKER: &str = "/* scene.js */";
+/// The head both pages share (layout, error handler), where [`HEAD_MARKER`] stands.
+const HEAD: &str = include_str!("page_head.html");
+const HEAD_MARKER: &str = "<!-- page_head.html -->";
+
+/// `page` with the shared head and drawing spliced in.
+fn with_shared_parts(page: &str) -> String {
+    page.replacen(HEAD_MARKER, HEAD, 1)
+        .replacen(SCENE_MARKER, SCENE, 1)
+}
 
 /// The page `mmrl serve` serves: the live viewer, which reads `/api/stream`.
 pub fn live_page() -> String {
-    LIVE.replacen(SCENE_MARKER, SCENE, 1)
+    with_shared_parts(LIVE)
 }
 
 /// The page showing `rec`.
@@ -33,7 +42,7 @@ pub fn to_html(rec: &Recording) -> String {
     // Inside <script>, "</" could close the element (a joint named "</script>"); "<\/" is the
     // same JSON string.
     let json = json.replace("</", "<\\/");
-    let template = TEMPLATE.replacen(SCENE_MARKER, SCENE, 1);
+    let template = with_shared_parts(TEMPLATE);
     let (head, tail) = template
         .split_once(DATA_MARKER)
         .expect("the viewer template holds the data marker");

@@ -1,16 +1,18 @@
-//! One way to check config values: every check names its key, and fails with a
-//! [`ConfigError`] that says what the value must be and what it was.
+//! One way to check config values: each section's numeric keys against its table of
+//! [`Range`]s ([`check_ranges`]), and the keys that bound each other with [`require`]. Every
+//! check names its key and fails with a [`ConfigError`] that says what the value must be.
 //!
 //! ```
-//! use mmrl::validate::{at_least, positive, ConfigError};
-//! assert!(positive("task.area_size", 40.0f32).is_ok());
-//! let err: ConfigError = positive("task.area_size", -1.0f32).unwrap_err();
-//! assert_eq!(err.to_string(), "task.area_size must be > 0, got -1");
+//! use mmrl::validate::{check_ranges, require, ConfigError, Range};
+//! #[derive(serde::Serialize)]
+//! struct Task { area_size: f32 }
+//! let ranges = [Range::above("area_size", 0.0, 200.0)];
+//! assert!(check_ranges("task", &Task { area_size: 40.0 }, &ranges).is_ok());
+//! let err: ConfigError = check_ranges("task", &Task { area_size: -1.0 }, &ranges).unwrap_err();
+//! assert_eq!(err.to_string(), "task.area_size must be in (0, 200], got -1");
 //! assert_eq!(err.key, "task.area_size");
-//! assert!(at_least("ppo.num_envs", 0, 1).is_err());
+//! assert!(require(3 < 2, "ppo.minibatch_size", || "must be <= the batch".into()).is_err());
 //! ```
-
-use std::fmt::Display;
 
 /// A config value out of its range.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -18,7 +20,7 @@ use std::fmt::Display;
 pub struct ConfigError {
     /// The dotted key, e.g. `task.area_size`.
     pub key: String,
-    /// What is wrong, e.g. `must be > 0, got -1`.
+    /// What is wrong, e.g. `must be in (0, 200], got -1`.
     pub rule: String,
 }
 
@@ -32,27 +34,6 @@ pub fn require(ok: bool, key: &str, rule: impl FnOnce() -> String) -> Result<(),
             rule: rule(),
         })
     }
-}
-
-/// A finite number above zero.
-pub fn positive<T: Into<f64> + Display + Copy>(key: &str, v: T) -> Result<(), ConfigError> {
-    let x: f64 = v.into();
-    require(x.is_finite() && x > 0.0, key, || {
-        format!("must be > 0, got {v}")
-    })
-}
-
-/// A finite number, zero or more.
-pub fn non_negative<T: Into<f64> + Display + Copy>(key: &str, v: T) -> Result<(), ConfigError> {
-    let x: f64 = v.into();
-    require(x.is_finite() && x >= 0.0, key, || {
-        format!("must be >= 0, got {v}")
-    })
-}
-
-/// A count of at least `min`.
-pub fn at_least(key: &str, v: usize, min: usize) -> Result<(), ConfigError> {
-    require(v >= min, key, || format!("must be >= {min}, got {v}"))
 }
 
 /// A numeric config key's allowed interval; an array key checks each of its numbers. Each

@@ -281,3 +281,27 @@ fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
     let kept_out = heading(&mut env, 0.25);
     assert!(kept_out.normalize().y < 0.0, "{kept_out}");
 }
+
+#[test]
+fn an_impossible_layout_is_refused_up_front_and_thinned_if_met_mid_run() {
+    // 1,000 boxes of up to 10 m never leave a way through 40 x 40 m.
+    let task = TaskConfig {
+        obstacle_count: 1000,
+        ..default_obstacles()
+    };
+    let mut env = obstacle_env(task.clone());
+    let e = env.check_layouts(1).unwrap_err().to_string();
+    assert!(e.starts_with("no passable layout in 1000 draws"), "{e}");
+    // Met in an episode anyway, the layout has fewer boxes, and a way through.
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    env.reset(3, &mut obs);
+    assert!(env.layouts_thinned >= 1);
+    assert!(env.boxes.len() < task.obstacle_count);
+    let goal = ground(env.inner.goal);
+    let at = ground(env.inner.matcher.root_position);
+    let (half, radius) = (task.area_size / 2.0, task.character_radius_m);
+    assert!(reachable(
+        &env.boxes, env.origin, half, 0.5, radius, at, goal
+    ));
+    assert!(obs.iter().all(|x| x.is_finite()));
+}

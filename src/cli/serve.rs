@@ -197,7 +197,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
         sim.step(&mut frames);
         let state = sim.state();
         let boxes = box_centers(&sim);
-        let overlay = sim.overlay().clone();
+        let overlay = sim.overlay();
         for (i, frame) in frames.iter().enumerate() {
             next += frame_time;
             if let Some(wait) = next.checked_duration_since(Instant::now()) {
@@ -210,7 +210,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
                 "frame": frame,
                 "state": if last { Some(&state) } else { None },
                 "boxes": if last { boxes.as_ref() } else { None },
-                "overlay": if i == 0 { Some(&overlay) } else { None },
+                "overlay": if i == 0 { Some(overlay) } else { None },
             });
             // No receivers is fine: nobody watches.
             let _ = shared.frames.send(event.to_string().into());

@@ -36,6 +36,10 @@ pub struct EpisodeSummary {
     /// Obstacle task: the fraction of box layouts drawn again because the goal was walled off.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub layout_resample_rate: Option<f32>,
+    /// Obstacle task: episodes played with fewer boxes than asked, because no layout of them
+    /// all had a way through (shown only when there were any).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub layouts_thinned: Option<u64>,
     /// Obstacle task: the fraction of collisions in which the character moved towards the box
     /// at least as fast as the box moved towards it (it walked into the box rather than being
     /// run over).
@@ -97,6 +101,7 @@ impl EpisodeSummary {
             mean_body_lowering_cm: 0.0,
             most_sliding_episodes: Vec::new(),
             layout_resample_rate: None,
+            layouts_thinned: None,
             collisions_walked_into: None,
             mean_collision_speed_m_per_s: None,
         }
@@ -163,6 +168,7 @@ pub fn run_episodes(
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
     if let Some(e) = env.obstacles() {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
+        summary.layouts_thinned = (e.layouts_thinned > 0).then_some(e.layouts_thinned);
         let c = &e.collisions;
         let per_collision = |x: f64| (c.count > 0).then(|| (x / c.count as f64) as f32);
         summary.collisions_walked_into = per_collision(c.walked_into as f64);

@@ -201,6 +201,7 @@ fn bad_requests_get_json_errors_and_the_server_carries_on() {
     let (got, _) = server.request("POST", "/api/goal", &huge);
     assert_eq!(got, 413);
     // Pages up to the cap may watch; one more is told why not.
+    let before = server.state()["time_s"].as_f64().unwrap();
     let streams: Vec<TcpStream> = (0..16)
         .map(|_| {
             let mut s = TcpStream::connect(&server.address).unwrap();
@@ -223,7 +224,9 @@ fn bad_requests_get_json_errors_and_the_server_carries_on() {
     let mut first = [0u8; 12];
     s.read_exact(&mut first).unwrap();
     assert_eq!(&first, b"HTTP/1.1 200");
-    assert!(server.state()["time_s"].as_f64().unwrap() > 0.5);
+    // 16 pages that never read did not stop it: 0.5 s of waiting above alone.
+    let after = server.state()["time_s"].as_f64().unwrap();
+    assert!(after > before + 0.3, "{before} s, then {after} s");
 }
 
 #[test]

@@ -7,11 +7,13 @@
 //!   built on `motion`, exposed to learning through [`rl::env::Env`].
 //! - [`rl`]: networks, PPO, rollouts, checkpoints. Uses tasks only through the `Env` trait.
 //! - [`output`]: files that show a recorded rollout (BVH, JSON, an HTML viewer, PNG plots).
-//! - [`config`] and the `mmrl` binary wire them together.
+//! - [`config`] and the `mmrl` binary wire them together; [`validate`] and [`atomic_file`]
+//!   serve every layer.
 
 // Index loops read like the math they implement (matrices, per-joint arrays).
 #![allow(clippy::needless_range_loop)]
 
+pub mod atomic_file;
 pub mod config;
 pub mod motion;
 pub mod output;

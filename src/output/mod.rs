@@ -18,7 +18,6 @@ pub mod json;
 pub mod png;
 
 use crate::tasks::recording::Recording;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// A file that could not be written (or read, for plots): `FILE: message`.
@@ -99,27 +98,6 @@ pub fn write(recording: &Recording, path: &Path) -> Result<(), OutputError> {
 /// Writes `bytes` to a temporary file beside `path`, flushes it to disk and renames it onto
 /// `path`: readers see the old file or the whole new one, never a part.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    // Tells concurrent writes of one process apart; the pid, those of other processes.
-    static WRITES: AtomicUsize = AtomicUsize::new(0);
-    let name = path
-        .file_name()
-        .ok_or_else(|| OutputError::new(path, "cannot write: not a file path"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(
-        ".{}-{}.tmp",
-        std::process::id(),
-        WRITES.fetch_add(1, Ordering::Relaxed)
-    ));
-    let tmp = path.with_file_name(tmp_name);
-    let written = std::fs::File::create(&tmp).and_then(|mut f| {
-        f.write_all(bytes)?;
-        f.sync_all()
-    });
-    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(OutputError::new(path, format!("cannot write: {e}")));
-    }
-    Ok(())
+    crate::atomic_file::write(path, bytes)
+        .map_err(|e| OutputError::new(path, format!("cannot write: {e}")))
 }

@@ -83,11 +83,9 @@ fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), RlError> {
         .map_err(|e| RlError::io(path, e))
 }
 
-/// Replaces `path` atomically (temp file + rename).
+/// Replaces `path` atomically ([`crate::atomic_file`]).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RlError> {
-    let tmp = path.with_extension("tmp");
-    write_synced(&tmp, bytes)?;
-    fs::rename(&tmp, path).map_err(|e| RlError::io(path, e))
+    crate::atomic_file::write(path, bytes).map_err(|e| RlError::io(path, e))
 }
 
 fn sync_dir(dir: &Path) {

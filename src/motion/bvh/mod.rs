@@ -20,7 +20,6 @@ pub use types::{Bvh, BvhError, BvhJoint, Channel};
 
 use glam::{DQuat, EulerRot, Quat, Vec3};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 impl Bvh {
@@ -272,36 +271,11 @@ impl Bvh {
     /// temporary file in the same folder, which then replaces `path`, so an interrupted save
     /// leaves either the old file or the new one, never a partial file.
     pub fn save(&self, path: &Path) -> Result<(), BvhError> {
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        // Distinguishes concurrent saves from one process; the pid, saves from other processes.
-        static SAVES: AtomicUsize = AtomicUsize::new(0);
-
-        let error = |message: String| BvhError {
+        crate::atomic_file::write(path, self.to_bvh_string().as_bytes()).map_err(|e| BvhError {
             file: path.to_path_buf(),
             line: 0,
-            message,
-        };
-        let name = path
-            .file_name()
-            .ok_or_else(|| error("cannot write: not a file path".into()))?;
-        let mut tmp_name = std::ffi::OsString::from(".");
-        tmp_name.push(name);
-        tmp_name.push(format!(
-            ".{}-{}.tmp",
-            std::process::id(),
-            SAVES.fetch_add(1, Ordering::Relaxed)
-        ));
-        let tmp = path.with_file_name(tmp_name);
-        let written = std::fs::File::create(&tmp).and_then(|mut f| {
-            f.write_all(self.to_bvh_string().as_bytes())?;
-            // On disk before the rename, or a crash could leave the new name on empty data.
-            f.sync_all()
-        });
-        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(error(format!("cannot write: {e}")));
-        }
-        Ok(())
+            message: format!("cannot write: {e}"),
+        })
     }
 
     /// Motion generated from local joint rotations, on the skeleton of `template`.

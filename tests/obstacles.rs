@@ -84,6 +84,42 @@ fn the_curriculum_grows_the_box_count_during_training_only() {
 }
 
 #[test]
+fn the_goal_and_speed_curricula_grow_the_goals_range_and_the_boxes_speed() {
+    let task = TaskConfig {
+        goal_curriculum: 0.5,
+        speed_curriculum: 0.25,
+        ..default_obstacles()
+    };
+    let mut env = obstacle_env(task.clone());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    let farthest_and_fastest = |env: &mut ObstacleEnv, obs: &mut [f32]| {
+        let (mut range, mut speed) = (0.0f32, 0.0f32);
+        for seed in 0..20 {
+            env.reset(seed, obs);
+            let goal = ground(env.inner.goal) - env.origin;
+            range = range.max(goal.x.abs()).max(goal.y.abs());
+            speed = env.boxes.iter().map(|b| b.velocity.length()).fold(speed, f32::max);
+        }
+        (range, speed)
+    };
+    // Never told about training (evaluation): the configured range and speed.
+    let (range, speed) = farthest_and_fastest(&mut env, &mut obs);
+    assert!(range > 8.0 && speed > 0.45, "{range} m, {speed} m/s");
+    // The start: goals within 2 m, still boxes.
+    env.set_training_progress(0.0);
+    let (range, speed) = farthest_and_fastest(&mut env, &mut obs);
+    assert!(range <= 2.0 && speed == 0.0, "{range} m, {speed} m/s");
+    // A quarter through: the speed is full, the range half-way from 2 to 10 m.
+    env.set_training_progress(0.25);
+    assert_eq!((env.goal_range, env.max_speed), (6.0, task.obstacle_max_speed));
+    let (range, speed) = farthest_and_fastest(&mut env, &mut obs);
+    assert!(range <= 6.0 && range > 4.0, "{range} m");
+    assert!(speed <= 0.5 && speed > 0.45, "{speed} m/s");
+    env.set_training_progress(0.6);
+    assert_eq!(env.goal_range, task.goal_range_m);
+}
+
+#[test]
 fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
     let task = default_obstacles();
     let mut env = obstacle_env(task.clone());
@@ -101,6 +137,36 @@ fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
         assert!(
             hit.reward < standing_still,
             "steps {steps}, {distance} m: collision {} vs waiting {standing_still}",
+            hit.reward
+        );
+    }
+}
+
+#[test]
+fn a_collision_penalty_of_the_discount_horizon_outweighs_standing_still_forever() {
+    let task = TaskConfig {
+        collision_penalty_steps: Some(100),
+        ..default_obstacles()
+    };
+    let mut env = obstacle_env(task.clone());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    env.reset(3, &mut obs);
+    let gamma = 0.99_f32;
+    for distance in [12.0, 5.0, 0.6] {
+        env.inner.judge(distance, distance, false);
+        let hit = env.inner.judge(distance, distance, true);
+        assert_eq!(hit.done, Done::Terminated);
+        // This step's distance term and then that distance for ever, discounted.
+        let forever = -task.reward_distance_scale * distance / (1.0 - gamma);
+        let expected = -task.reward_distance_scale * (101.0 * distance + task.goal_range_m);
+        assert!(
+            (hit.reward - expected).abs() < 1e-3,
+            "{} vs {expected}",
+            hit.reward
+        );
+        assert!(
+            hit.reward < forever,
+            "{distance} m: {} vs {forever}",
             hit.reward
         );
     }

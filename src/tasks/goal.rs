@@ -155,13 +155,19 @@ impl GoalEnv {
     /// Starts an episode at a random searchable frame, root at the origin with a random facing,
     /// and a goal drawn uniformly from the square around it (at least the minimum distance away).
     pub fn reset_episode(&mut self, rng: &mut impl Rng) {
+        self.reset_episode_within(self.config.goal_range_m, rng);
+    }
+
+    /// [`Self::reset_episode`] with goals from the square of half-size `goal_range` (m)
+    /// instead of `goal_range_m` (a training curriculum's).
+    pub fn reset_episode_within(&mut self, goal_range: f32, rng: &mut impl Rng) {
         self.previous_query = [0.0; TRAJECTORY_DIM];
         let db = &self.matcher.db;
         let frame = db.searchable[rng.random_range(0..db.searchable.len())] as usize;
         let yaw = rng.random_range(-std::f32::consts::PI..std::f32::consts::PI);
         self.matcher
             .reset(frame, Vec3::ZERO, Quat::from_rotation_y(yaw));
-        let r = self.config.goal_range_m;
+        let r = goal_range;
         self.goal = loop {
             let g = Vec3::new(rng.random_range(-r..=r), 0.0, rng.random_range(-r..=r));
             if g.length() >= self.config.goal_min_distance_m {
@@ -250,9 +256,9 @@ impl GoalEnv {
     /// character hit something.
     ///
     /// A collision ends the episode with a penalty of what standing still at this distance
-    /// would cost for a whole episode (`max_steps`), plus `reward_distance_scale *
-    /// goal_range_m`: more than waiting out the rest of any episode would, so ending an episode
-    /// early never pays. It depends on the distance (which the policy sees) and not on the
+    /// would cost for a whole episode (`max_steps`, or `collision_penalty_steps`), plus
+    /// `reward_distance_scale * goal_range_m`: more than waiting out the rest of any episode
+    /// would, so ending an episode early never pays. It depends on the distance (which the policy sees) and not on the
     /// step count (which it does not), so the value function can predict it.
     ///
     /// Progress is measured in `progress_distance`: the straight-line `distance` in the goal
@@ -265,8 +271,9 @@ impl GoalEnv {
             - self.config.reward_jump_scale * self.last_pose_jump
             + std::mem::take(&mut self.task_reward);
         if collision {
-            let episode = self.config.max_steps as f32;
-            reward -= scale * (episode * distance + self.config.goal_range_m);
+            let steps = self.config.collision_penalty_steps;
+            let steps = steps.unwrap_or(self.config.max_steps) as f32;
+            reward -= scale * (steps * distance + self.config.goal_range_m);
         }
         self.episode_return += reward;
         let success = !collision && distance < self.config.success_radius_m;

@@ -46,6 +46,15 @@ pub struct TaskConfig {
     /// a jump to a pose far from the one playing makes a long blend, and blends make planted
     /// feet slide or the legs stretch. 0 turns it off.
     pub reward_jump_scale: f32,
+    /// A collision ends the episode with a penalty of `reward_distance_scale *
+    /// (collision_penalty_steps * distance + goal_range_m)`: standing at that distance for
+    /// this many steps. Unset: `max_steps`, a whole episode. A discounted learner weighs
+    /// standing still forever as `1 / (1 - gamma)` steps (100 at 0.99), so a whole episode
+    /// of 300 makes a collision three times as bad as never arriving, while the success rate
+    /// counts both as one failure; the horizon's worth keeps a crash from ever paying and
+    /// does not teach waiting instead (docs/obstacle-experiments.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collision_penalty_steps: Option<u32>,
     // The obstacle task's keys (ignored by the goal task).
     /// ...minus `reward_query_hit_scale * (1 - exp(-hits))`, where `hits` counts the points
     /// of the step's query trajectory that would put the character's circle on a box: a query
@@ -58,6 +67,12 @@ pub struct TaskConfig {
     /// Training only: the number of boxes grows linearly from 0 to `obstacle_count` over this
     /// fraction of training (0: always `obstacle_count`). Evaluation always uses the full count.
     pub obstacle_curriculum: f32,
+    /// Training only, the curriculum of Lee et al. 2024: goals' half-range grows linearly from
+    /// 2 m ([`obstacles::CURRICULUM_FIRST_GOAL_RANGE_M`]) to `goal_range_m` over this fraction
+    /// of training (0: always `goal_range_m`)...
+    pub goal_curriculum: f32,
+    /// ...and the boxes' top speed from 0 to `obstacle_max_speed` over this fraction.
+    pub speed_curriculum: f32,
     /// Boxes move at a random velocity below this (m/s).
     pub obstacle_max_speed: f32,
     /// The character is a solid body to the boxes: a box that would move into its circle
@@ -118,9 +133,12 @@ impl Default for TaskConfig {
             reward_distance_scale: 0.1,
             reward_progress_scale: 1.0,
             reward_jump_scale: 0.0,
+            collision_penalty_steps: None,
             reward_query_hit_scale: 0.0,
             obstacle_count: 200,
             obstacle_curriculum: 0.0,
+            goal_curriculum: 0.0,
+            speed_curriculum: 0.0,
             obstacle_max_speed: 0.5,
             boxes_yield: true,
             obstacle_max_length: 10.0,
@@ -150,9 +168,12 @@ pub const RANGES: &[Range] = &[
     Range::above("reward_distance_scale", 0.0, 100.0),
     Range::closed("reward_progress_scale", 0.0, 100.0),
     Range::closed("reward_jump_scale", 0.0, 100.0),
+    Range::closed("collision_penalty_steps", 1.0, 100_000.0),
     Range::closed("reward_query_hit_scale", 0.0, 100.0),
     Range::closed("obstacle_count", 0.0, 1000.0),
     Range::closed("obstacle_curriculum", 0.0, 1.0),
+    Range::closed("goal_curriculum", 0.0, 1.0),
+    Range::closed("speed_curriculum", 0.0, 1.0),
     Range::closed("obstacle_max_speed", 0.0, 5.0),
     Range::above("obstacle_max_length", 0.0, 50.0),
     Range::above("obstacle_width", 0.0, 5.0),

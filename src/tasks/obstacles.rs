@@ -46,6 +46,9 @@ const SPACE_TIME_HORIZON_S: f32 = 5.0;
 /// the critic sees why.
 pub const CRITIC_INPUTS: usize = 4;
 
+/// The goals' half-range (m) at the start of `task.goal_curriculum`.
+pub const CURRICULUM_FIRST_GOAL_RANGE_M: f32 = 2.0;
+
 /// Most boxes drawn for one place in a layout, each too near the start or the goal, before
 /// the layout gives up.
 pub const MAX_BOX_DRAWS: usize = 1000;
@@ -121,6 +124,11 @@ pub struct ObstacleEnv {
     pub collisions: CollisionStats,
     /// Boxes in the next layouts: `obstacle_count`, or fewer early in a training curriculum.
     pub box_count: usize,
+    /// The next goals' half-range (m): `goal_range_m`, or less early in `goal_curriculum`.
+    pub goal_range: f32,
+    /// The next boxes' top speed (m/s): `obstacle_max_speed`, or less early in
+    /// `speed_curriculum`.
+    pub max_speed: f32,
     /// Path distances to the goal around the boxes, for the progress reward.
     pub paths: PathField,
     /// The whole way to the goal around every box, for the planner that sees them all
@@ -160,6 +168,8 @@ impl ObstacleEnv {
             layouts_thinned: 0,
             collisions: CollisionStats::default(),
             box_count: config.obstacle_count,
+            goal_range: config.goal_range_m,
+            max_speed: config.obstacle_max_speed,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths_for: None,
@@ -197,7 +207,7 @@ impl ObstacleEnv {
                 ),
                 velocity: Vec2::from_angle(rng.random_range(0.0..std::f32::consts::TAU))
                     * rng.random_range(0.0..=1.0f32)
-                    * c.obstacle_max_speed,
+                    * self.max_speed,
             };
             (b.distance(self.origin) >= clear && b.distance(goal) >= clear).then_some(b)
         })
@@ -330,7 +340,7 @@ impl ObstacleEnv {
 
     /// Starts an episode: the goal task's start and goal, then boxes around them.
     pub fn reset_episode(&mut self, rng: &mut impl Rng) {
-        self.inner.reset_episode(rng);
+        self.inner.reset_episode_within(self.goal_range, rng);
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
         self.seen_paths_for = None;
@@ -529,12 +539,21 @@ impl Env for ObstacleEnv {
 
     fn set_training_progress(&mut self, fraction: f32) {
         let c = self.config();
-        let ramp = if c.obstacle_curriculum > 0.0 {
-            (fraction / c.obstacle_curriculum).min(1.0)
-        } else {
-            1.0
+        let ramp = |over: f32| {
+            if over > 0.0 {
+                (fraction / over).min(1.0)
+            } else {
+                1.0
+            }
         };
-        self.box_count = (c.obstacle_count as f32 * ramp).round() as usize;
+        let first_range =
+            CURRICULUM_FIRST_GOAL_RANGE_M.clamp(c.goal_min_distance_m, c.goal_range_m);
+        let box_count = (c.obstacle_count as f32 * ramp(c.obstacle_curriculum)).round();
+        let goal_range = first_range + (c.goal_range_m - first_range) * ramp(c.goal_curriculum);
+        let max_speed = c.obstacle_max_speed * ramp(c.speed_curriculum);
+        self.box_count = box_count as usize;
+        self.goal_range = goal_range;
+        self.max_speed = max_speed;
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {

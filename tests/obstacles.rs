@@ -98,7 +98,11 @@ fn the_goal_and_speed_curricula_grow_the_goals_range_and_the_boxes_speed() {
             env.reset(seed, obs);
             let goal = ground(env.inner.goal) - env.origin;
             range = range.max(goal.x.abs()).max(goal.y.abs());
-            speed = env.boxes.iter().map(|b| b.velocity.length()).fold(speed, f32::max);
+            speed = env
+                .boxes
+                .iter()
+                .map(|b| b.velocity.length())
+                .fold(speed, f32::max);
         }
         (range, speed)
     };
@@ -111,7 +115,10 @@ fn the_goal_and_speed_curricula_grow_the_goals_range_and_the_boxes_speed() {
     assert!(range <= 2.0 && speed == 0.0, "{range} m, {speed} m/s");
     // A quarter through: the speed is full, the range half-way from 2 to 10 m.
     env.set_training_progress(0.25);
-    assert_eq!((env.goal_range, env.max_speed), (6.0, task.obstacle_max_speed));
+    assert_eq!(
+        (env.goal_range, env.max_speed),
+        (6.0, task.obstacle_max_speed)
+    );
     let (range, speed) = farthest_and_fastest(&mut env, &mut obs);
     assert!(range <= 6.0 && range > 4.0, "{range} m");
     assert!(speed <= 0.5 && speed > 0.45, "{speed} m/s");

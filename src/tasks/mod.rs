@@ -48,11 +48,10 @@ pub struct TaskConfig {
     pub reward_jump_scale: f32,
     /// A collision ends the episode with a penalty of `reward_distance_scale *
     /// (collision_penalty_steps * distance + goal_range_m)`: standing at that distance for
-    /// this many steps. Unset: `max_steps`, a whole episode. A discounted learner weighs
-    /// standing still forever as `1 / (1 - gamma)` steps (100 at 0.99), so a whole episode
-    /// of 300 makes a collision three times as bad as never arriving, while the success rate
-    /// counts both as one failure; the horizon's worth keeps a crash from ever paying and
-    /// does not teach waiting instead (docs/obstacle-experiments.md).
+    /// this many steps. Unset: `max_steps`, a whole episode. A learner that discounts by
+    /// `gamma` weighs standing still for ever as only `1 / (1 - gamma)` steps, so fewer steps
+    /// make a crash weigh less against never arriving (see docs/obstacle-experiments.md,
+    /// "What a collision costs against waiting").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collision_penalty_steps: Option<u32>,
     // The obstacle task's keys (ignored by the goal task).

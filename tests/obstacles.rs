@@ -6,7 +6,7 @@ use glam::{Quat, Vec2, Vec3};
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::motion::settings::MotionConfig;
-use mmrl::rl::env::{Done, Env};
+use mmrl::rl::env::{Done, Env, Step};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::path_field::reachable;
 use mmrl::tasks::{TaskConfig, TaskKind};
@@ -126,6 +126,17 @@ fn the_goal_and_speed_curricula_grow_the_goals_range_and_the_boxes_speed() {
     assert_eq!(env.goal_range, task.goal_range_m);
 }
 
+/// A step that ends `distance` from the goal, then a collision at that distance (the same
+/// distance as before it: no progress term). Returns the collision's step, checked to end the
+/// episode as a collision.
+fn collide_at(env: &mut ObstacleEnv, distance: f32) -> Step {
+    env.inner.judge(distance, distance, false);
+    let hit = env.inner.judge(distance, distance, true);
+    assert_eq!(hit.done, Done::Terminated);
+    assert!(hit.episode.is_some_and(|e| e.collision && !e.success));
+    hit
+}
+
 #[test]
 fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
     let task = default_obstacles();
@@ -134,11 +145,7 @@ fn a_collision_costs_more_than_standing_still_until_the_time_limit() {
     env.reset(3, &mut obs);
     for (steps, distance) in [(1, 12.0), (100, 5.0), (999, 0.6)] {
         env.inner.steps = steps;
-        // Same distance as before the step: no progress term.
-        env.inner.judge(distance, distance, false);
-        let hit = env.inner.judge(distance, distance, true);
-        assert_eq!(hit.done, Done::Terminated);
-        assert!(hit.episode.is_some_and(|e| e.collision && !e.success));
+        let hit = collide_at(&mut env, distance);
         let remaining = (task.max_steps - steps) as f32;
         let standing_still = -task.reward_distance_scale * distance * (1.0 + remaining);
         assert!(
@@ -160,9 +167,7 @@ fn a_collision_penalty_of_the_discount_horizon_outweighs_standing_still_forever(
     env.reset(3, &mut obs);
     let gamma = 0.99_f32;
     for distance in [12.0, 5.0, 0.6] {
-        env.inner.judge(distance, distance, false);
-        let hit = env.inner.judge(distance, distance, true);
-        assert_eq!(hit.done, Done::Terminated);
+        let hit = collide_at(&mut env, distance);
         // This step's distance term and then that distance for ever, discounted.
         let forever = -task.reward_distance_scale * distance / (1.0 - gamma);
         let expected = -task.reward_distance_scale * (101.0 * distance + task.goal_range_m);

@@ -258,8 +258,9 @@ impl GoalEnv {
     /// A collision ends the episode with a penalty of what standing still at this distance
     /// would cost for a whole episode (`max_steps`, or `collision_penalty_steps`), plus
     /// `reward_distance_scale * goal_range_m`: more than waiting out the rest of any episode
-    /// would, so ending an episode early never pays. It depends on the distance (which the policy sees) and not on the
-    /// step count (which it does not), so the value function can predict it.
+    /// would, so ending an episode early never pays. It depends on the distance (which the
+    /// policy sees) and not on the step count (which it does not), so the value function can
+    /// predict it.
     ///
     /// Progress is measured in `progress_distance`: the straight-line `distance` in the goal
     /// task, the path around the boxes in the obstacle task.

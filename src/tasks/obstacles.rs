@@ -3,10 +3,11 @@
 //! Observation: the `sensor_channels x cells x cells` occupancy grid (now, then the boxes
 //! `sensor_second_channel_s` ahead; with `task.sensor_velocity` two velocity channels after
 //! them), then the goal task's state (17 numbers, 29 with `task.observe_previous_query`), then
-//! with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network reads. A collision of the character's circle
-//! (`character_radius_m` around the root) with a box ends the episode with a large penalty
-//! (see [`GoalEnv::judge`]). With `task.boxes_yield` (the default) the boxes bounce off that
-//! circle as off the area's edge, so a collision is always the character walking into a box.
+//! with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network reads. A
+//! collision of the character's circle (`character_radius_m` around the root) with a box ends
+//! the episode with a large penalty (see [`GoalEnv::judge`]). With `task.boxes_yield` (the
+//! default) the boxes bounce off that circle as off the area's edge, so a collision is always
+//! the character walking into a box.
 
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;

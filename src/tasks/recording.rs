@@ -371,9 +371,9 @@ impl Recording {
 }
 
 /// Writes the goal into the observation: both tasks' state (after the grid, if any) holds the
-/// goal in the root frame right after the pose features (see [`crate::tasks::goal::GoalEnv::observe`]), and a new
-/// goal changes nothing else the policy sees (the critic's inputs, if any, go stale until the
-/// next step, but no policy reads them).
+/// goal in the root frame right after the pose features (see
+/// [`crate::tasks::goal::GoalEnv::observe`]), and a new goal changes nothing else the policy
+/// sees (the critic's inputs, if any, go stale until the next step, but no policy reads them).
 pub(crate) fn observe_goal(env: &TaskEnv, obs: &mut [f32]) {
     let at = env.observation_spec().grid_len() + POSE_DIM;
     obs[at..at + 2].copy_from_slice(&env.goal_env().goal_in_root_frame());

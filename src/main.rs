@@ -49,6 +49,14 @@ fn run(cli: Cli) -> CliResult {
                 seed,
                 json,
             } => cli::bench::oracle(&config, &sight, episodes, seed, json),
+            BenchCommand::Live {
+                checkpoint,
+                overrides,
+                goals,
+                seed,
+                limit_s,
+                json,
+            } => cli::bench::live(&checkpoint, &overrides, goals, seed, limit_s, json),
             BenchCommand::Ppo { json } => cli::train::bench_ppo(json),
             BenchCommand::Train {
                 config,

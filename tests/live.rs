@@ -3,7 +3,9 @@
 use mmrl::config::Experiment;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
+use mmrl::tasks::goal_chain::play_goal_chain;
 use mmrl::tasks::live::{Controller, LiveSim};
+use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::task_env::TaskEnv;
 use std::sync::Arc;
 
@@ -60,6 +62,11 @@ fn bad_goals_and_a_missing_policy_are_refused_with_the_reason() {
     assert!(sim.set_controller(Controller::Policy).is_err());
     assert!(sim.set_controller(Controller::Scripted).is_ok());
     assert_eq!(sim.state().goal, Some([3.0, 3.0]));
+    // A goal on a box, where the character cannot stand, is refused and the last one kept.
+    let on_box = sim.env().obstacles().unwrap().boxes[0].center;
+    let e = sim.set_goal(on_box.x, on_box.y).unwrap_err();
+    assert!(e.contains("is on a box"), "{e}");
+    assert_eq!(sim.state().goal, Some([3.0, 3.0]));
 }
 
 #[test]
@@ -96,4 +103,25 @@ fn sim_goal_only_overlay_has_no_sensor() -> Option<usize> {
     let mut frames = Vec::new();
     sim.step(&mut frames);
     sim.overlay().sensor.as_ref().map(|s| s.cells)
+}
+
+#[test]
+fn goals_clicked_in_a_row_are_set_where_the_character_can_stand_and_timed() {
+    let mut sim = sim("obstacles.toml");
+    sim.set_scripted_sight(Sight::All);
+    let report = play_goal_chain(&mut sim, 4, 1, 60.0);
+    println!("{report:?}");
+    assert_eq!((report.goals, report.accepted), (4, 4), "{report:?}");
+    // The planner that sees every box reaches 0.9 of such goals in 60 s (100 goals).
+    assert!(report.reached >= 2, "{report:?}");
+    let times: Vec<f32> = report.times.iter().flatten().copied().collect();
+    assert_eq!(times.len(), report.reached);
+    assert!(times.iter().all(|&t| t > 0.0 && t <= 60.0), "{times:?}");
+    assert!(report.median_time_s <= report.max_time_s);
+    assert!((0.0..=1.0).contains(&report.standing_share));
+    // Each goal was reached where it was set: the character stands within the success
+    // radius of the last one it reached, and no goal is left set after a success.
+    if report.times.last().is_some_and(|t| t.is_some()) {
+        assert_eq!(sim.state().goal, None);
+    }
 }

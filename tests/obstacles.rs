@@ -7,6 +7,7 @@ use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::motion::settings::MotionConfig;
 use mmrl::rl::env::{Done, Env, Step};
+use mmrl::tasks::boxes::MovingBox;
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::path_field::reachable;
 use mmrl::tasks::{TaskConfig, TaskKind};
@@ -593,5 +594,95 @@ fn the_critic_inputs_follow_the_state_and_mirror_with_it() {
     assert!(
         e.starts_with("task.critic_inputs needs task.path_progress"),
         "{e}"
+    );
+}
+
+#[test]
+fn the_route_leads_round_a_wall_follows_the_character_and_mirrors() {
+    let task = TaskConfig {
+        route_points: 4,
+        route_spacing_m: 1.0,
+        ..default_obstacles()
+    };
+    let mut env = obstacle_env(task.clone());
+    let plain = obstacle_env(default_obstacles()).observation_spec();
+    let spec = env.observation_spec();
+    assert_eq!(
+        (spec.state, spec.size()),
+        (plain.state + 8, plain.size() + 8)
+    );
+    let mut obs = vec![0.0; spec.size()];
+    env.reset(4, &mut obs);
+    // A 6 m wall 2 m ahead of the character, square across its way to a goal 4 m ahead.
+    let m = &env.inner.matcher;
+    let (at, facing) = (m.root_position, m.root_rotation);
+    let forward = ground(facing * Vec3::Z).normalize();
+    env.boxes = vec![MovingBox {
+        center: ground(at) + 2.0 * forward,
+        axis: forward.perp(),
+        half_extents: Vec2::new(3.0, 0.2),
+        velocity: Vec2::ZERO,
+    }];
+    env.set_goal(at + facing * Vec3::new(0.0, 0.0, 4.0), &mut obs);
+    let route_at = spec.grid_len() + plain.state;
+    let route: Vec<Vec2> = obs[route_at..route_at + 8]
+        .chunks(2)
+        .map(|p| Vec2::new(p[0], p[1]))
+        .collect();
+    // 1 m apart along the way (closer where it turns), none on the wall's line before its
+    // end (x = 3 m aside, plus the character's radius).
+    for (k, p) in route.iter().enumerate() {
+        let from = if k == 0 { Vec2::ZERO } else { route[k - 1] };
+        assert!(p.distance(from) <= 1.0 + 1e-4, "{route:?}");
+        assert!((p.y - 2.0).abs() > 0.5 || p.x.abs() > 3.3, "{route:?}");
+    }
+    assert!(
+        route[3].x.abs() > 1.5,
+        "the way bends to an end of the wall: {route:?}"
+    );
+    // Mirrored: each point's x changes sign.
+    let mut mirrored = obs.clone();
+    let mut action = vec![0.0; env.action_size()];
+    assert!(env.mirror(&mut mirrored, &mut action));
+    for k in 0..8 {
+        let sign = if k % 2 == 0 { -1.0 } else { 1.0 };
+        assert_eq!(mirrored[route_at + k], sign * obs[route_at + k]);
+    }
+    // A step later the route starts where the character stands then.
+    env.step(&action, &mut obs);
+    let here = ground(env.inner.matcher.root_position);
+    assert!(env.route.points()[0].distance(here) < 1e-5);
+    // Without the path distances there is no route.
+    let bad = TaskConfig {
+        path_progress: false,
+        ..task
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.starts_with("task.route_points needs task.path_progress"),
+        "{e}"
+    );
+}
+
+#[test]
+fn reaching_the_goal_earns_the_success_reward_once() {
+    let judged = |reward_success: f32| {
+        let mut env = obstacle_env(TaskConfig {
+            reward_success,
+            ..default_obstacles()
+        });
+        let mut obs = vec![0.0; env.observation_spec().size()];
+        env.reset(3, &mut obs);
+        let far = env.inner.judge(2.0, 2.0, false);
+        let arrived = env.inner.judge(0.2, 0.2, false);
+        assert!(arrived.episode.is_some_and(|e| e.success));
+        (far.reward, arrived.reward)
+    };
+    let (plain_far, plain_arrived) = judged(0.0);
+    let (far, arrived) = judged(10.0);
+    assert_eq!(far, plain_far, "no reward before the goal");
+    assert!(
+        (arrived - plain_arrived - 10.0).abs() < 1e-5,
+        "{arrived} vs {plain_arrived}"
     );
 }

@@ -10,6 +10,8 @@ use mmrl::rl::env::{Done, Env};
 use mmrl::rl::imitation::{fit_teacher, FitTeacherOptions};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::goal::{GoalEnv, OBSERVATION_SIZE};
+use mmrl::tasks::goal_chain::{play_goal_chain, GoalChainReport};
+use mmrl::tasks::live::{LiveSim, PolicyFn};
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
 use mmrl::tasks::reachability::Reachability;
 use mmrl::tasks::scripted::{trajectory_towards, Sight};
@@ -328,5 +330,64 @@ pub fn imitation(
     } else {
         print!("{report}");
     }
+    Ok(())
+}
+
+#[derive(serde::Serialize)]
+struct LiveBench {
+    checkpoint: String,
+    policy: GoalChainReport,
+    /// The scripted planner that sees every box (the obstacle policy's teacher) on the same
+    /// goals.
+    planner_seeing_every_box: GoalChainReport,
+    /// The policy's median time over the planner's.
+    median_time_ratio: f32,
+    seconds: f64,
+}
+
+/// `mmrl bench live`: [`play_goal_chain`] with the checkpoint's policy, then with the planner
+/// that sees every box, from the same start and goal seeds.
+pub fn live(
+    checkpoint: &std::path::Path,
+    overrides: &[String],
+    goals: usize,
+    seed: u64,
+    limit_s: f32,
+    json: bool,
+) -> CliResult {
+    if goals == 0 {
+        return Err(CliError::input("--goals must be >= 1"));
+    }
+    if !(limit_s.is_finite() && limit_s > 0.0) {
+        return Err(CliError::input(format!(
+            "--limit-s must be > 0, got {limit_s}"
+        )));
+    }
+    let mut policy = mmrl::rl::load_policy(checkpoint)?;
+    let origin = format!("{} (its config.toml)", checkpoint.display());
+    let exp = mmrl::config::Experiment::from_toml_str(&policy.config_toml, &origin, overrides)
+        .map_err(CliError::input)?;
+    needs_motion_task(&exp)?;
+    let (db, search) = load_database(&exp)?;
+    let started = Instant::now();
+    let sim = |policy: Option<PolicyFn>| {
+        let env = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
+        LiveSim::new(env, policy, exp.scripted, seed)
+    };
+    let act: PolicyFn = Box::new(move |obs, action| policy.act(obs, action));
+    let by_policy = play_goal_chain(&mut sim(Some(act)), goals, seed, limit_s);
+    let mut planned = sim(None);
+    planned.set_scripted_sight(Sight::All);
+    let by_planner = play_goal_chain(&mut planned, goals, seed, limit_s);
+    print_report(
+        &LiveBench {
+            checkpoint: checkpoint.display().to_string(),
+            median_time_ratio: by_policy.median_time_s / by_planner.median_time_s,
+            policy: by_policy,
+            planner_seeing_every_box: by_planner,
+            seconds: started.elapsed().as_secs_f64(),
+        },
+        json,
+    );
     Ok(())
 }

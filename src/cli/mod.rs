@@ -228,6 +228,27 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Goals set one after another in the live simulation of `mmrl serve`, each 3-15 m from
+    /// the last, as clicks would: the share a trained policy reaches within the limit, how
+    /// soon and how long it stands, against the scripted planner that sees every box on the
+    /// same goals.
+    Live {
+        /// A training run or checkpoint folder (its config is the experiment).
+        #[arg(long, default_value = "checkpoints/pretrained/obstacles")]
+        checkpoint: std::path::PathBuf,
+        /// Overrides of the checkpoint's config, e.g. `--set motion.bvh_dir=PATH`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        #[arg(long, default_value_t = 100)]
+        goals: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seconds each goal is given.
+        #[arg(long, default_value_t = 60.0)]
+        limit_s: f32,
+        #[arg(long)]
+        json: bool,
+    },
     /// Task steps per second with the scripted controller, one thread, search included.
     Env {
         #[command(flatten)]

@@ -4,6 +4,7 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
+use crate::tasks::obstacles::ground;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskConfig;
@@ -28,6 +29,12 @@ pub struct EpisodeSummary {
     pub raw_foot_sliding_cm_per_s: f32,
     /// How far the body was lowered on average so the legs reach held feet (cm).
     pub mean_body_lowering_cm: f32,
+    /// The share of steps (every step has a goal set) in which the character stood: its root
+    /// moved slower than [`STANDING_SPEED_M_PER_S`] over the step.
+    pub standing_share: f32,
+    /// The longest run of such steps in any episode (s): a character that freezes short of
+    /// its goal, which the success rate of a long episode hides.
+    pub longest_stand_s: f32,
     /// The episodes whose feet slid farthest (most first, at most
     /// [`MOST_SLIDING_EPISODES`]): a figure of a few hundred episodes can be carried by one
     /// or two of them. Empty when poses were not tracked.
@@ -48,6 +55,36 @@ pub struct EpisodeSummary {
     /// Obstacle task: the character's mean ground speed at the moment of a collision (m/s).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_collision_speed_m_per_s: Option<f32>,
+}
+
+/// Below this ground speed (m/s) over a step, the character counts as standing.
+pub const STANDING_SPEED_M_PER_S: f32 = 0.2;
+
+/// Steps in which the character stood, and the longest run of them.
+#[derive(Debug, Clone, Copy, Default)]
+struct Standing {
+    steps: u64,
+    standing: u64,
+    run: u64,
+    longest_run: u64,
+}
+
+impl Standing {
+    /// Counts a step that moved the root `moved` metres in `seconds`.
+    fn step(&mut self, moved: f32, seconds: f32) {
+        self.steps += 1;
+        if moved < STANDING_SPEED_M_PER_S * seconds {
+            self.standing += 1;
+            self.run += 1;
+            self.longest_run = self.longest_run.max(self.run);
+        } else {
+            self.run = 0;
+        }
+    }
+
+    fn end_episode(&mut self) {
+        self.run = 0;
+    }
 }
 
 /// How many of the episodes that slid farthest [`EpisodeSummary`] lists.
@@ -99,6 +136,8 @@ impl EpisodeSummary {
             foot_sliding_cm_per_s: foot_sliding,
             raw_foot_sliding_cm_per_s: raw_foot_sliding,
             mean_body_lowering_cm: 0.0,
+            standing_share: 0.0,
+            longest_stand_s: 0.0,
             most_sliding_episodes: Vec::new(),
             layout_resample_rate: None,
             layouts_thinned: None,
@@ -148,12 +187,18 @@ pub fn run_episodes(
         let output = env.goal_env().output.as_ref();
         output.map_or(0.0, |o| o.sliding.total_cm())
     };
+    let root = |env: &TaskEnv| ground(env.goal_env().matcher.root_position);
+    let step_seconds = env.goal_env().step_seconds();
+    let mut standing = Standing::default();
     for i in 0..episodes {
         env.reset(episode_seed(seed, i), &mut obs);
         let slid_before = slid_so_far(&env);
+        standing.end_episode();
         loop {
             act(&mut env, &obs, &mut action);
+            let before = root(&env);
             let step = env.step(&action, &mut obs);
+            standing.step(root(&env).distance(before), step_seconds);
             if step.done != Done::No {
                 infos.push(step.episode.expect("a finished episode reports itself"));
                 break;
@@ -166,6 +211,8 @@ pub fn run_episodes(
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
     summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
+    summary.standing_share = standing.standing as f32 / standing.steps.max(1) as f32;
+    summary.longest_stand_s = standing.longest_run as f32 * step_seconds;
     if let Some(e) = env.obstacles() {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
         summary.layouts_thinned = (e.layouts_thinned > 0).then_some(e.layouts_thinned);
@@ -215,5 +262,20 @@ mod tests {
         assert_eq!(listed, [(2, 6.0, 0.6), (3, 2.0, 0.2), (0, 1.0, 0.1)]);
         assert!(most_sliding(&[0.0, 0.0]).is_empty());
         assert!(most_sliding(&[]).is_empty());
+    }
+
+    #[test]
+    fn standing_counts_slow_steps_and_the_longest_run_within_an_episode() {
+        let mut standing = Standing::default();
+        // 0.2 s steps: 0.01 m is 0.05 m/s (standing), 0.1 m is 0.5 m/s (walking).
+        for moved in [0.01, 0.01, 0.1, 0.01, 0.01, 0.01] {
+            standing.step(moved, 0.2);
+        }
+        standing.end_episode();
+        for moved in [0.01, 0.01] {
+            standing.step(moved, 0.2);
+        }
+        assert_eq!((standing.steps, standing.standing), (8, 7));
+        assert_eq!(standing.longest_run, 3, "runs do not join across episodes");
     }
 }

@@ -276,8 +276,11 @@ impl GoalEnv {
             let steps = steps.unwrap_or(self.config.max_steps) as f32;
             reward -= scale * (steps * distance + self.config.goal_range_m);
         }
-        self.episode_return += reward;
         let success = !collision && distance < self.config.success_radius_m;
+        if success {
+            reward += self.config.reward_success;
+        }
+        self.episode_return += reward;
         let done = if success || collision {
             Done::Terminated
         } else if self.steps >= self.config.max_steps {

@@ -24,8 +24,8 @@ use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
-use crate::tasks::obstacles::ground;
-use crate::tasks::recording::observe_goal;
+use crate::tasks::obstacles::{ground, PATH_CELL_M};
+use crate::tasks::path_field::PathField;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use glam::{Quat, Vec2, Vec3};
@@ -85,6 +85,9 @@ pub struct Overlay {
     pub matched_facing: [[f32; 2]; 3],
     /// The obstacle task's sensor grid as the policy sees it.
     pub sensor: Option<SensorView>,
+    /// With `task.route_points`: the way to the goal around the boxes the policy was shown
+    /// (its first metres), from the character; empty without a route.
+    pub route: Vec<[f32; 2]>,
 }
 
 /// The sensor grid on the ground: `cells` x `cells` over `size_m` around `center`, rows
@@ -99,11 +102,18 @@ pub struct SensorView {
     pub values: Vec<f32>,
 }
 
+/// Around the character (m), the ground counts as free when goals are checked for a way to
+/// them: it stands there, and may stand in a slot between boxes narrower than the path
+/// grid's cells can show.
+const CHARACTER_FREE_M: f32 = 0.75;
+
 /// The task, its controllers and the live counters.
 pub struct LiveSim {
     env: TaskEnv,
     policy: Option<PolicyFn>,
     scripted: ScriptedConfig,
+    /// What the scripted controller plans on: the sensor (the baseline) unless set.
+    sight: Sight,
     controller: Controller,
     seed: u64,
     /// Where the character started (the goal task's area is around it).
@@ -154,6 +164,7 @@ impl LiveSim {
             env,
             policy,
             scripted,
+            sight: Sight::Sensor,
             controller,
             seed,
             start: Vec2::ZERO,
@@ -219,6 +230,31 @@ impl LiveSim {
                 center.x, center.y
             ));
         }
+        if let Some(e) = self.env.obstacles() {
+            let c = &e.inner.config;
+            if e.boxes
+                .iter()
+                .any(|b| b.distance(goal) < c.character_radius_m)
+            {
+                return Err(format!(
+                    "the goal ({x}, {z}) is on a box: the character ({} m around its root) \
+                     cannot stand there",
+                    c.character_radius_m
+                ));
+            }
+            let (center, half) = self.area();
+            let mut paths = PathField::new(center, half, PATH_CELL_M);
+            let root = self.root();
+            paths.mark_blocked(&e.boxes, c.character_radius_m);
+            paths.unblock_around(root, CHARACTER_FREE_M);
+            paths.solve(goal, Some(root));
+            if !paths.distance(root).is_finite() {
+                return Err(format!(
+                    "the goal ({x}, {z}) is walled off by the boxes as they stand: no way \
+                     to it from the character"
+                ));
+            }
+        }
         self.goal = Some(goal);
         self.aim_at(goal);
         Ok(())
@@ -233,13 +269,20 @@ impl LiveSim {
         Ok(())
     }
 
+    /// What the scripted controller plans on from the next step on: the sensor (the
+    /// baseline, the default), or every box (the planner that teaches the obstacle policy, a
+    /// yardstick).
+    pub fn set_scripted_sight(&mut self, sight: Sight) {
+        self.sight = sight;
+    }
+
     /// One control step; the frames it played are appended to `out`.
     pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
         match (self.controller, self.policy.as_mut()) {
             (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
             _ => self
                 .env
-                .scripted_query(&self.scripted, Sight::Sensor, &mut self.action),
+                .scripted_query(&self.scripted, self.sight, &mut self.action),
         }
         let before = self.root();
         let (at, facing) = {
@@ -322,12 +365,20 @@ impl LiveSim {
                 values: e.sensor().to_vec(),
             }
         });
+        let route = self
+            .env
+            .obstacles()
+            .filter(|e| e.inner.config.route_points > 0)
+            .map_or(Vec::new(), |e| {
+                e.route.points().iter().map(|p| p.to_array()).collect()
+            });
         Overlay {
             query: points(&query),
             query_facing: facings(&query),
             matched: points(answer),
             matched_facing: facings(answer),
             sensor,
+            route,
         }
     }
 
@@ -350,9 +401,7 @@ impl LiveSim {
     /// Points the task at `goal` without a reset, and into the observation.
     fn aim_at(&mut self, goal: Vec2) {
         self.env
-            .goal_env_mut()
-            .set_goal(Vec3::new(goal.x, 0.0, goal.y));
-        observe_goal(&self.env, &mut self.obs);
+            .aim_at(Vec3::new(goal.x, 0.0, goal.y), &mut self.obs);
     }
 }
 

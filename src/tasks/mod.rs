@@ -3,11 +3,13 @@
 pub mod baseline;
 pub mod boxes;
 pub mod goal;
+pub mod goal_chain;
 pub mod live;
 pub mod obstacles;
 pub mod path_field;
 pub mod reachability;
 pub mod recording;
+pub mod route;
 pub mod scripted;
 pub mod space_time;
 pub mod task_env;
@@ -46,6 +48,11 @@ pub struct TaskConfig {
     /// a jump to a pose far from the one playing makes a long blend, and blends make planted
     /// feet slide or the legs stretch. 0 turns it off.
     pub reward_jump_scale: f32,
+    /// ...plus `reward_success` on the step that reaches the goal. 0 (the default): none,
+    /// and the distance term alone pulls the character in. With boxes that yield, standing
+    /// still is safe, and a policy that only pays by the step learns to wait out boxes it
+    /// could pass; a reward for arriving makes waiting cost what arriving later loses.
+    pub reward_success: f32,
     /// A collision ends the episode with a penalty of `reward_distance_scale *
     /// (collision_penalty_steps * distance + goal_range_m)`: standing at that distance for
     /// this many steps. Unset: `max_steps`, a whole episode. A learner that discounts by
@@ -116,6 +123,13 @@ pub struct TaskConfig {
     /// [`obstacles::CRITIC_INPUTS`]). The policy's inputs, and so `eval` and `play`, are
     /// unchanged. Needs `path_progress`.
     pub critic_inputs: bool,
+    /// Obstacle task: the policy also sees this many points of the way to the goal around
+    /// the boxes as they stand (the path distances' shortest way, pulled taut), each
+    /// `route_spacing_m` further along, in its frame (x left, z forward), after the state:
+    /// the route a game's path planner would hand its controller. Recomputed every step.
+    /// 0 (the default): the sensor alone, as in the paper. Needs `path_progress`.
+    pub route_points: usize,
+    pub route_spacing_m: f32,
     /// Append the query of the previous step (the 12 normalized numbers the task was given;
     /// zeros at an episode's start) to the state: a memory of which way the policy committed.
     pub observe_previous_query: bool,
@@ -132,6 +146,7 @@ impl Default for TaskConfig {
             reward_distance_scale: 0.1,
             reward_progress_scale: 1.0,
             reward_jump_scale: 0.0,
+            reward_success: 0.0,
             collision_penalty_steps: None,
             reward_query_hit_scale: 0.0,
             obstacle_count: 200,
@@ -153,6 +168,8 @@ impl Default for TaskConfig {
             sensor_velocity: false,
             sensor_coverage: false,
             critic_inputs: false,
+            route_points: 0,
+            route_spacing_m: 1.0,
             observe_previous_query: false,
         }
     }
@@ -167,6 +184,7 @@ pub const RANGES: &[Range] = &[
     Range::above("reward_distance_scale", 0.0, 100.0),
     Range::closed("reward_progress_scale", 0.0, 100.0),
     Range::closed("reward_jump_scale", 0.0, 100.0),
+    Range::closed("reward_success", 0.0, 1000.0),
     Range::closed("collision_penalty_steps", 1.0, 100_000.0),
     Range::closed("reward_query_hit_scale", 0.0, 100.0),
     Range::closed("obstacle_count", 0.0, 1000.0),
@@ -183,6 +201,8 @@ pub const RANGES: &[Range] = &[
     Range::above("sensor_size_m", 0.0, 50.0),
     Range::closed("sensor_channels", 1.0, 2.0),
     Range::closed("sensor_second_channel_s", -5.0, 5.0),
+    Range::closed("route_points", 0.0, 32.0),
+    Range::above("route_spacing_m", 0.0, 10.0),
 ];
 
 impl TaskConfig {
@@ -203,6 +223,11 @@ impl TaskConfig {
             !self.critic_inputs || self.path_progress,
             "task.critic_inputs",
             || "needs task.path_progress = true (its inputs are the path distances)".into(),
+        )?;
+        require(
+            self.route_points == 0 || self.path_progress,
+            "task.route_points",
+            || "needs task.path_progress = true (the route is the path distances' way)".into(),
         )?;
         let inside = self.kind != TaskKind::Obstacles || 2.0 * self.goal_range_m <= self.area_size;
         require(inside, "task.goal_range_m", || {

@@ -3,7 +3,9 @@
 //! Observation: the `sensor_channels x cells x cells` occupancy grid (now, then the boxes
 //! `sensor_second_channel_s` ahead; with `task.sensor_velocity` two velocity channels after
 //! them), then the goal task's state (17 numbers, 29 with `task.observe_previous_query`), then
-//! with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network reads. A
+//! with `task.route_points` the route to the goal (x, z of each point in the character's
+//! frame), then with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network
+//! reads. A
 //! collision of the character's circle (`character_radius_m` around the root) with a box ends
 //! the episode with a large penalty (see [`GoalEnv::judge`]). With `task.boxes_yield` (the
 //! default) the boxes bounce off that circle as off the area's edge, so a collision is always
@@ -18,6 +20,7 @@ use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::boxes::{left_of, MovingBox, SensorGrid};
 use crate::tasks::goal::GoalEnv;
 use crate::tasks::path_field::PathField;
+use crate::tasks::route::{observe_ahead, Polyline};
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::space_time::SpaceTimeField;
 use crate::tasks::TaskConfig;
@@ -132,6 +135,9 @@ pub struct ObstacleEnv {
     pub max_speed: f32,
     /// Path distances to the goal around the boxes, for the progress reward.
     pub paths: PathField,
+    /// With `task.route_points`: the way to the goal around the boxes as they stood at the
+    /// last step, from where the character was then (what the policy sees of it).
+    pub route: Polyline,
     /// The whole way to the goal around every box, for the planner that sees them all
     /// (`scripted.teacher_sight = "all"`), and the step and goal it was solved for.
     seen_paths: PathField,
@@ -172,6 +178,7 @@ impl ObstacleEnv {
             goal_range: config.goal_range_m,
             max_speed: config.obstacle_max_speed,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
+            route: Polyline::with_capacity(64),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             seen_paths_for: None,
             seen_times: SpaceTimeField::new(
@@ -293,6 +300,47 @@ impl ObstacleEnv {
         &self.second
     }
 
+    /// Length of the state: the goal task's, then the route's points.
+    pub fn state_size(&self) -> usize {
+        self.inner.state_size() + 2 * self.config().route_points
+    }
+
+    /// Traces [`Self::route`] from the character down the path distances, as last solved
+    /// (for the goal, with a way known from where it stands); where no way is known it keeps
+    /// the last route, as the progress reward keeps its last distance.
+    fn trace_route(&mut self) {
+        let c = self.config();
+        if c.route_points == 0 {
+            return;
+        }
+        // Enough of the way for the last point, and the corner after it.
+        let length = (c.route_points + 1) as f32 * c.route_spacing_m;
+        let at = ground(self.inner.matcher.root_position);
+        if self.route.is_empty() || self.paths.distance(at).is_finite() {
+            self.paths.trace_route(at, length, &mut self.route);
+        }
+    }
+
+    /// Points the character at a new `goal` mid-episode (a walk through several goals): the
+    /// path distances solved and the route traced for it, the progress measured from here,
+    /// and the whole observation written again into `obs`.
+    pub fn set_goal(&mut self, goal: Vec3, obs: &mut [f32]) {
+        self.inner.set_goal(goal);
+        let at = ground(self.inner.matcher.root_position);
+        let radius = self.config().character_radius_m;
+        self.paths
+            .compute(&self.boxes, radius, ground(goal), Some(at));
+        let d = self.paths.distance(at);
+        self.inner.restart_progress(if d.is_finite() {
+            d
+        } else {
+            self.inner.distance_to_goal()
+        });
+        self.route.clear();
+        self.trace_route();
+        self.observe(obs);
+    }
+
     fn observe(&self, obs: &mut [f32]) {
         let n = self.current.len();
         obs[..n].copy_from_slice(&self.current);
@@ -305,8 +353,20 @@ impl ObstacleEnv {
             obs[at..at + 2 * n].copy_from_slice(&self.velocity);
             at += 2 * n;
         }
-        let state = self.inner.state_size();
-        self.inner.observe(&mut obs[at..at + state]);
+        let goal_state = self.inner.state_size();
+        self.inner.observe(&mut obs[at..at + goal_state]);
+        let state = self.state_size();
+        let m = &self.inner.matcher;
+        let spacing = self.config().route_spacing_m;
+        let route = &mut obs[at + goal_state..at + state];
+        observe_ahead(
+            &self.route,
+            0.0,
+            spacing,
+            m.root_position,
+            m.root_rotation,
+            route,
+        );
         if self.config().critic_inputs {
             self.observe_critic(&mut obs[at + state..at + state + CRITIC_INPUTS]);
         }
@@ -350,6 +410,8 @@ impl ObstacleEnv {
             // The layout check just solved the field for this start.
             let d = self.paths.distance(self.origin);
             self.inner.restart_progress(d);
+            self.route.clear();
+            self.trace_route();
         }
     }
 
@@ -499,7 +561,7 @@ impl Env for ObstacleEnv {
     fn observation_spec(&self) -> ObservationSpec {
         let c = self.config();
         ObservationSpec {
-            state: self.inner.state_size(),
+            state: self.state_size(),
             grid: Some([self.grid_channels(), c.sensor_cells, c.sensor_cells]),
             critic: if c.critic_inputs { CRITIC_INPUTS } else { 0 },
         }
@@ -516,15 +578,18 @@ impl Env for ObstacleEnv {
     }
 
     /// The goal task's mirror, each sensor grid's columns (x in the character frame)
-    /// reversed, the x-velocity channel and the critic's way direction's x negated.
+    /// reversed, the x-velocity channel, the route points' x and the critic's way direction's
+    /// x negated.
     fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
         let cells = self.config().sensor_cells;
         let grid = self.grid_channels() * cells * cells;
         let (grids, rest) = obs.split_at_mut(grid);
-        let (state, critic) = rest.split_at_mut(self.inner.state_size());
-        if !self.inner.mirror(state, action) {
+        let (state, critic) = rest.split_at_mut(self.state_size());
+        let (goal_state, route) = state.split_at_mut(self.inner.state_size());
+        if !self.inner.mirror(goal_state, action) {
             return false;
         }
+        route.iter_mut().step_by(2).for_each(|x| *x = -*x);
         grids.chunks_mut(cells).for_each(|row| row.reverse());
         if self.config().sensor_velocity {
             let x = self.config().sensor_channels * cells * cells;
@@ -593,8 +658,11 @@ impl Env for ObstacleEnv {
         });
         profile::time(Section::Sensor, || self.sense());
         let distance = self.inner.distance_to_goal();
-        let progress_distance =
-            profile::time(Section::PathField, || self.progress_distance(distance));
+        let progress_distance = profile::time(Section::PathField, || {
+            let d = self.progress_distance(distance);
+            self.trace_route();
+            d
+        });
         let step = self.inner.judge(distance, progress_distance, collision);
         self.observe(obs);
         step

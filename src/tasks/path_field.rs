@@ -26,6 +26,7 @@
 //! ```
 
 use crate::tasks::boxes::MovingBox;
+use crate::tasks::route::Polyline;
 use glam::Vec2;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -58,6 +59,10 @@ pub struct PathField {
     blocked: Vec<bool>,
     distance: Vec<f32>,
     heap: BinaryHeap<Reverse<(u32, usize)>>,
+    /// The goal of the last [`PathField::solve`].
+    goal: Vec2,
+    /// Scratch space of [`PathField::trace_route`]: the cells of the way down the field.
+    descent: Vec<usize>,
 }
 
 impl PathField {
@@ -71,6 +76,8 @@ impl PathField {
             blocked: vec![false; n * n],
             distance: vec![f32::INFINITY; n * n],
             heap: BinaryHeap::with_capacity(n * n),
+            goal: Vec2::ZERO,
+            descent: Vec::with_capacity(n * n),
         }
     }
 
@@ -165,11 +172,28 @@ impl PathField {
         }
     }
 
+    /// Frees the cells within `reach` of `p` that [`PathField::mark_blocked`] marked: where a
+    /// character stands is free, and with cells of half a metre a slot it stands in between
+    /// two boxes can have every cell centre near it within its radius of one of them.
+    pub fn unblock_around(&mut self, p: Vec2, reach: f32) {
+        let n = self.n as isize;
+        let q = ((p - self.corner) / self.cell).floor();
+        let k = (reach / self.cell).ceil() as isize;
+        for y in (q.y as isize - k).max(0)..=(q.y as isize + k).min(n - 1) {
+            for x in (q.x as isize - k).max(0)..=(q.x as isize + k).min(n - 1) {
+                if self.center_of(x as usize, y as usize).distance(p) <= reach {
+                    self.blocked[(y * n + x) as usize] = false;
+                }
+            }
+        }
+    }
+
     /// The second half of [`PathField::compute`]: distances to `goal` over the marked cells.
     pub fn solve(&mut self, goal: Vec2, until: Option<Vec2>) {
         let n = self.n;
         self.distance.fill(f32::INFINITY);
         self.heap.clear();
+        self.goal = goal;
         let Some(g) = self.index(goal) else {
             return;
         };
@@ -316,6 +340,138 @@ impl PathField {
     }
 }
 
+/// The 8 moves between neighbouring cells: 4 straight, then 4 diagonal.
+const MOVES: [(isize, isize); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
+impl PathField {
+    /// Whether the cell in column `x` and row `y` is inside the grid and free.
+    fn free(&self, x: isize, y: isize) -> bool {
+        x >= 0
+            && y >= 0
+            && (x as usize) < self.n
+            && (y as usize) < self.n
+            && !self.blocked[y as usize * self.n + x as usize]
+    }
+
+    /// After a [`PathField::solve`] (its early exit at `start` is enough): the shortest way
+    /// from `start` towards the goal, its first `max_length` metres (the whole way if
+    /// shorter), into `route`. It walks down the field cell by cell (each cell's best
+    /// neighbour, as the solve joined them), then pulls the string: a corner is kept only
+    /// where the straight line past it would cross a blocked cell. With no way known from
+    /// `start`, the straight line to the goal. Does not allocate once the buffers have grown.
+    pub fn trace_route(&mut self, start: Vec2, max_length: f32, route: &mut Polyline) {
+        route.clear();
+        route.push(start);
+        let goal = self.goal;
+        let at_goal = self.descend_from(start, max_length);
+        if self.descent.is_empty() {
+            route.push(goal);
+            return;
+        }
+        // String pulling: from the last corner, go as far down the cells as the line of
+        // sight reaches, and make the cell before the first it cannot reach a corner.
+        let mut corner = start;
+        let mut last_seen = self.center(self.descent[0]);
+        for k in 1..self.descent.len() {
+            let p = self.center(self.descent[k]);
+            if !self.sees(corner, p) {
+                route.push(last_seen);
+                corner = last_seen;
+            }
+            last_seen = p;
+        }
+        if at_goal && self.sees(corner, goal) {
+            route.push(goal);
+        } else {
+            route.push(last_seen);
+            if at_goal {
+                route.push(goal);
+            }
+        }
+    }
+
+    /// Fills `descent` with the cells from the one `start` is in (or the best free one
+    /// beside it) down the field's distances to the goal's, or until `max_length` metres of
+    /// cells; empty if no cell near `start` has a way to the goal. Whether it got to the
+    /// goal's cells.
+    fn descend_from(&mut self, start: Vec2, max_length: f32) -> bool {
+        self.descent.clear();
+        let n = self.n as isize;
+        let q = ((start - self.corner) / self.cell).floor();
+        let (sx, sy) = (q.x as isize, q.y as isize);
+        let index = |(x, y): (isize, isize)| {
+            ((0..n).contains(&x) && (0..n).contains(&y)).then_some((y * n + x) as usize)
+        };
+        let own = index((sx, sy)).filter(|&i| self.distance[i].is_finite());
+        let beside = || {
+            MOVES
+                .iter()
+                .filter_map(|&(dx, dy)| index((sx + dx, sy + dy)).map(|i| (i, sx + dx, sy + dy)))
+                .map(|(i, x, y)| (self.distance[i] + start.distance(self.center(i)), x, y))
+                .filter(|(d, _, _)| d.is_finite())
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, x, y)| (x, y))
+        };
+        let Some((mut x, mut y)) = own.map(|_| (sx, sy)).or_else(beside) else {
+            return false;
+        };
+        let mut walked = 0.0;
+        loop {
+            let i = (y * n + x) as usize;
+            self.descent.push(i);
+            if walked >= max_length {
+                return false;
+            }
+            // The neighbour the solve reached this cell from: the least distance plus move.
+            let mut next = None;
+            let mut lowest = self.distance[i];
+            for (dx, dy) in MOVES {
+                let (xx, yy) = (x + dx, y + dy);
+                if !self.free(xx, yy) {
+                    continue;
+                }
+                let diagonal = dx != 0 && dy != 0;
+                if diagonal && (!self.free(x + dx, y) || !self.free(x, y + dy)) {
+                    continue;
+                }
+                let step = if diagonal {
+                    self.cell * std::f32::consts::SQRT_2
+                } else {
+                    self.cell
+                };
+                let j = (yy * n + xx) as usize;
+                if self.distance[j] + step <= lowest + 1e-4 && self.distance[j] < self.distance[i] {
+                    (next, lowest) = (Some((xx, yy, step)), self.distance[j] + step);
+                }
+            }
+            let Some((xx, yy, step)) = next else {
+                // No neighbour is nearer: this is one of the cells the solve started from.
+                return true;
+            };
+            (x, y, walked) = (xx, yy, walked + step);
+        }
+    }
+
+    /// Whether the straight line from `a` to `b` crosses only free cells (sampled every
+    /// half cell).
+    fn sees(&self, a: Vec2, b: Vec2) -> bool {
+        let samples = (a.distance(b) / (0.5 * self.cell)).ceil().max(1.0) as usize;
+        (0..=samples).all(|k| {
+            let q = (a.lerp(b, k as f32 / samples as f32) - self.corner) / self.cell;
+            self.free(q.x.floor() as isize, q.y.floor() as isize)
+        })
+    }
+}
+
 /// Whether `goal` can be reached from `start` by a circle of `radius` among the (frozen)
 /// boxes, on a grid of `cell` metres over the square `[-half_area, half_area]^2` around
 /// `origin`: both cells free (centre at least `radius` from every box) and joined by a path
@@ -440,5 +596,56 @@ mod tests {
         assert!(full.is_finite() && full > 10.0, "{full}");
         field.compute(&walls[..3], 0.3, goal, Some(Vec2::ZERO));
         assert_eq!(field.distance(Vec2::ZERO), full);
+    }
+
+    #[test]
+    fn the_route_goes_round_a_wall_taut_and_ends_at_the_goal() {
+        // A 6 m wall across the straight line from (0, -3) to (0, 3), its right end at x = 3.
+        let walls = [wall(Vec2::new(0.0, 0.0), true, 6.0)];
+        let (start, goal) = (Vec2::new(0.0, -3.0), Vec2::new(0.0, 3.0));
+        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        field.compute(&walls, 0.3, goal, Some(start));
+        let mut route = Polyline::default();
+        field.trace_route(start, 100.0, &mut route);
+        let points = route.points();
+        assert_eq!((points[0], *points.last().unwrap()), (start, goal));
+        // Taut: a corner at each side of an end of the wall (it is 1 m thick to the
+        // character's centre), and no longer than the field's way.
+        assert!((3..=4).contains(&points.len()), "{points:?}");
+        let corners = &points[1..points.len() - 1];
+        assert!(
+            corners.iter().all(|c| c.x.abs() > 3.0 && c.y.abs() < 1.5),
+            "{points:?}"
+        );
+        let (length, field_length) = (route.length(), field.distance(start));
+        assert!(
+            length > 2.0 * 3.6 && length <= field_length,
+            "{length} vs {field_length}"
+        );
+        for pair in points.windows(2) {
+            assert!(field.sees(pair[0], pair[1]), "{pair:?} crosses the wall");
+        }
+        // Its first 2 m only, and without a wall, the straight line.
+        field.trace_route(start, 2.0, &mut route);
+        assert!(route.length() < 4.0, "{:?}", route.points());
+        field.compute(&[], 0.3, goal, Some(start));
+        field.trace_route(start, 100.0, &mut route);
+        assert_eq!(route.points(), &[start, goal]);
+    }
+
+    #[test]
+    fn with_no_way_to_the_goal_the_route_is_the_straight_line() {
+        let goal = Vec2::new(5.0, 5.0);
+        let walls = [
+            wall(Vec2::new(5.0, 7.0), true, 5.0),
+            wall(Vec2::new(5.0, 3.0), true, 5.0),
+            wall(Vec2::new(3.0, 5.0), false, 5.0),
+            wall(Vec2::new(7.0, 5.0), false, 5.0),
+        ];
+        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        field.compute(&walls, 0.3, goal, None);
+        let mut route = Polyline::default();
+        field.trace_route(Vec2::ZERO, 100.0, &mut route);
+        assert_eq!(route.points(), &[Vec2::ZERO, goal]);
     }
 }

@@ -15,7 +15,6 @@
 //! # }
 //! ```
 
-use crate::motion::features::POSE_DIM;
 use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
@@ -338,8 +337,7 @@ impl Recording {
 
     /// Sets `goal` on the env (and in `obs`) from the current frame on; returns its index.
     fn begin_goal(&mut self, env: &mut TaskEnv, goal: Vec3, obs: &mut [f32]) -> usize {
-        env.goal_env_mut().set_goal(goal);
-        observe_goal(env, obs);
+        env.aim_at(goal, obs);
         let start_frame = self.frames.len();
         self.goals.push(RecordedGoal {
             position: goal,
@@ -368,15 +366,6 @@ impl Recording {
     pub fn duration_s(&self) -> f32 {
         self.frames.len().saturating_sub(1) as f32 / self.fps
     }
-}
-
-/// Writes the goal into the observation: both tasks' state (after the grid, if any) holds the
-/// goal in the root frame right after the pose features (see
-/// [`crate::tasks::goal::GoalEnv::observe`]), and a new goal changes nothing else the policy
-/// sees (the critic's inputs, if any, go stale until the next step, but no policy reads them).
-pub(crate) fn observe_goal(env: &TaskEnv, obs: &mut [f32]) {
-    let at = env.observation_spec().grid_len() + POSE_DIM;
-    obs[at..at + 2].copy_from_slice(&env.goal_env().goal_in_root_frame());
 }
 
 /// A random goal in the task's square around the start, at least the minimum distance from

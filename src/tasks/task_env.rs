@@ -30,6 +30,9 @@ pub trait MotionTask: Env {
         sight: Sight,
         policy_query: Option<&[f32]>,
     ) -> Vec3;
+    /// Points the character at a new `goal` mid-episode, without a reset (a walk through
+    /// several goals), and writes the observation of it into `obs`.
+    fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]);
     /// The moving boxes, for a task that has them (recordings draw them, evaluations report
     /// how collisions happened).
     fn obstacles(&self) -> Option<&ObstacleEnv> {
@@ -59,6 +62,11 @@ impl MotionTask for GoalEnv {
         _policy_query: Option<&[f32]>,
     ) -> Vec3 {
         desired
+    }
+
+    fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
+        self.set_goal(goal);
+        self.observe(obs);
     }
 }
 
@@ -98,6 +106,10 @@ impl MotionTask for ObstacleEnv {
             self.sensor_second(),
             glam::Vec2::new(x, z),
         )
+    }
+
+    fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
+        self.set_goal(goal, obs);
     }
 
     fn obstacles(&self) -> Option<&ObstacleEnv> {
@@ -141,6 +153,12 @@ impl TaskEnv {
 
     pub fn goal_env_mut(&mut self) -> &mut GoalEnv {
         self.task.goal_env_mut()
+    }
+
+    /// Points the character at a new `goal` mid-episode and writes the observation of it
+    /// into `obs` (see [`MotionTask::aim_at`]).
+    pub fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
+        self.task.aim_at(goal, obs)
     }
 
     /// The moving boxes, for a task that has them.

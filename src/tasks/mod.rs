@@ -11,6 +11,7 @@ pub mod reachability;
 pub mod recording;
 pub mod route;
 pub mod scripted;
+pub mod seen_map;
 pub mod space_time;
 pub mod task_env;
 
@@ -130,6 +131,12 @@ pub struct TaskConfig {
     /// 0 (the default): the sensor alone, as in the paper. Needs `path_progress`.
     pub route_points: usize,
     pub route_spacing_m: f32,
+    /// Obstacle task: one more sensor channel, a memory of what the sensor has seen (see
+    /// [`seen_map::SeenMap`]): `sensor_cells` x `sensor_cells` over this many metres around
+    /// the character in its frame, each cell the most occupied place seen in it, faded over
+    /// `memory_fade_s` seconds. 0 (the default): no memory, as in the paper.
+    pub memory_size_m: f32,
+    pub memory_fade_s: f32,
     /// Append the query of the previous step (the 12 normalized numbers the task was given;
     /// zeros at an episode's start) to the state: a memory of which way the policy committed.
     pub observe_previous_query: bool,
@@ -170,6 +177,8 @@ impl Default for TaskConfig {
             critic_inputs: false,
             route_points: 0,
             route_spacing_m: 1.0,
+            memory_size_m: 0.0,
+            memory_fade_s: 10.0,
             observe_previous_query: false,
         }
     }
@@ -203,6 +212,8 @@ pub const RANGES: &[Range] = &[
     Range::closed("sensor_second_channel_s", -5.0, 5.0),
     Range::closed("route_points", 0.0, 32.0),
     Range::above("route_spacing_m", 0.0, 10.0),
+    Range::closed("memory_size_m", 0.0, 100.0),
+    Range::above("memory_fade_s", 0.0, 1000.0),
 ];
 
 impl TaskConfig {

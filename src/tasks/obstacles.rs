@@ -2,7 +2,7 @@
 //!
 //! Observation: the `sensor_channels x cells x cells` occupancy grid (now, then the boxes
 //! `sensor_second_channel_s` ahead; with `task.sensor_velocity` two velocity channels after
-//! them), then the goal task's state (17 numbers, 29 with `task.observe_previous_query`), then
+//! them; with `task.memory_size_m` the memory of what was seen last), then the goal task's state (17 numbers, 29 with `task.observe_previous_query`), then
 //! with `task.route_points` the route to the goal (x, z of each point in the character's
 //! frame), then with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network
 //! reads. A
@@ -22,6 +22,7 @@ use crate::tasks::goal::GoalEnv;
 use crate::tasks::path_field::PathField;
 use crate::tasks::route::{observe_ahead, Polyline};
 use crate::tasks::scripted::{ScriptedConfig, Sight};
+use crate::tasks::seen_map::SeenMap;
 use crate::tasks::space_time::SpaceTimeField;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
@@ -118,6 +119,12 @@ pub struct ObstacleEnv {
     second: Vec<f32>,
     /// The velocity channels (`task.sensor_velocity`): x, then z, in the character's frame.
     velocity: Vec<f32>,
+    /// With `task.memory_size_m`: what the sensor has seen this episode, and the channel the
+    /// policy sees of it.
+    seen: SeenMap,
+    memory: Vec<f32>,
+    /// Seconds since the episode began (goals set mid-episode restart the step count, not this).
+    clock_s: f32,
     /// Layouts drawn, and how many of them were drawn again because the goal was walled off.
     pub layouts: u64,
     pub layouts_resampled: u64,
@@ -170,6 +177,18 @@ impl ObstacleEnv {
             current: vec![0.0; cells * cells],
             second: vec![0.0; cells * cells],
             velocity: vec![0.0; 2 * cells * cells],
+            seen: SeenMap::new(
+                Vec2::ZERO,
+                if config.memory_size_m > 0.0 {
+                    config.area_size / 2.0 + config.memory_size_m
+                } else {
+                    0.0
+                },
+                config.sensor_size_m / cells as f32,
+                config.memory_fade_s,
+            ),
+            memory: vec![0.0; cells * cells],
+            clock_s: 0.0,
             layouts: 0,
             layouts_resampled: 0,
             layouts_thinned: 0,
@@ -282,12 +301,24 @@ impl ObstacleEnv {
             self.grid
                 .rasterize_velocity(&self.boxes, at, forward, &mut self.velocity);
         }
+        let size = self.config().memory_size_m;
+        if size > 0.0 {
+            let now = self.clock_s;
+            self.seen
+                .record(&self.grid, &self.current, at, forward, now);
+            let cells = self.grid.cells;
+            self.seen
+                .observe(cells, size, at, forward, now, &mut self.memory);
+        }
     }
 
-    /// Channels of the sensor grid: `sensor_channels`, and two more with `sensor_velocity`.
+    /// Channels of the sensor grid: `sensor_channels`, two more with `sensor_velocity`, one
+    /// more with `memory_size_m`.
     pub fn grid_channels(&self) -> usize {
         let c = self.config();
-        c.sensor_channels + if c.sensor_velocity { 2 } else { 0 }
+        c.sensor_channels
+            + if c.sensor_velocity { 2 } else { 0 }
+            + if c.memory_size_m > 0.0 { 1 } else { 0 }
     }
 
     /// The current occupancy grid (row-major, rows forward).
@@ -353,6 +384,10 @@ impl ObstacleEnv {
             obs[at..at + 2 * n].copy_from_slice(&self.velocity);
             at += 2 * n;
         }
+        if self.config().memory_size_m > 0.0 {
+            obs[at..at + n].copy_from_slice(&self.memory);
+            at += n;
+        }
         let goal_state = self.inner.state_size();
         self.inner.observe(&mut obs[at..at + goal_state]);
         let state = self.state_size();
@@ -405,6 +440,10 @@ impl ObstacleEnv {
         self.origin = ground(self.inner.matcher.root_position);
         self.sample_layout(rng);
         self.seen_paths_for = None;
+        self.clock_s = 0.0;
+        if self.config().memory_size_m > 0.0 {
+            self.seen.clear(self.origin);
+        }
         self.sense();
         if self.config().path_progress {
             // The layout check just solved the field for this start.
@@ -656,6 +695,7 @@ impl Env for ObstacleEnv {
             });
             last = p;
         });
+        self.clock_s += self.inner.step_seconds();
         profile::time(Section::Sensor, || self.sense());
         let distance = self.inner.distance_to_goal();
         let progress_distance = profile::time(Section::PathField, || {
@@ -778,5 +818,61 @@ mod tests {
         assert!(env.mirror(&mut mirrored, &mut action));
         let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
         assert!(close(&mirrored, &seen) && close(&action, &original_action));
+    }
+
+    #[test]
+    fn the_memory_channel_keeps_a_wall_that_has_left_the_sensor() {
+        let motion = MotionConfig::default();
+        let db = Arc::new(Database::load(&motion).unwrap());
+        let search = Arc::new(BlockSearch::new(&db));
+        let task = TaskConfig {
+            kind: crate::tasks::TaskKind::Obstacles,
+            memory_size_m: 18.0,
+            ..TaskConfig::default()
+        };
+        let mut env = ObstacleEnv::new(db, search, &motion, &task);
+        env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!(env.grid_channels(), 3);
+        let (at, facing) = (
+            env.inner.matcher.root_position,
+            env.inner.matcher.root_rotation,
+        );
+        let world = |x: f32, z: f32| ground(at + facing * Vec3::new(x, 0.0, z));
+        // A wall 2 m to the left, along the way ahead.
+        env.boxes = vec![MovingBox {
+            center: world(2.0, 0.0),
+            axis: ground(facing * Vec3::Z),
+            half_extents: Vec2::new(1.0, 0.2),
+            velocity: Vec2::ZERO,
+        }];
+        env.sense();
+        let n = 16 * 16;
+        assert!(env.sensor().iter().any(|&v| v > 0.0));
+        assert!(env.memory.iter().any(|&v| v > 0.0));
+        // 6 m on, the wall is behind the sensor's square, but not out of mind.
+        env.inner.matcher.root_position = at + facing * Vec3::new(0.0, 0.0, 6.0);
+        env.clock_s += 4.0;
+        env.sense();
+        assert!(env.sensor().iter().all(|&v| v == 0.0));
+        let cell = 18.0 / 16.0;
+        let remembered: Vec<(usize, usize)> = (0..n)
+            .filter(|&i| env.memory[i] > 0.0)
+            .map(|i| (i / 16, i % 16))
+            .collect();
+        assert!(!remembered.is_empty());
+        for &(row, col) in &remembered {
+            // Rows from the back, columns from the right: the wall is 5-7 m back, 2 m left.
+            let (z, x) = (
+                (row as f32 + 0.5) * cell - 9.0,
+                (col as f32 + 0.5) * cell - 9.0,
+            );
+            assert!(
+                (-7.8..=-4.2).contains(&z) && (1.0..=3.0).contains(&x),
+                "{row}, {col}"
+            );
+        }
+        let mut obs = vec![0.0; env.observation_spec().size()];
+        env.observe(&mut obs);
+        assert_eq!(obs[2 * n..3 * n], env.memory[..]);
     }
 }

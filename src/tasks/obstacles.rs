@@ -51,6 +51,10 @@ const SPACE_TIME_HORIZON_S: f32 = 5.0;
 /// the critic sees why.
 pub const CRITIC_INPUTS: usize = 4;
 
+/// Cell size (m) of the memory of what the sensor has seen (`task.memory_size_m`): under the
+/// default sensor's 0.375 m cells, whatever the sensor's size.
+const MEMORY_CELL_M: f32 = 0.25;
+
 /// The goals' half-range (m) at the start of `task.goal_curriculum`.
 pub const CURRICULUM_FIRST_GOAL_RANGE_M: f32 = 2.0;
 
@@ -177,14 +181,15 @@ impl ObstacleEnv {
             current: vec![0.0; cells * cells],
             second: vec![0.0; cells * cells],
             velocity: vec![0.0; 2 * cells * cells],
+            // The boxes' area and a sensor's width around it, where the character can see.
             seen: SeenMap::new(
                 Vec2::ZERO,
                 if config.memory_size_m > 0.0 {
-                    config.area_size / 2.0 + config.memory_size_m
+                    config.area_size / 2.0 + config.sensor_size_m
                 } else {
                     0.0
                 },
-                config.sensor_size_m / cells as f32,
+                MEMORY_CELL_M,
                 config.memory_fade_s,
             ),
             memory: vec![0.0; cells * cells],

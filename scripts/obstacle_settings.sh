@@ -12,6 +12,8 @@
 # The policy runs its checkpoint's config, the planner and the baseline configs/obstacles.toml;
 # the --set overrides apply to all three (the policy's database must be the one it was
 # trained on). Prints a Markdown table; about 15 minutes on the synthetic database.
+# POLICY_ONLY=1 skips the planner and the baseline (they do not depend on the policy, and
+# docs/results.md has their columns): about 2 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ $# -lt 1 ]; then
@@ -52,8 +54,12 @@ for entry in "${settings[@]}"; do
     shown="\`$key\`"
   fi
   common=(--episodes "$episodes" --seed 7 --json "${extra[@]}")
-  oracle=$(rates bench oracle --config "$config" "${common[@]}")
-  baseline=$(rates baseline --config "$config" "${common[@]}")
+  oracle="—"
+  baseline="—"
+  if [ -z "${POLICY_ONLY:-}" ]; then
+    oracle=$(rates bench oracle --config "$config" "${common[@]}")
+    baseline=$(rates baseline --config "$config" "${common[@]}")
+  fi
   policy=$(rates eval --checkpoint "$checkpoint" "${common[@]}")
   echo "| $label | $shown | $oracle | $baseline | $policy |"
 done

@@ -51,3 +51,11 @@ fn the_shipped_obstacle_policy_reaches_its_readme_figure() {
     let success = check("obstacles", 100);
     assert!(success >= 0.67, "success {success} (README: 0.77)");
 }
+
+#[test]
+fn the_shipped_route_policy_reaches_its_readme_figure() {
+    // README: 0.80 on 1,000 episodes; these 100 measured 0.72 here. 100 episodes vary by
+    // about 0.05, and another CPU moves a run's figures by about as much again.
+    let success = check("navigate", 100);
+    assert!(success >= 0.62, "success {success} (README: 0.80)");
+}

@@ -586,15 +586,7 @@ fn the_critic_inputs_follow_the_state_and_mirror_with_it() {
         );
     }
     // Without the path distances they have nothing to show.
-    let bad = TaskConfig {
-        path_progress: false,
-        ..task
-    };
-    let e = bad.validate().unwrap_err().to_string();
-    assert!(
-        e.starts_with("task.critic_inputs needs task.path_progress"),
-        "{e}"
-    );
+    refused_without_path_progress(task, "task.critic_inputs");
 }
 
 #[test]
@@ -653,15 +645,7 @@ fn the_route_leads_round_a_wall_follows_the_character_and_mirrors() {
     let here = ground(env.inner.matcher.root_position);
     assert!(env.route.points()[0].distance(here) < 1e-5);
     // Without the path distances there is no route.
-    let bad = TaskConfig {
-        path_progress: false,
-        ..task
-    };
-    let e = bad.validate().unwrap_err().to_string();
-    assert!(
-        e.starts_with("task.route_points needs task.path_progress"),
-        "{e}"
-    );
+    refused_without_path_progress(task, "task.route_points");
 }
 
 #[test]
@@ -684,5 +668,18 @@ fn reaching_the_goal_earns_the_success_reward_once() {
     assert!(
         (arrived - plain_arrived - 10.0).abs() < 1e-5,
         "{arrived} vs {plain_arrived}"
+    );
+}
+
+/// `task` with `task.path_progress` off is refused, naming `key` and what it needs.
+fn refused_without_path_progress(task: TaskConfig, key: &str) {
+    let bad = TaskConfig {
+        path_progress: false,
+        ..task
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("{key} needs task.path_progress")),
+        "{e}"
     );
 }

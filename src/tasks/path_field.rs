@@ -235,29 +235,13 @@ impl PathField {
                 }
             }
             let (x, y) = ((i % n) as isize, (i / n) as isize);
-            let free = |xx: isize, yy: isize| {
-                xx >= 0
-                    && yy >= 0
-                    && (xx as usize) < n
-                    && (yy as usize) < n
-                    && !self.blocked[yy as usize * n + xx as usize]
-            };
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
+            for (dx, dy) in MOVES {
                 let (xx, yy) = (x + dx, y + dy);
-                if !free(xx, yy) {
+                if !self.free(xx, yy) {
                     continue;
                 }
                 let step = if dx != 0 && dy != 0 {
-                    if !free(x + dx, y) || !free(x, y + dy) {
+                    if !self.free(x + dx, y) || !self.free(x, y + dy) {
                         continue;
                     }
                     diagonal
@@ -590,6 +574,10 @@ mod tests {
         let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
         field.compute(&walls, 0.3, goal, None);
         assert_eq!(field.distance(Vec2::ZERO), f32::INFINITY);
+        // With no way, the route is the straight line.
+        let mut route = Polyline::default();
+        field.trace_route(Vec2::ZERO, 100.0, &mut route);
+        assert_eq!(route.points(), &[Vec2::ZERO, goal]);
         // Three walls: the way in is around the open side (x > 7), longer than the straight line.
         field.compute(&walls[..3], 0.3, goal, None);
         let full = field.distance(Vec2::ZERO);
@@ -631,21 +619,5 @@ mod tests {
         field.compute(&[], 0.3, goal, Some(start));
         field.trace_route(start, 100.0, &mut route);
         assert_eq!(route.points(), &[start, goal]);
-    }
-
-    #[test]
-    fn with_no_way_to_the_goal_the_route_is_the_straight_line() {
-        let goal = Vec2::new(5.0, 5.0);
-        let walls = [
-            wall(Vec2::new(5.0, 7.0), true, 5.0),
-            wall(Vec2::new(5.0, 3.0), true, 5.0),
-            wall(Vec2::new(3.0, 5.0), false, 5.0),
-            wall(Vec2::new(7.0, 5.0), false, 5.0),
-        ];
-        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
-        field.compute(&walls, 0.3, goal, None);
-        let mut route = Polyline::default();
-        field.trace_route(Vec2::ZERO, 100.0, &mut route);
-        assert_eq!(route.points(), &[Vec2::ZERO, goal]);
     }
 }

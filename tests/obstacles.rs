@@ -7,9 +7,9 @@ use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::motion::settings::MotionConfig;
 use mmrl::rl::env::{Done, Env, Step};
-use mmrl::tasks::boxes::MovingBox;
+use mmrl::tasks::obstacles::boxes::MovingBox;
+use mmrl::tasks::obstacles::path_field::reachable;
 use mmrl::tasks::obstacles::{ground, ObstacleEnv};
-use mmrl::tasks::path_field::reachable;
 use mmrl::tasks::{TaskConfig, TaskKind};
 use std::sync::Arc;
 
@@ -187,7 +187,7 @@ fn a_collision_penalty_of_the_discount_horizon_outweighs_standing_still_forever(
 
 #[test]
 fn path_distances_with_early_exit_equal_the_full_field_on_real_layouts() {
-    use mmrl::tasks::path_field::PathField;
+    use mmrl::tasks::obstacles::path_field::PathField;
     let task = default_obstacles();
     let mut env = obstacle_env(task.clone());
     let mut obs = vec![0.0; env.observation_spec().size()];
@@ -248,7 +248,7 @@ fn character_frame(env: &ObstacleEnv) -> (Quat, Vec2, impl Fn(Vec2) -> Vec2) {
 fn plans_round_the_end_of_a_wall_beyond_the_sensor(
     scripted: &mmrl::tasks::scripted::ScriptedConfig,
 ) {
-    use mmrl::tasks::boxes::MovingBox;
+    use mmrl::tasks::obstacles::boxes::MovingBox;
     use mmrl::tasks::scripted::{PlayOut, Sight};
     let task = default_obstacles();
     let mut env = obstacle_env(task);
@@ -323,7 +323,7 @@ fn plans_round_the_end_of_a_wall_beyond_the_sensor(
 
 #[test]
 fn a_wider_seeing_margin_keeps_the_planner_out_of_a_narrow_gap() {
-    use mmrl::tasks::boxes::MovingBox;
+    use mmrl::tasks::obstacles::boxes::MovingBox;
     use mmrl::tasks::scripted::{ScriptedConfig, Sight};
     let mut env = obstacle_env(default_obstacles());
     let mut obs = vec![0.0; env.observation_spec().size()];
@@ -396,8 +396,11 @@ fn wall_at_the_character(
     speed: f32,
     walk: f32,
     steps: usize,
-) -> (Option<(usize, bool)>, mmrl::tasks::boxes::MovingBox) {
-    use mmrl::tasks::boxes::MovingBox;
+) -> (
+    Option<(usize, bool)>,
+    mmrl::tasks::obstacles::boxes::MovingBox,
+) {
+    use mmrl::tasks::obstacles::boxes::MovingBox;
     use mmrl::tasks::scripted::{trajectory_towards, ScriptedConfig};
     let task = TaskConfig {
         obstacle_count: 0,
@@ -470,7 +473,7 @@ fn a_character_walking_into_a_still_box_collides() {
 
 #[test]
 fn a_query_that_runs_into_a_box_is_counted_and_punished_when_it_is_written() {
-    use mmrl::tasks::boxes::MovingBox;
+    use mmrl::tasks::obstacles::boxes::MovingBox;
     use mmrl::tasks::scripted::{trajectory_towards, ScriptedConfig};
     let task = TaskConfig {
         obstacle_count: 0,

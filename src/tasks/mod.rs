@@ -1,18 +1,13 @@
 //! Tasks built on motion matching, exposed to learning through [`crate::rl::env::Env`].
 
 pub mod baseline;
-pub mod boxes;
 pub mod goal;
 pub mod goal_chain;
 pub mod live;
 pub mod obstacles;
-pub mod path_field;
-pub mod reachability;
 pub mod recording;
 pub mod route;
 pub mod scripted;
-pub mod seen_map;
-pub mod space_time;
 pub mod task_env;
 
 use crate::validate::{check_ranges, require, ConfigError, Range};

@@ -2,7 +2,7 @@
 //! spacings along it, in the character's frame.
 //!
 //! The obstacle task's route (the shortest way to the goal around the boxes, traced by
-//! [`crate::tasks::path_field::PathField::trace_route`]) is one; a path a user draws is
+//! [`crate::tasks::obstacles::path_field::PathField::trace_route`]) is one; a path a user draws is
 //! another. Both reach the policy through [`observe_ahead`].
 //!
 //! ```

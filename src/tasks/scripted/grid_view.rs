@@ -1,7 +1,7 @@
 //! The sensor grid as the scripted planners read it: cells, their centres and neighbours,
 //! and shortest paths over the free ones.
 
-use crate::tasks::boxes::SensorGrid;
+use crate::tasks::obstacles::boxes::SensorGrid;
 use glam::Vec2;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;

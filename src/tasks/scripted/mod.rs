@@ -16,7 +16,7 @@ mod query;
 pub use config::{Planner, PlayOut, ScriptedConfig, Sight, RANGES};
 pub use query::trajectory_towards;
 
-use crate::tasks::boxes::{MovingBox, SensorGrid};
+use crate::tasks::obstacles::boxes::{MovingBox, SensorGrid};
 use glam::{Quat, Vec2, Vec3};
 use grid_view::GridView;
 
@@ -397,7 +397,7 @@ mod tests {
     use crate::motion::block_search::BlockSearch;
     use crate::motion::database::Database;
     use crate::motion::settings::MotionConfig;
-    use crate::tasks::path_field::PathField;
+    use crate::tasks::obstacles::path_field::PathField;
     use std::sync::{Arc, OnceLock};
 
     const GRID: SensorGrid = SensorGrid {

@@ -11,8 +11,8 @@
 //!
 //! ```
 //! use glam::Vec2;
-//! use mmrl::tasks::boxes::MovingBox;
-//! use mmrl::tasks::reachability::Reachability;
+//! use mmrl::tasks::obstacles::boxes::MovingBox;
+//! use mmrl::tasks::obstacles::reachability::Reachability;
 //!
 //! // A wall 1 m ahead, moving out of the way at 0.5 m/s: at 2 m/s, the goal 3 m ahead is
 //! // reached once the wall has cleared the straight line, later than the 1.5 s of open ground.
@@ -29,8 +29,8 @@
 //! assert!(arrival > 1.3 && arrival < 3.0, "{arrival}");
 //! ```
 
-use crate::tasks::boxes::MovingBox;
-use crate::tasks::path_field::PathField;
+use crate::tasks::obstacles::boxes::MovingBox;
+use crate::tasks::obstacles::path_field::PathField;
 use glam::Vec2;
 
 /// Reusable buffers of the reachability search over a square area.

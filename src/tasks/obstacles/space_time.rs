@@ -4,7 +4,7 @@
 //! they stand* walks into traps: gaps that close and walls that sweep over it while it follows
 //! that path. This field knows where the boxes go. Over a square window of ground cells and
 //! time slices of `cell / speed` seconds (one cell per slice, 8- and 4-connected slices
-//! alternating as in [`crate::tasks::reachability`]), a backward sweep gives each cell and
+//! alternating as in [`crate::tasks::obstacles::reachability`]), a backward sweep gives each cell and
 //! slice the least time a point of top speed `speed` (no inertia) needs from there and then to
 //! the goal: staying or stepping to a neighbour costs a slice, a cell a box covers at that
 //! moment is closed, and past the last slice (or out of the window) the way left is a
@@ -12,8 +12,8 @@
 //!
 //! ```
 //! use glam::Vec2;
-//! use mmrl::tasks::boxes::MovingBox;
-//! use mmrl::tasks::space_time::SpaceTimeField;
+//! use mmrl::tasks::obstacles::boxes::MovingBox;
+//! use mmrl::tasks::obstacles::space_time::SpaceTimeField;
 //!
 //! // A wall sweeping in from the right will cover the straight way to a goal 2 m ahead.
 //! let wall = MovingBox {
@@ -32,8 +32,8 @@
 //! assert!(now < 2.0 && later > now + 0.5, "{now} {later}");
 //! ```
 
-use crate::tasks::boxes::MovingBox;
-use crate::tasks::path_field::PathField;
+use crate::tasks::obstacles::boxes::MovingBox;
+use crate::tasks::obstacles::path_field::PathField;
 use glam::Vec2;
 
 /// Reusable buffers of the space-time field over a square window.

@@ -6,8 +6,8 @@
 //!
 //! ```
 //! use glam::Vec2;
-//! use mmrl::tasks::boxes::MovingBox;
-//! use mmrl::tasks::path_field::PathField;
+//! use mmrl::tasks::obstacles::boxes::MovingBox;
+//! use mmrl::tasks::obstacles::path_field::PathField;
 //!
 //! // A 4 m wall between the character at (0, -2) and the goal at (0, 2).
 //! let wall = MovingBox {
@@ -25,7 +25,7 @@
 //! assert!(around > 6.0 && around < 6.9, "{around}");
 //! ```
 
-use crate::tasks::boxes::MovingBox;
+use crate::tasks::obstacles::boxes::MovingBox;
 use crate::tasks::route::Polyline;
 use glam::Vec2;
 use std::cmp::Reverse;
@@ -478,7 +478,7 @@ pub fn reachable(
 mod tests {
     use super::*;
 
-    use crate::tasks::boxes::still_box as rotated_box;
+    use crate::tasks::obstacles::boxes::still_box as rotated_box;
 
     #[test]
     fn an_enclosed_goal_is_unreachable() {

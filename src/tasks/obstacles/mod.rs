@@ -11,19 +11,25 @@
 //! default) the boxes bounce off that circle as off the area's edge, so a collision is always
 //! the character walking into a box.
 
+pub mod boxes;
+pub mod path_field;
+pub mod reachability;
+pub mod seen_map;
+pub mod space_time;
+
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::settings::MotionConfig;
 use crate::profile::{self, Section};
 use crate::rl::env::{Env, ObservationSpec, Step};
-use crate::tasks::boxes::{left_of, MovingBox, SensorGrid};
 use crate::tasks::goal::GoalEnv;
-use crate::tasks::path_field::PathField;
+use crate::tasks::obstacles::boxes::{left_of, MovingBox, SensorGrid};
+use crate::tasks::obstacles::path_field::PathField;
+use crate::tasks::obstacles::seen_map::SeenMap;
+use crate::tasks::obstacles::space_time::SpaceTimeField;
 use crate::tasks::route::{observe_ahead, Polyline};
 use crate::tasks::scripted::{ScriptedConfig, Sight};
-use crate::tasks::seen_map::SeenMap;
-use crate::tasks::space_time::SpaceTimeField;
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};

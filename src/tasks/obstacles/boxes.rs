@@ -274,7 +274,7 @@ pub(crate) fn still_box(center: Vec2, angle: f32, length: f32, width: f32) -> Mo
 mod tests {
     use super::*;
 
-    use crate::tasks::boxes::still_box as unit_box;
+    use crate::tasks::obstacles::boxes::still_box as unit_box;
 
     #[test]
     fn circle_box_collision_matches_hand_computed_cases() {

@@ -5,8 +5,8 @@
 //!
 //! ```
 //! use glam::Vec2;
-//! use mmrl::tasks::boxes::SensorGrid;
-//! use mmrl::tasks::seen_map::SeenMap;
+//! use mmrl::tasks::obstacles::boxes::SensorGrid;
+//! use mmrl::tasks::obstacles::seen_map::SeenMap;
 //!
 //! let grid = SensorGrid { cells: 4, size: 2.0, coverage: false };
 //! let mut map = SeenMap::new(Vec2::ZERO, 10.0, 0.25, 10.0);
@@ -21,7 +21,7 @@
 //! assert_eq!(view.iter().filter(|&&v| v > 0.0).count(), 1);
 //! ```
 
-use crate::tasks::boxes::{left_of, SensorGrid};
+use crate::tasks::obstacles::boxes::{left_of, SensorGrid};
 use glam::Vec2;
 
 /// A square ground map of occupancy as last seen, and when (s).

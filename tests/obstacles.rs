@@ -618,7 +618,7 @@ fn the_route_leads_round_a_wall_follows_the_character_and_mirrors() {
         half_extents: Vec2::new(3.0, 0.2),
         velocity: Vec2::ZERO,
     }];
-    env.set_goal(at + facing * Vec3::new(0.0, 0.0, 4.0), &mut obs);
+    env.aim_at(at + facing * Vec3::new(0.0, 0.0, 4.0), &mut obs);
     let route_at = spec.grid_len() + plain.state;
     let route: Vec<Vec2> = obs[route_at..route_at + 8]
         .chunks(2)

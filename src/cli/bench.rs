@@ -363,10 +363,7 @@ pub fn live(
             "--limit-s must be > 0, got {limit_s}"
         )));
     }
-    let mut policy = mmrl::rl::load_policy(checkpoint)?;
-    let origin = format!("{} (its config.toml)", checkpoint.display());
-    let exp = mmrl::config::Experiment::from_toml_str(&policy.config_toml, &origin, overrides)
-        .map_err(CliError::input)?;
+    let (exp, act) = crate::cli::serve::checkpoint_policy(checkpoint, overrides)?;
     needs_motion_task(&exp)?;
     let (db, search) = load_database(&exp)?;
     let started = Instant::now();
@@ -374,7 +371,6 @@ pub fn live(
         let env = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
         LiveSim::new(env, policy, exp.scripted, seed)
     };
-    let act: PolicyFn = Box::new(move |obs, action| policy.act(obs, action));
     let by_policy = play_goal_chain(&mut sim(Some(act)), goals, seed, limit_s);
     let mut planned = sim(None);
     planned.set_scripted_sight(Sight::All);

@@ -157,11 +157,21 @@ fn experiment_and_policy(args: &ServeArgs) -> Result<(Experiment, Option<PolicyF
         .checkpoint
         .clone()
         .unwrap_or_else(|| PathBuf::from(DEFAULT_CHECKPOINT));
-    let mut policy = mmrl::rl::load_policy(&dir)?;
-    let origin = format!("{} (its config.toml)", dir.display());
-    let exp = Experiment::from_toml_str(&policy.config_toml, &origin, &args.config.overrides)?;
-    let act: PolicyFn = Box::new(move |obs, action| policy.act(obs, action));
+    let (exp, act) = checkpoint_policy(&dir, &args.config.overrides)?;
     Ok((exp, Some(act)))
+}
+
+/// The checkpoint in `dir` as a live policy, with the experiment it was trained in (its
+/// config, `overrides` on top): what `mmrl serve` and `mmrl bench live` drive.
+pub(crate) fn checkpoint_policy(
+    dir: &std::path::Path,
+    overrides: &[String],
+) -> Result<(Experiment, PolicyFn), CliError> {
+    let mut policy = mmrl::rl::load_policy(dir)?;
+    let origin = format!("{} (its config.toml)", dir.display());
+    let exp = Experiment::from_toml_str(&policy.config_toml, &origin, overrides)?;
+    let act: PolicyFn = Box::new(move |obs, action| policy.act(obs, action));
+    Ok((exp, act))
 }
 
 /// The simulation thread: requests between steps, one step whenever the frames of the last

@@ -60,9 +60,10 @@ pub struct EpisodeSummary {
 /// Below this ground speed (m/s) over a step, the character counts as standing.
 pub const STANDING_SPEED_M_PER_S: f32 = 0.2;
 
-/// Steps in which the character stood, and the longest run of them.
+/// Steps in which the character stood (slower than [`STANDING_SPEED_M_PER_S`]), and the
+/// longest run of them within one episode (or one goal).
 #[derive(Debug, Clone, Copy, Default)]
-struct Standing {
+pub struct Standing {
     steps: u64,
     standing: u64,
     run: u64,
@@ -70,10 +71,10 @@ struct Standing {
 }
 
 impl Standing {
-    /// Counts a step that moved the root `moved` metres in `seconds`.
-    fn step(&mut self, moved: f32, seconds: f32) {
+    /// Counts a step at ground speed `speed` (m/s).
+    pub fn step(&mut self, speed: f32) {
         self.steps += 1;
-        if moved < STANDING_SPEED_M_PER_S * seconds {
+        if speed < STANDING_SPEED_M_PER_S {
             self.standing += 1;
             self.run += 1;
             self.longest_run = self.longest_run.max(self.run);
@@ -82,8 +83,19 @@ impl Standing {
         }
     }
 
-    fn end_episode(&mut self) {
+    /// Ends the current run: runs do not join across episodes.
+    pub fn end_episode(&mut self) {
         self.run = 0;
+    }
+
+    /// The share of steps counted that stood.
+    pub fn share(&self) -> f32 {
+        self.standing as f32 / self.steps.max(1) as f32
+    }
+
+    /// The longest run (s) for steps of `step_seconds`.
+    pub fn longest_s(&self, step_seconds: f32) -> f32 {
+        self.longest_run as f32 * step_seconds
     }
 }
 
@@ -198,7 +210,7 @@ pub fn run_episodes(
             act(&mut env, &obs, &mut action);
             let before = root(&env);
             let step = env.step(&action, &mut obs);
-            standing.step(root(&env).distance(before), step_seconds);
+            standing.step(root(&env).distance(before) / step_seconds);
             if step.done != Done::No {
                 infos.push(step.episode.expect("a finished episode reports itself"));
                 break;
@@ -211,8 +223,8 @@ pub fn run_episodes(
     let mut summary = EpisodeSummary::new(&infos, sliding, raw);
     summary.mean_body_lowering_cm = output.map_or(0.0, |o| o.mean_body_lowering_cm());
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
-    summary.standing_share = standing.standing as f32 / standing.steps.max(1) as f32;
-    summary.longest_stand_s = standing.longest_run as f32 * step_seconds;
+    summary.standing_share = standing.share();
+    summary.longest_stand_s = standing.longest_s(step_seconds);
     if let Some(e) = env.obstacles() {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
         summary.layouts_thinned = (e.layouts_thinned > 0).then_some(e.layouts_thinned);
@@ -267,13 +279,13 @@ mod tests {
     #[test]
     fn standing_counts_slow_steps_and_the_longest_run_within_an_episode() {
         let mut standing = Standing::default();
-        // 0.2 s steps: 0.01 m is 0.05 m/s (standing), 0.1 m is 0.5 m/s (walking).
-        for moved in [0.01, 0.01, 0.1, 0.01, 0.01, 0.01] {
-            standing.step(moved, 0.2);
+        // Below 0.2 m/s: standing; 0.5 m/s: walking.
+        for speed in [0.05, 0.05, 0.5, 0.05, 0.05, 0.05] {
+            standing.step(speed);
         }
         standing.end_episode();
-        for moved in [0.01, 0.01] {
-            standing.step(moved, 0.2);
+        for speed in [0.05, 0.05] {
+            standing.step(speed);
         }
         assert_eq!((standing.steps, standing.standing), (8, 7));
         assert_eq!(standing.longest_run, 3, "runs do not join across episodes");

@@ -10,7 +10,7 @@
 //! # }
 //! ```
 
-use crate::tasks::baseline::{episode_seed, STANDING_SPEED_M_PER_S};
+use crate::tasks::baseline::{episode_seed, Standing};
 use crate::tasks::live::LiveSim;
 use glam::Vec2;
 use rand::{Rng, SeedableRng};
@@ -47,7 +47,7 @@ pub struct GoalChainReport {
     /// Collisions over the whole chain.
     pub collisions: u64,
     /// The share of steps with a goal set in which the character stood (slower than
-    /// [`STANDING_SPEED_M_PER_S`]), and the longest such stand (s).
+    /// [`crate::tasks::baseline::STANDING_SPEED_M_PER_S`]), and the longest such stand (s).
     pub standing_share: f32,
     pub longest_stand_s: f32,
     /// Each goal's time (s), `None` where none was accepted or it was not reached in time.
@@ -82,7 +82,7 @@ pub fn play_goal_chain(
     let step_s = sim.env().goal_env().step_seconds();
     let mut frames = Vec::new();
     let collisions_before = sim.state().collisions;
-    let mut stands = Stands::default();
+    let mut standing = Standing::default();
     let mut times = Vec::with_capacity(goals);
     let mut waited = 0.0;
     let wait_steps = (CLICK_WAIT_S / step_s).round() as usize;
@@ -105,7 +105,7 @@ pub fn play_goal_chain(
         }
         let reached_before = sim.state().goals_reached;
         let mut elapsed = 0.0;
-        stands.run = 0;
+        standing.end_episode();
         let time = loop {
             frames.clear();
             sim.step(&mut frames);
@@ -114,7 +114,7 @@ pub fn play_goal_chain(
             if state.goals_reached > reached_before {
                 break Some(elapsed);
             }
-            stands.step(state.speed_m_per_s);
+            standing.step(state.speed_m_per_s);
             if elapsed >= limit_s {
                 break None;
             }
@@ -124,28 +124,7 @@ pub fn play_goal_chain(
     let collisions = sim.state().collisions - collisions_before;
     GoalChainReport {
         waited_s: waited,
-        ..summarize(&times, collisions, &stands, step_s)
-    }
-}
-
-/// Steps with a goal set, those the character stood in, the current and the longest run.
-#[derive(Default)]
-struct Stands {
-    steps: u64,
-    standing: u64,
-    run: u64,
-    longest: u64,
-}
-
-impl Stands {
-    fn step(&mut self, speed: f32) {
-        self.steps += 1;
-        if speed < STANDING_SPEED_M_PER_S {
-            (self.standing, self.run) = (self.standing + 1, self.run + 1);
-            self.longest = self.longest.max(self.run);
-        } else {
-            self.run = 0;
-        }
+        ..summarize(&times, collisions, &standing, step_s)
     }
 }
 
@@ -153,7 +132,7 @@ impl Stands {
 fn summarize(
     times: &[Option<Option<f32>>],
     collisions: u64,
-    stands: &Stands,
+    standing: &Standing,
     step_s: f32,
 ) -> GoalChainReport {
     let accepted = times.iter().flatten().count();
@@ -170,8 +149,8 @@ fn summarize(
         mean_time_s: reached.iter().sum::<f32>() / n.max(1) as f32,
         max_time_s: reached.last().copied().unwrap_or(f32::NAN),
         collisions,
-        standing_share: stands.standing as f32 / stands.steps.max(1) as f32,
-        longest_stand_s: stands.longest as f32 * step_s,
+        standing_share: standing.share(),
+        longest_stand_s: standing.longest_s(step_s),
         times: times.iter().map(|t| t.flatten()).collect(),
     }
 }

@@ -109,7 +109,7 @@ impl MotionTask for ObstacleEnv {
     }
 
     fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
-        self.set_goal(goal, obs);
+        ObstacleEnv::aim_at(self, goal, obs);
     }
 
     fn obstacles(&self) -> Option<&ObstacleEnv> {

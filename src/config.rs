@@ -131,10 +131,11 @@ impl Experiment {
 
     /// Every section's numeric ranges (its `RANGES`), as `(section, ranges)`: what
     /// [`Self::validate`] checks and docs/configuration.md lists.
-    pub fn ranges() -> [(&'static str, &'static [Range]); 6] {
+    pub fn ranges() -> [(&'static str, &'static [Range]); 7] {
         [
             ("motion", crate::motion::settings::RANGES),
             ("task", crate::tasks::RANGES),
+            ("task", crate::tasks::path::RANGES),
             ("scripted", crate::tasks::scripted::RANGES),
             ("policy", crate::rl::config::POLICY_RANGES),
             ("ppo", crate::rl::config::PPO_RANGES),

@@ -13,8 +13,9 @@ fn run(cli: Cli) -> CliResult {
             config,
             episodes,
             seed,
+            paths,
             json,
-        }) => cli::commands::baseline(&config, episodes, seed, json),
+        }) => cli::commands::baseline(&config, episodes, seed, paths.as_deref(), json),
         Some(Command::Db { config, json }) => cli::commands::db(&config, json),
         Some(Command::Bench { which }) => match which {
             BenchCommand::Search {
@@ -70,10 +71,18 @@ fn run(cli: Cli) -> CliResult {
             checkpoint,
             episodes,
             seed,
+            paths,
             overrides,
             component,
             json,
-        }) => cli::train::eval(&checkpoint, episodes, seed, &overrides, component, json),
+        }) => {
+            let run = cli::train::EvalRun {
+                episodes,
+                seed,
+                paths: paths.as_deref(),
+            };
+            cli::train::eval(&checkpoint, &run, &overrides, component, json)
+        }
         Some(Command::Play(args)) => cli::play::play(&args),
         Some(Command::Plot { dir }) => cli::play::plot(&dir),
         Some(Command::Serve(args)) => cli::serve::serve(&args),

@@ -4,9 +4,12 @@ use crate::cli::{CliError, CliResult, ConfigArgs};
 use mmrl::config::Experiment;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
-use mmrl::tasks::baseline::run_baseline;
+use mmrl::tasks::baseline::{run_baseline, run_baseline_on};
 use mmrl::tasks::obstacles::ObstacleEnv;
+use mmrl::tasks::path::shapes::{parse_paths, GivenPath};
 use mmrl::tasks::scripted::Sight;
+use mmrl::tasks::scripted::{PathQuery, ScriptedConfig};
+use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::task_env::TaughtEnv;
 use mmrl::tasks::TaskKind;
 use serde::Serialize;
@@ -52,9 +55,9 @@ pub fn find_config(path: &Path) -> PathBuf {
 /// Refuses the point-mass task, which has no character, for commands that play one.
 pub fn needs_motion_task(exp: &Experiment) -> Result<(), CliError> {
     match exp.task.kind {
-        TaskKind::Goal | TaskKind::Obstacles => Ok(()),
+        TaskKind::Goal | TaskKind::Obstacles | TaskKind::Path => Ok(()),
         TaskKind::PointMass => Err(CliError::input(
-            "task.kind = \"point_mass\" has no character; use \"goal\" or \"obstacles\"",
+            "task.kind = \"point_mass\" has no character; use \"goal\", \"obstacles\" or \"path\"",
         )),
     }
 }
@@ -112,12 +115,98 @@ pub fn db(config: &ConfigArgs, json: bool) -> CliResult {
     Ok(())
 }
 
-pub fn baseline(config: &ConfigArgs, episodes: usize, seed: u64, json: bool) -> CliResult {
+pub fn baseline(
+    config: &ConfigArgs,
+    episodes: Option<usize>,
+    seed: u64,
+    paths: Option<&Path>,
+    json: bool,
+) -> CliResult {
     let exp = load_experiment(config)?;
-    if episodes == 0 {
-        return Err(CliError::input("--episodes must be >= 1"));
+    let given = given_paths(&exp, paths)?;
+    let episodes = episode_count(episodes, given.as_deref())?;
+    if exp.task.kind == TaskKind::Path {
+        return report_path_baselines(&exp, given, episodes, seed, json);
     }
     report_scripted(&exp, Sight::Sensor, episodes, seed, json)
+}
+
+/// `--episodes`, or one per given path, or 100; at least 1.
+pub fn episode_count(
+    episodes: Option<usize>,
+    given: Option<&[GivenPath]>,
+) -> Result<usize, CliError> {
+    let n = episodes.unwrap_or(given.map_or(100, |g| g.len()));
+    if n == 0 {
+        return Err(CliError::input("--episodes must be >= 1"));
+    }
+    Ok(n)
+}
+
+/// The paths of `--paths FILE`, for the path task (an error for any other).
+pub fn given_paths(
+    exp: &Experiment,
+    file: Option<&Path>,
+) -> Result<Option<Vec<GivenPath>>, CliError> {
+    let Some(file) = file else {
+        return Ok(None);
+    };
+    if exp.task.kind != TaskKind::Path {
+        return Err(CliError::input(
+            "--paths: only the path task (task.kind = \"path\") follows paths",
+        ));
+    }
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| CliError::input(format!("{}: cannot read: {e}", file.display())))?;
+    let half_area = 0.5 * exp.task.area_size;
+    let paths = parse_paths(&text, &file.display().to_string(), half_area)?;
+    Ok(Some(paths))
+}
+
+/// The config's task env, playing `given` paths in turn when there are some.
+pub fn task_env(
+    exp: &Experiment,
+    db: &Arc<Database>,
+    search: &Arc<BlockSearch>,
+    given: Option<Vec<GivenPath>>,
+) -> TaskEnv {
+    let mut env = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task);
+    if let (Some(paths), Some(path)) = (given, env.path_task_mut()) {
+        path.play_given(paths);
+    }
+    env
+}
+
+/// The path task's three hand-made controllers on the same paths, the configured one first.
+fn report_path_baselines(
+    exp: &Experiment,
+    given: Option<Vec<GivenPath>>,
+    episodes: usize,
+    seed: u64,
+    json: bool,
+) -> CliResult {
+    let (db, search) = load_database(exp)?;
+    let first = exp.scripted.path_query;
+    let order = std::iter::once(first).chain(PathQuery::ALL.into_iter().filter(|&q| q != first));
+    let mut reports = serde_json::Map::new();
+    for query in order {
+        let scripted = ScriptedConfig {
+            path_query: query,
+            ..exp.scripted
+        };
+        let env = task_env(exp, &db, &search, given.clone());
+        let summary = run_baseline_on(env, &scripted, Sight::Sensor, episodes, seed);
+        if !json {
+            println!("# scripted.path_query = \"{}\"", query.name());
+            print_report(&summary, false);
+        }
+        let value = serde_json::to_value(&summary).expect("reports serialize");
+        reports.insert(query.name().into(), value);
+    }
+    if json {
+        print_report(&reports, true);
+    }
+    Ok(())
 }
 
 /// Runs the scripted controller planning with `sight` for `episodes` and prints its report

@@ -92,10 +92,14 @@ pub enum Command {
     Baseline {
         #[command(flatten)]
         config: ConfigArgs,
-        #[arg(long, default_value_t = 100)]
-        episodes: usize,
+        /// Episodes [default: 100; with --paths, one per path].
+        #[arg(long)]
+        episodes: Option<usize>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Path task: play the paths of this JSON file in turn instead of random ones.
+        #[arg(long, value_name = "FILE")]
+        paths: Option<PathBuf>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -129,10 +133,14 @@ pub enum Command {
     Eval {
         #[arg(long, value_name = "DIR")]
         checkpoint: PathBuf,
-        #[arg(long, default_value_t = 100)]
-        episodes: usize,
+        /// Episodes [default: 100; with --paths, one per path].
+        #[arg(long)]
+        episodes: Option<usize>,
         #[arg(long, default_value_t = 1000)]
         seed: u64,
+        /// Path task: play the paths of this JSON file in turn instead of random ones.
+        #[arg(long, value_name = "FILE")]
+        paths: Option<PathBuf>,
         /// Override a key of the checkpoint's config (e.g. `task.obstacle_max_speed=1.0`).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,

@@ -1,7 +1,9 @@
 //! `mmrl play`: roll out a controller on the task and write what happened; `mmrl plot`: the
 //! learning curve of a training run.
 
-use crate::cli::commands::{load_database, load_experiment};
+use crate::cli::commands::{
+    given_paths, load_database, load_experiment, needs_motion_task, task_env,
+};
 use crate::cli::{CliError, CliResult, ConfigArgs};
 use clap::{ArgGroup, Args};
 use mmrl::config::Experiment;
@@ -10,8 +12,6 @@ use mmrl::rl::env::Env;
 use mmrl::tasks::recording::{
     parse_goals, record, scripted_controller, End, GoalPlan, RecordOptions,
 };
-use mmrl::tasks::task_env::TaskEnv;
-use mmrl::tasks::TaskKind;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -37,6 +37,9 @@ pub struct PlayArgs {
     /// Goals in order, "x,z;x,z;..." in metres [default: random goals].
     #[arg(long, value_name = "X,Z;...", allow_hyphen_values = true)]
     pub goals: Option<String>,
+    /// Path task: follow the paths of this JSON file in turn [default: random paths].
+    #[arg(long, value_name = "FILE", conflicts_with = "goals")]
+    pub paths: Option<PathBuf>,
 }
 
 pub fn play(args: &PlayArgs) -> CliResult {
@@ -67,13 +70,10 @@ pub fn play(args: &PlayArgs) -> CliResult {
     for out in &args.out {
         output::check_output(out).map_err(|e| CliError::input(e.to_string()))?;
     }
-    if exp.task.kind == TaskKind::PointMass {
-        return Err(CliError::input(
-            "task.kind = \"point_mass\" has no character to play; use \"goal\" or \"obstacles\"",
-        ));
-    }
+    needs_motion_task(&exp)?;
+    let given = given_paths(&exp, args.paths.as_deref())?;
     let (db, search) = load_database(&exp)?;
-    let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
+    let mut env = task_env(&exp, &db, &search, given);
     let options = RecordOptions {
         seconds: args.seconds,
         seed: args.seed.unwrap_or(exp.experiment.seed),

@@ -4,7 +4,8 @@
 //! server-sent events, and any page, or the JSON API, steers it.
 //!
 //! - `GET /`: the page. `GET /api/stream`: the frames, as SSE (at most [`MAX_STREAMS`]).
-//! - `GET /api/state`; `POST /api/goal` `{"x": .., "z": ..}`; `POST /api/controller`
+//! - `GET /api/state`; `POST /api/goal` `{"x": .., "z": ..}`; the path task: `POST /api/path`
+//!   `{"points": [[x, z], ...], "speed": v}` and `GET /api/path`; `POST /api/controller`
 //!   `{"controller": "policy" | "scripted"}`; `POST /api/reset`; `POST /api/pause`
 //!   `{"paused": true}`.
 //!
@@ -23,7 +24,7 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use clap::Args;
 use mmrl::config::Experiment;
-use mmrl::tasks::live::{Controller, LiveFrame, LiveSim, LiveState, PolicyFn};
+use mmrl::tasks::live::{Controller, LiveFrame, LivePathPoints, LiveSim, LiveState, PolicyFn};
 use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
 use serde::Deserialize;
@@ -40,8 +41,11 @@ use tokio_stream::StreamExt;
 pub const MAX_STREAMS: usize = 16;
 /// Frames a page may fall behind before it skips ahead.
 pub const STREAM_BUFFER: usize = 64;
-/// Largest request body (bytes).
+/// Largest request body (bytes)...
 pub const MAX_BODY: usize = 4096;
+/// ...but for a path, which may hold up to
+/// [`mmrl::tasks::path::shapes::MAX_GIVEN_POINTS`] points.
+pub const MAX_PATH_BODY: usize = 512 * 1024;
 /// The policy `mmrl serve` drives with when given no `--checkpoint` and no `--scripted`.
 const DEFAULT_CHECKPOINT: &str = "checkpoints/pretrained/goal";
 
@@ -71,6 +75,7 @@ type Asked = (Request, oneshot::Sender<Result<(), String>>);
 /// What a page or script asks of the simulation thread.
 enum Request {
     Goal(f32, f32),
+    Path(Vec<[f64; 2]>, f64),
     Controller(Controller),
     Reset,
     Pause(bool),
@@ -79,6 +84,8 @@ enum Request {
 struct Shared {
     requests: mpsc::Sender<Asked>,
     state: Mutex<LiveState>,
+    /// The path task's path, as `GET /api/path` gives it (`null` for other tasks).
+    path: Mutex<Option<LivePathPoints>>,
     frames: broadcast::Sender<Arc<str>>,
     /// The first event of every stream: the skeleton, the task and the boxes' shapes.
     header: Arc<str>,
@@ -92,7 +99,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
     let (exp, policy) = experiment_and_policy(args)?;
     if exp.task.kind == TaskKind::PointMass {
         return Err(CliError::input(
-            "task.kind = \"point_mass\" has no character to show; use \"goal\" or \"obstacles\"",
+            "task.kind = \"point_mass\" has no character to show; use \"goal\", \"obstacles\" or \"path\"",
         ));
     }
     let (db, search) = load_database(&exp)?;
@@ -104,6 +111,7 @@ pub fn serve(args: &ServeArgs) -> CliResult {
     let shared = Arc::new(Shared {
         requests,
         state: Mutex::new(sim.state()),
+        path: Mutex::new(sim.path_points()),
         frames: frames.clone(),
         header,
         streams: AtomicUsize::new(0),
@@ -185,6 +193,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
         for (request, reply) in inbox.try_iter() {
             let result = match request {
                 Request::Goal(x, z) => sim.set_goal(x, z),
+                Request::Path(points, speed) => sim.set_path(&points, speed),
                 Request::Controller(c) => sim.set_controller(c),
                 Request::Reset => {
                     sim.reset();
@@ -196,6 +205,7 @@ fn simulate(mut sim: LiveSim, inbox: mpsc::Receiver<Asked>, shared: &Shared, run
                 }
             };
             *shared.state.lock().expect("state lock") = sim.state();
+            *shared.path.lock().expect("path lock") = sim.path_points();
             let _ = reply.send(result);
         }
         if paused {
@@ -267,6 +277,12 @@ fn router(shared: Arc<Shared>) -> Router {
         .route("/api/state", get(state))
         .route("/api/stream", get(stream))
         .route("/api/goal", post(goal))
+        .route(
+            "/api/path",
+            post(path)
+                .get(path_points)
+                .layer(DefaultBodyLimit::max(MAX_PATH_BODY)),
+        )
         .route("/api/controller", post(controller))
         .route("/api/reset", post(reset))
         .route("/api/pause", post(pause))
@@ -342,6 +358,24 @@ async fn goal(
     b: Result<Json<GoalBody>, JsonRejection>,
 ) -> Response {
     ask_with(&shared, b, |g| Request::Goal(g.x, g.z)).await
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathBody {
+    points: Vec<[f64; 2]>,
+    speed: f64,
+}
+
+async fn path(
+    State(shared): State<Arc<Shared>>,
+    b: Result<Json<PathBody>, JsonRejection>,
+) -> Response {
+    ask_with(&shared, b, |p| Request::Path(p.points, p.speed)).await
+}
+
+async fn path_points(State(shared): State<Arc<Shared>>) -> Json<Option<LivePathPoints>> {
+    Json(shared.path.lock().expect("path lock").clone())
 }
 
 #[derive(Deserialize)]

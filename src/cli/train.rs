@@ -1,14 +1,15 @@
 //! The learning commands: train, eval, inspect, and the training benchmarks.
 
-use crate::cli::commands::{load_database, load_experiment, print_report, taught_env};
+use crate::cli::commands::{
+    episode_count, given_paths, load_database, load_experiment, print_report, task_env, taught_env,
+};
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
 use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
-use mmrl::tasks::baseline::{episode_seed, run_episodes, EpisodeSummary};
-use mmrl::tasks::task_env::TaskEnv;
+use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -30,6 +31,7 @@ pub(crate) fn task_name(kind: TaskKind) -> &'static str {
     match kind {
         TaskKind::Goal => "goal",
         TaskKind::Obstacles => "obstacles",
+        TaskKind::Path => "path",
         TaskKind::PointMass => "point_mass",
     }
 }
@@ -61,7 +63,7 @@ fn run_training(
     };
     let summary = match exp.task.kind {
         TaskKind::PointMass => rl::train(&setup, &|_| PointMass::new())?,
-        TaskKind::Goal | TaskKind::Obstacles => {
+        TaskKind::Goal | TaskKind::Obstacles | TaskKind::Path => {
             let (db, search) = load_database(exp)?;
             rl::train(&setup, &|_| taught_env(exp, &db, &search))?
         }
@@ -100,7 +102,7 @@ pub fn train(args: &TrainArgs) -> CliResult {
     let run = summary.run_dir.display();
     let eval = format!("`mmrl eval --checkpoint {run} --episodes 200 --seed 7`");
     match exp.task.kind {
-        TaskKind::Goal | TaskKind::Obstacles => eprintln!("next: watch it with `mmrl play --checkpoint {run} --out {run}/play.html` (open the file in a browser), or measure it with {eval}"),
+        TaskKind::Goal | TaskKind::Obstacles | TaskKind::Path => eprintln!("next: watch it with `mmrl play --checkpoint {run} --out {run}/play.html` (open the file in a browser), or measure it with {eval}"),
         TaskKind::PointMass => eprintln!("next: measure it with {eval}"),
     }
     Ok(())
@@ -151,20 +153,27 @@ pub enum ComponentChoice {
     Teacher,
 }
 
+/// Which episodes `mmrl eval` plays.
+pub struct EvalRun<'a> {
+    pub episodes: Option<usize>,
+    pub seed: u64,
+    /// Path task: the paths file to play instead of random paths.
+    pub paths: Option<&'a Path>,
+}
+
 pub fn eval(
     checkpoint: &Path,
-    episodes: usize,
-    seed: u64,
+    run: &EvalRun,
     overrides: &[String],
     component: ComponentChoice,
     json: bool,
 ) -> CliResult {
-    if episodes == 0 {
-        return Err(CliError::input("--episodes must be >= 1"));
-    }
     let mut policy = rl::load_policy(checkpoint)?;
     let origin = format!("{} (its config.toml)", checkpoint.display());
     let exp = Experiment::from_toml_str(&policy.config_toml, &origin, overrides)?;
+    let given = given_paths(&exp, run.paths)?;
+    let episodes = episode_count(run.episodes, given.as_deref())?;
+    let seed = run.seed;
     let summary = match exp.task.kind {
         TaskKind::PointMass if component != ComponentChoice::Likeliest => {
             return Err(CliError::input(
@@ -172,11 +181,10 @@ pub fn eval(
             ))
         }
         TaskKind::PointMass => eval_point_mass(&mut policy, episodes, seed),
-        TaskKind::Goal | TaskKind::Obstacles => {
+        TaskKind::Goal | TaskKind::Obstacles | TaskKind::Path => {
             let (db, search) = load_database(&exp)?;
-            let size = TaskEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
-                .observation_spec()
-                .size();
+            let env = task_env(&exp, &db, &search, given);
+            let size = env.observation_spec().size();
             if size != policy.observation_size() {
                 return Err(CliError::input(format!(
                     "{}: the policy sees {} numbers but this task gives {size} (a --set changed the observation?)",
@@ -188,27 +196,19 @@ pub fn eval(
             let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
             let mut answer = vec![0f32; a];
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            run_episodes(
-                db,
-                search,
-                &exp.motion,
-                &exp.task,
-                episodes,
-                seed,
-                |env, obs, action| {
-                    policy.act_components(obs, &mut means, &mut log_weights);
-                    let c = match component {
-                        ComponentChoice::Likeliest => likeliest(&log_weights),
-                        ComponentChoice::Drawn => draw_component(&log_weights, rng.random()),
-                        ComponentChoice::Teacher => {
-                            let lean = likeliest(&log_weights);
-                            env.teacher_answer(&exp.scripted, &means[lean * a..][..a], &mut answer);
-                            nearest_component(&means, &answer)
-                        }
-                    };
-                    action.copy_from_slice(&means[c * a..][..a]);
-                },
-            )
+            run_episodes_on(env, episodes, seed, |env, obs, action| {
+                policy.act_components(obs, &mut means, &mut log_weights);
+                let c = match component {
+                    ComponentChoice::Likeliest => likeliest(&log_weights),
+                    ComponentChoice::Drawn => draw_component(&log_weights, rng.random()),
+                    ComponentChoice::Teacher => {
+                        let lean = likeliest(&log_weights);
+                        env.teacher_answer(&exp.scripted, &means[lean * a..][..a], &mut answer);
+                        nearest_component(&means, &answer)
+                    }
+                };
+                action.copy_from_slice(&means[c * a..][..a]);
+            })
         }
     };
     print_report(&summary, json);

@@ -15,6 +15,8 @@ const GRID_MAJOR: Rgb = [200, 206, 215];
 const TEXT: Rgb = [40, 44, 52];
 const BOX: Rgb = [120, 110, 100];
 const REACHED: Rgb = [40, 160, 80];
+/// A path to follow (path task).
+const WAY: Rgb = [150, 200, 235];
 const MISSED: Rgb = [210, 50, 70];
 const RETURN: Rgb = [40, 100, 200];
 
@@ -301,7 +303,8 @@ pub fn plot_path(rec: &Recording) -> Image {
         .iter()
         .map(|g| Vec2::new(g.position.x, g.position.z))
         .collect();
-    let (lo, hi) = path.iter().chain(&goals).fold(
+    let ways = rec.paths.iter().flat_map(|w| &w.points);
+    let (lo, hi) = path.iter().chain(&goals).chain(ways).fold(
         (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
         |(lo, hi), p| (lo.min(*p), hi.max(*p)),
     );
@@ -362,6 +365,12 @@ pub fn plot_path(rec: &Recording) -> Image {
         }
     }
 
+    // The path task's paths, under the root's path.
+    for way in &rec.paths {
+        let points: Vec<Vec2> = way.points.iter().map(|&p| view.px(p)).collect();
+        img.polyline(&points, 7.0, WAY);
+    }
+
     for (i, g) in rec.goals.iter().enumerate() {
         let color = if g.reached { REACHED } else { MISSED };
         let c = view.px(goals[i]);
@@ -420,6 +429,7 @@ pub fn plot_path(rec: &Recording) -> Image {
     let task = match rec.task {
         crate::tasks::TaskKind::Obstacles => "obstacle task",
         crate::tasks::TaskKind::Goal => "goal task",
+        crate::tasks::TaskKind::Path => "path task",
         crate::tasks::TaskKind::PointMass => "point-mass task",
     };
     let ended = if rec.end == crate::tasks::recording::End::Collision {

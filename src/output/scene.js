@@ -124,6 +124,24 @@ function drawArea(area) {
   stroke("#6b5a3a", 2, () => { for (let i = 0; i < 4; i++) segment(corners[i], corners[(i + 1) % 4]); });
 }
 
+// A path to follow (`points`: ground [x, z]) drawn on the ground: grey up to point `walked`
+// (exclusive), `color` from there on.
+function drawWay(points, walked, color) {
+  const p = i => ground(points[i], 0.012);
+  stroke("rgba(150,160,175,0.5)", 2, () => { for (let i = 0; i + 1 < Math.min(walked + 1, points.length); i++) segment(p(i), p(i + 1)); });
+  stroke(color, 3, () => { for (let i = Math.max(0, walked); i + 1 < points.length; i++) segment(p(i), p(i + 1)); });
+}
+// The index of the point of `points` nearest `at` ([x, z]) among the `window` points from
+// `from` on: how far along a path a character has come, searched forward only.
+function nearestAhead(points, at, from, window) {
+  let best = from, bestD = Infinity;
+  for (let i = from; i < Math.min(points.length, from + window); i++) {
+    const d = Math.hypot(points[i][0] - at[0], points[i][1] - at[1]);
+    if (d < bestD) { bestD = d; best = i; }
+  }
+  return best;
+}
+
 const BOX_HEIGHT = 0.8;
 const light = norm([0.4, 1, 0.25]);
 // The faces of box `i` of `area` at `center` that face the camera, with their shading.

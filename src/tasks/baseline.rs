@@ -5,6 +5,7 @@ use crate::motion::database::Database;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
 use crate::tasks::obstacles::ground;
+use crate::tasks::path::stats::PathSummary;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskConfig;
@@ -55,6 +56,10 @@ pub struct EpisodeSummary {
     /// Obstacle task: the character's mean ground speed at the moment of a collision (m/s).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_collision_speed_m_per_s: Option<f32>,
+    /// Path task: the deviation from the path, the overshoot after corners and the time,
+    /// by smooth paths and paths with corners.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathSummary>,
 }
 
 /// Below this ground speed (m/s) over a step, the character counts as standing.
@@ -155,6 +160,7 @@ impl EpisodeSummary {
             layouts_thinned: None,
             collisions_walked_into: None,
             mean_collision_speed_m_per_s: None,
+            path: None,
         }
     }
 }
@@ -186,11 +192,23 @@ pub fn run_episodes(
     task: &TaskConfig,
     episodes: usize,
     seed: u64,
+    act: impl FnMut(&mut TaskEnv, &[f32], &mut [f32]),
+) -> EpisodeSummary {
+    run_episodes_on(TaskEnv::new(db, search, motion, task), episodes, seed, act)
+}
+
+/// [`run_episodes`] on an env made ready by the caller (a path task given its paths).
+pub fn run_episodes_on(
+    mut env: TaskEnv,
+    episodes: usize,
+    seed: u64,
     mut act: impl FnMut(&mut TaskEnv, &[f32], &mut [f32]),
 ) -> EpisodeSummary {
-    let raw = db.raw_foot_sliding_cm_per_s;
-    let mut env = TaskEnv::new(db, search, motion, task);
+    let raw = env.goal_env().matcher.db.raw_foot_sliding_cm_per_s;
     env.goal_env_mut().track_poses();
+    if let Some(path) = env.path_task_mut() {
+        path.record_stats();
+    }
     let mut obs = vec![0f32; env.observation_spec().size()];
     let mut action = vec![0f32; env.action_size()];
     let mut infos = Vec::with_capacity(episodes);
@@ -225,6 +243,10 @@ pub fn run_episodes(
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
     summary.standing_share = standing.share();
     summary.longest_stand_s = standing.longest_s(step_seconds);
+    summary.path = env
+        .path_task()
+        .and_then(|p| p.stats.as_ref())
+        .map(|stats| stats.summary());
     if let Some(e) = env.obstacles() {
         summary.layout_resample_rate = Some(e.layouts_resampled as f32 / e.layouts.max(1) as f32);
         summary.layouts_thinned = (e.layouts_thinned > 0).then_some(e.layouts_thinned);
@@ -249,15 +271,21 @@ pub fn run_baseline(
     episodes: usize,
     seed: u64,
 ) -> EpisodeSummary {
-    run_episodes(
-        db,
-        search,
-        motion,
-        task,
-        episodes,
-        seed,
-        |env, _, action| env.scripted_query(scripted, sight, action),
-    )
+    let env = TaskEnv::new(db, search, motion, task);
+    run_baseline_on(env, scripted, sight, episodes, seed)
+}
+
+/// [`run_baseline`] on an env made ready by the caller.
+pub fn run_baseline_on(
+    env: TaskEnv,
+    scripted: &ScriptedConfig,
+    sight: Sight,
+    episodes: usize,
+    seed: u64,
+) -> EpisodeSummary {
+    run_episodes_on(env, episodes, seed, |env, _, action| {
+        env.scripted_query(scripted, sight, action)
+    })
 }
 
 #[cfg(test)]

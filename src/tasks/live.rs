@@ -26,7 +26,8 @@ use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
-use crate::tasks::scripted::{ScriptedConfig, Sight};
+use crate::tasks::path::shapes::given_path;
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
@@ -70,6 +71,37 @@ pub struct LiveState {
     pub clip: String,
     /// Ground speed over the last step (m/s).
     pub speed_m_per_s: f32,
+    /// The path task: the path followed now (or the last one), and how it goes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<LivePath>,
+}
+
+/// How the path task's live character follows its path (`GET /api/state`'s `path`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LivePath {
+    /// Counts the paths set: a page fetches the points (`GET /api/path`) when it changes.
+    pub version: u64,
+    /// Still following it (false once it is done).
+    pub following: bool,
+    /// Target speed (m/s) and length (m).
+    pub speed_m_per_s: f32,
+    pub length_m: f32,
+    /// The share of its length behind the character's projection on it.
+    pub done_share: f32,
+    /// Distance from the path now, and its mean and largest since the path was set (m, at
+    /// every control step).
+    pub deviation_m: f32,
+    pub mean_deviation_m: f32,
+    pub max_deviation_m: f32,
+}
+
+/// The path task's path as `GET /api/path` gives it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LivePathPoints {
+    pub version: u64,
+    pub speed_m_per_s: f32,
+    /// Ground points `[x, z]`, 10 cm apart.
+    pub points: Vec<[f32; 2]>,
 }
 
 /// What the controller asked for and what it got, for the page's overlays (world ground
@@ -130,6 +162,10 @@ pub struct LiveSim {
     overlay: Overlay,
     time_s: f64,
     speed: f32,
+    /// The path task: paths set so far, and the deviations since the last one (sum over
+    /// steps, steps, largest).
+    path_version: u64,
+    path_deviation: (f32, u32, f32),
 }
 
 impl LiveSim {
@@ -179,6 +215,8 @@ impl LiveSim {
             overlay: Overlay::default(),
             time_s: 0.0,
             speed: 0.0,
+            path_version: 0,
+            path_deviation: (0.0, 0, 0.0),
         };
         sim.reset();
         sim
@@ -257,7 +295,42 @@ impl LiveSim {
         }
         self.goal = Some(goal);
         self.aim_at(goal);
+        self.path_began();
         Ok(())
+    }
+
+    /// The path task: follows the path through `points` (ground `[x, z]`, m, inside the
+    /// task's area) at `speed` m/s from where the character stands (joined to it by a
+    /// straight line when it starts elsewhere). The error says what is wrong with them.
+    pub fn set_path(&mut self, points: &[[f64; 2]], speed: f64) -> Result<(), String> {
+        let (_, half) = self.area();
+        let Some(env) = self.env.path_task_mut() else {
+            return Err(
+                "this task follows no path: serve a path-task checkpoint (e.g. \
+                 checkpoints/pretrained/path) or --scripted --config path"
+                    .into(),
+            );
+        };
+        env.follow(given_path(points, speed, half)?, &mut self.obs);
+        let end = env.path.way.point_at(env.path.way.length());
+        self.goal = Some(end);
+        self.path_began();
+        Ok(())
+    }
+
+    /// The path task's path now, for drawing.
+    pub fn path_points(&self) -> Option<LivePathPoints> {
+        let env = self.env.path_task()?;
+        Some(LivePathPoints {
+            version: self.path_version,
+            speed_m_per_s: env.path.speed,
+            points: env.path.way.points().iter().map(|p| p.to_array()).collect(),
+        })
+    }
+
+    fn path_began(&mut self) {
+        self.path_version += 1;
+        self.path_deviation = (0.0, 0, 0.0);
     }
 
     /// Who writes the query from the next step on; the policy only if there is one.
@@ -278,7 +351,13 @@ impl LiveSim {
 
     /// One control step; the frames it played are appended to `out`.
     pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
+        let idle = self.env.path_task().is_some_and(|p| !p.following());
         match (self.controller, self.policy.as_mut()) {
+            // With no path to follow, the character stands (whoever drives).
+            _ if idle => {
+                let m = &self.env.goal_env().matcher;
+                trajectory_towards(m, Vec3::ZERO, &self.scripted, &mut self.action);
+            }
             (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
             _ => self
                 .env
@@ -300,10 +379,25 @@ impl LiveSim {
         }
         let seconds = self.env.goal_env().step_seconds();
         self.speed = self.root().distance(before) / seconds;
+        if let Some(p) = self.env.path_task().filter(|p| p.following()) {
+            let (sum, n, max) = self.path_deviation;
+            self.path_deviation = (sum + p.deviation, n + 1, max.max(p.deviation));
+        }
         let Some(info) = step.episode else {
             self.touching = false;
             return;
         };
+        if let Some(p) = self.env.path_task_mut() {
+            // Done: stand at the end. Too slow or astray: go on along the same path.
+            if info.success && p.following() {
+                self.goals_reached += 1;
+                self.goal = None;
+                p.stop();
+            } else {
+                p.carry_on();
+            }
+            return;
+        }
         if info.collision && !self.touching {
             self.collisions += 1;
         }
@@ -330,6 +424,19 @@ impl LiveSim {
             time_s: self.time_s,
             clip: g.matcher.db.clip(frame).name.clone(),
             speed_m_per_s: self.speed,
+            path: self.env.path_task().map(|p| {
+                let (sum, n, max) = self.path_deviation;
+                LivePath {
+                    version: self.path_version,
+                    following: p.following(),
+                    speed_m_per_s: p.path.speed,
+                    length_m: p.path.way.length(),
+                    done_share: (p.along / p.path.way.length().max(1e-6)).min(1.0),
+                    deviation_m: p.deviation,
+                    mean_deviation_m: if n > 0 { sum / n as f32 } else { 0.0 },
+                    max_deviation_m: max,
+                }
+            }),
         }
     }
 
@@ -383,8 +490,13 @@ impl LiveSim {
     }
 
     /// Where goals may be set: the square (centre, half its side) of the obstacle task's
-    /// boxes; for the goal task, [`GOAL_AREA_RANGES`] times its goal range around the start.
+    /// boxes; for the path task, `task.area_size` around the origin (paths' points are
+    /// checked there); for the goal task,
+    /// [`GOAL_AREA_RANGES`] times its goal range around the start.
     pub fn area(&self) -> (Vec2, f32) {
+        if let Some(p) = self.env.path_task() {
+            return (Vec2::ZERO, p.half_area());
+        }
         match self.env.obstacles() {
             Some(e) => (e.origin, e.inner.config.area_size / 2.0),
             None => (

@@ -5,6 +5,7 @@ pub mod goal;
 pub mod goal_chain;
 pub mod live;
 pub mod obstacles;
+pub mod path;
 pub mod recording;
 pub mod route;
 pub mod scripted;
@@ -20,6 +21,8 @@ pub enum TaskKind {
     Goal,
     /// The goal task among moving boxes, seen through a sensor grid.
     Obstacles,
+    /// Follow a path at its target speed (see [`path`]).
+    Path,
     /// The tiny built-in point-mass environment (no motion), for tests and sanity checks.
     PointMass,
 }
@@ -135,6 +138,8 @@ pub struct TaskConfig {
     /// Append the query of the previous step (the 12 normalized numbers the task was given;
     /// zeros at an episode's start) to the state: a memory of which way the policy committed.
     pub observe_previous_query: bool,
+    /// `[task.path]`: the path task's paths and reward (ignored by the other tasks).
+    pub path: path::PathConfig,
 }
 
 impl Default for TaskConfig {
@@ -175,6 +180,7 @@ impl Default for TaskConfig {
             memory_size_m: 0.0,
             memory_fade_s: 10.0,
             observe_previous_query: false,
+            path: path::PathConfig::default(),
         }
     }
 }
@@ -215,6 +221,8 @@ impl TaskConfig {
     /// Every key in its range ([`RANGES`]), and the keys that bound each other consistent.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_ranges("task", self, RANGES)?;
+        check_ranges("task", self, path::RANGES)?;
+        self.path.validate()?;
         let d = self.goal_min_distance_m;
         require(
             d >= 0.0 && d < self.goal_range_m,

@@ -54,6 +54,9 @@ pub struct Recording {
     pub goals: Vec<RecordedGoal>,
     /// The obstacle task's boxes.
     pub obstacles: Option<RecordedObstacles>,
+    /// The path task's paths, one per goal (each path ends at its goal).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub paths: Vec<RecordedPath>,
     /// In frame order.
     pub events: Vec<Event>,
     pub end: End,
@@ -80,6 +83,14 @@ pub struct RecordedGoal {
     pub start_frame: usize,
     pub end_frame: usize,
     pub reached: bool,
+}
+
+/// A path the character followed: ground points `(x, z)` a few centimetres apart, and its
+/// target speed (m/s).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordedPath {
+    pub points: Vec<Vec2>,
+    pub speed: f32,
 }
 
 /// The obstacle task's boxes: fixed shapes, centres sampled once per step.
@@ -232,11 +243,17 @@ pub fn record(
         GoalPlan::Listed(goals) => Some(goals.iter()),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let first = match listed.as_mut() {
-        None => Some(env.goal_env().goal),
-        Some(goals) => goals.next().map(|g| Vec3::new(g.x, 0.0, g.y)),
+    // The path task without listed goals follows its paths, one after another.
+    let follows_paths = listed.is_none() && env.path_task().is_some();
+    let mut active = if follows_paths {
+        Some(rec.note_path(env))
+    } else {
+        let first = match listed.as_mut() {
+            None => Some(env.goal_env().goal),
+            Some(goals) => goals.next().map(|g| Vec3::new(g.x, 0.0, g.y)),
+        };
+        first.map(|goal| rec.begin_goal(env, goal, &mut obs))
     };
-    let mut active = first.map(|goal| rec.begin_goal(env, goal, &mut obs));
 
     while rec.frames.len() < total {
         act(env, &obs, &mut action);
@@ -283,6 +300,13 @@ pub fn record(
         } else {
             Event::Timeout { frame, goal }
         });
+        if follows_paths {
+            let path = env.path_task_mut().expect("the path task");
+            active = path
+                .next_path(&mut rng, &mut obs)
+                .then(|| rec.note_path(env));
+            continue;
+        }
         let next = match listed.as_mut() {
             None => Some(random_goal(env, &mut rng)),
             Some(goals) => goals.next().map(|g| Vec3::new(g.x, 0.0, g.y)),
@@ -326,6 +350,7 @@ impl Recording {
                 area_size: e.inner.config.area_size,
                 character_radius_m: e.inner.config.character_radius_m,
             }),
+            paths: Vec::new(),
             events: Vec::new(),
             end: End::Time,
         };
@@ -347,6 +372,24 @@ impl Recording {
             } else {
                 start_frame
             },
+            end_frame: start_frame,
+            reached: false,
+        });
+        self.goals.len() - 1
+    }
+
+    /// Records the path `env` follows from now on, and its end as the goal; returns the
+    /// goal's index.
+    fn note_path(&mut self, env: &TaskEnv) -> usize {
+        let path = &env.path_task().expect("the path task").path;
+        self.paths.push(RecordedPath {
+            points: path.way.points().to_vec(),
+            speed: path.speed,
+        });
+        let start_frame = self.frames.len();
+        self.goals.push(RecordedGoal {
+            position: env.goal_env().goal,
+            start_frame,
             end_frame: start_frame,
             reached: false,
         });

@@ -90,6 +90,57 @@ impl Polyline {
         let t = (s - a0) / (a1 - a0);
         self.points[k - 1].lerp(self.points[k], t)
     }
+
+    /// The unit direction of the way at `s` metres along: of the segment that holds `s`
+    /// (clamped to the ends; +z for fewer than two points).
+    pub fn direction_at(&self, s: f32) -> Vec2 {
+        if self.points.len() < 2 {
+            return Vec2::Y;
+        }
+        let k = self
+            .arc
+            .partition_point(|&a| a < s)
+            .clamp(1, self.points.len() - 1);
+        (self.points[k] - self.points[k - 1]).normalize_or(Vec2::Y)
+    }
+
+    /// The same way with a point every `spacing` metres along it (and its last point): a
+    /// drawn path's uneven points made even, so that turns can be measured over a fixed arc.
+    pub fn resampled(&self, spacing: f32) -> Polyline {
+        let n = (self.length() / spacing).ceil() as usize;
+        let mut even = Polyline::with_capacity(n + 1);
+        for k in 0..n {
+            even.push(self.point_at(k as f32 * spacing));
+        }
+        if let Some(&last) = self.points.last() {
+            even.push(last);
+        }
+        even
+    }
+
+    /// The point of the way nearest `p` among those from `from` to `from + window` metres
+    /// along: its arc length and its distance from `p`. Searching forward only from where the
+    /// character was, a way that crosses itself (a figure-8) cannot be short-cut at the
+    /// crossing.
+    pub fn project_forward(&self, p: Vec2, from: f32, window: f32) -> (f32, f32) {
+        let to = from + window;
+        let mut best = (from, self.point_at(from).distance(p));
+        let first = self.arc.partition_point(|&a| a <= from).max(1);
+        for k in first..self.points.len() {
+            let (a0, a1) = (self.arc[k - 1], self.arc[k]);
+            if a0 > to {
+                break;
+            }
+            let (q0, q1) = (self.points[k - 1], self.points[k]);
+            let along = (p - q0).dot(q1 - q0) / (a1 - a0);
+            let s = (a0 + along).clamp(from.max(a0), to.min(a1));
+            let d = q0.lerp(q1, (s - a0) / (a1 - a0)).distance(p);
+            if d < best.1 {
+                best = (s, d);
+            }
+        }
+        best
+    }
 }
 
 /// Writes `out.len() / 2` points of `way`, `spacing` metres apart from `from + spacing` on
@@ -128,6 +179,31 @@ mod tests {
         assert_eq!(way.point_at(-1.0), Vec2::new(1.0, 1.0));
         assert_eq!(way.point_at(2.5), Vec2::new(2.5, 3.0));
         assert_eq!(way.point_at(9.0), Vec2::new(4.0, 5.0));
+    }
+
+    #[test]
+    fn projection_searches_forward_only() {
+        // A hairpin: 4 m up +z, then back down 1 m to the right.
+        let mut way = Polyline::default();
+        for p in [
+            Vec2::ZERO,
+            Vec2::new(0.0, 4.0),
+            Vec2::new(1.0, 4.0),
+            Vec2::new(1.0, 0.0),
+        ] {
+            way.push(p);
+        }
+        let beside_the_way_back = Vec2::new(0.9, 1.0);
+        let (s, d) = way.project_forward(beside_the_way_back, 0.0, 2.0);
+        assert!((s - 1.0).abs() < 1e-5 && (d - 0.9).abs() < 1e-5, "{s} {d}");
+        let (s, d) = way.project_forward(beside_the_way_back, 0.0, 10.0);
+        assert!((s - 8.0).abs() < 1e-5 && (d - 0.1).abs() < 1e-5, "{s} {d}");
+        let (s, _) = way.project_forward(Vec2::new(0.0, -3.0), 2.0, 3.0);
+        assert_eq!(s, 2.0, "never behind where the search starts");
+        assert_eq!(way.direction_at(4.5), Vec2::X);
+        let even = way.resampled(0.5);
+        assert_eq!(even.points().len(), 19);
+        assert!((even.length() - 9.0).abs() < 1e-5);
     }
 
     #[test]

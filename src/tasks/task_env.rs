@@ -6,6 +6,8 @@ use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::goal::GoalEnv;
 use crate::tasks::obstacles::ObstacleEnv;
+use crate::tasks::path::controllers::{chase_velocity, path_query};
+use crate::tasks::path::PathEnv;
 use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::{TaskConfig, TaskKind};
 use glam::Vec3;
@@ -36,6 +38,13 @@ pub trait MotionTask: Env {
     /// The moving boxes, for a task that has them (recordings draw them, evaluations report
     /// how collisions happened).
     fn obstacles(&self) -> Option<&ObstacleEnv> {
+        None
+    }
+    /// The path followed, for the path task.
+    fn path_task(&self) -> Option<&PathEnv> {
+        None
+    }
+    fn path_task_mut(&mut self) -> Option<&mut PathEnv> {
         None
     }
 }
@@ -117,6 +126,57 @@ impl MotionTask for ObstacleEnv {
     }
 }
 
+impl MotionTask for PathEnv {
+    fn kind(&self) -> TaskKind {
+        TaskKind::Path
+    }
+
+    fn goal_env(&self) -> &GoalEnv {
+        &self.inner
+    }
+
+    fn goal_env_mut(&mut self) -> &mut GoalEnv {
+        &mut self.inner
+    }
+
+    /// Along the path: the springs' chase of the point ahead (the path's hand-made queries
+    /// are written whole, by [`TaskEnv::scripted_query`]).
+    fn scripted_velocity(
+        &mut self,
+        _scripted: &ScriptedConfig,
+        _desired: Vec3,
+        _sight: Sight,
+        _policy_query: Option<&[f32]>,
+    ) -> Vec3 {
+        chase_velocity(self)
+    }
+
+    /// A goal is a straight path from the character to it, at the path's speed now.
+    fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
+        let from = crate::tasks::obstacles::ground(self.inner.matcher.root_position);
+        let points = [
+            [from.x as f64, from.y as f64],
+            [goal.x as f64, goal.z as f64],
+        ];
+        match crate::tasks::path::shapes::given_path(&points, self.path.speed as f64, f32::MAX) {
+            Ok(path) => self.follow(path, obs),
+            // Nearer than a path can be: already there, nothing to follow.
+            Err(_) => {
+                self.stop();
+                self.observe(obs);
+            }
+        }
+    }
+
+    fn path_task(&self) -> Option<&PathEnv> {
+        Some(self)
+    }
+
+    fn path_task_mut(&mut self) -> Option<&mut PathEnv> {
+        Some(self)
+    }
+}
+
 /// The task the config names, behind one type.
 pub struct TaskEnv {
     task: Box<dyn MotionTask>,
@@ -137,6 +197,7 @@ impl TaskEnv {
         let task: Box<dyn MotionTask> = match config.kind {
             TaskKind::Goal => Box::new(GoalEnv::new(db, search, motion, config)),
             TaskKind::Obstacles => Box::new(ObstacleEnv::new(db, search, motion, config)),
+            TaskKind::Path => Box::new(PathEnv::new(db, search, motion, config)),
             TaskKind::PointMass => panic!("task.kind = \"point_mass\" has no motion task env"),
         };
         Self { task }
@@ -166,6 +227,15 @@ impl TaskEnv {
         self.task.obstacles()
     }
 
+    /// The path task, for a task that follows a path.
+    pub fn path_task(&self) -> Option<&PathEnv> {
+        self.task.path_task()
+    }
+
+    pub fn path_task_mut(&mut self) -> Option<&mut PathEnv> {
+        self.task.path_task_mut()
+    }
+
     /// The scripted controller's wanted velocity: to the goal, around the obstacles it sees
     /// (through the sensor, or all of them).
     pub fn scripted_velocity(&mut self, scripted: &ScriptedConfig, sight: Sight) -> Vec3 {
@@ -174,7 +244,11 @@ impl TaskEnv {
 
     /// The query the scripted controller writes in this state (12 normalized trajectory
     /// numbers into `out`): towards the goal, around what `sight` sees.
+    /// On the path task, the hand-made query `scripted.path_query` names.
     pub fn scripted_query(&mut self, scripted: &ScriptedConfig, sight: Sight, out: &mut [f32]) {
+        if let Some(env) = self.path_task() {
+            return path_query(env, scripted.path_query, scripted, out);
+        }
         let v = self.scripted_velocity(scripted, sight);
         trajectory_towards(&self.goal_env().matcher, v, scripted, out);
     }
@@ -188,6 +262,9 @@ impl TaskEnv {
         policy_mean: &[f32],
         out: &mut [f32],
     ) {
+        if let Some(env) = self.path_task() {
+            return path_query(env, teacher.path_query, teacher, out);
+        }
         let v = self.scripted_velocity_near(teacher, teacher.teacher_sight, Some(policy_mean));
         trajectory_towards(&self.goal_env().matcher, v, teacher, out);
     }

@@ -44,6 +44,35 @@ pub struct ScriptedConfig {
     /// synthetic: 0 m 0.595 success with the springs' play-out, 0.05 m 0.655; on the database
     /// (the config) 0.05 m 0.835, 0.1 m 0.84, 0.15 m 0.795.
     pub seeing_margin_m: f32,
+    /// Path task: which hand-made query follows the path (see [`PathQuery`]); the teacher
+    /// and `mmrl baseline`'s first line.
+    pub path_query: PathQuery,
+}
+
+/// `scripted.path_query`: how the path task's hand-made controller writes its query.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PathQuery {
+    /// The springs of the goal task chasing the path's point half a second ahead.
+    Springs,
+    /// The path's own points and directions at the query's future times, at the target
+    /// speed (the authors' hand-made path following).
+    Hand,
+    /// The same with their corner revision: past a sharp corner the query runs on along the
+    /// approach.
+    Corner,
+}
+
+impl PathQuery {
+    pub const ALL: [PathQuery; 3] = [PathQuery::Corner, PathQuery::Hand, PathQuery::Springs];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PathQuery::Springs => "springs",
+            PathQuery::Hand => "hand",
+            PathQuery::Corner => "corner",
+        }
+    }
 }
 
 /// `scripted.play_out`: where the sampled planner expects a candidate velocity to take the
@@ -104,6 +133,7 @@ impl Default for ScriptedConfig {
             play_out: PlayOut::Springs,
             follow_policy: 0.0,
             seeing_margin_m: 0.05,
+            path_query: PathQuery::Corner,
         }
     }
 }

@@ -13,7 +13,7 @@ mod config;
 mod grid_view;
 mod query;
 
-pub use config::{Planner, PlayOut, ScriptedConfig, Sight, RANGES};
+pub use config::{PathQuery, Planner, PlayOut, ScriptedConfig, Sight, RANGES};
 pub use query::trajectory_towards;
 
 use crate::tasks::obstacles::boxes::{MovingBox, SensorGrid};

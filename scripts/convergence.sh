@@ -4,6 +4,7 @@
 #
 #   scripts/convergence.sh configs/goal.toml [--set KEY=VALUE ...]
 #   scripts/convergence.sh configs/obstacles.toml --set motion.bvh_dir=../shared/mocap/bandai-namco-2
+#   scripts/convergence.sh configs/path.toml     # also on the shapes of data/paths/
 #
 # Prints the run summary (steps and wall time to a 0.95 success rate), eval and baseline JSON.
 set -euo pipefail
@@ -27,4 +28,9 @@ if grep -q 'kind = "obstacles"' "$config"; then
     echo "== eval unseen: $setting"
     $mmrl eval --checkpoint "$run" --episodes 200 --seed 7 --set "$setting" --json
   done
+fi
+if grep -q 'kind = "path"' "$config"; then
+  echo "== eval on the shipped shapes (data/paths/all.json), policy then baselines"
+  $mmrl eval --checkpoint "$run" --paths data/paths/all.json --json
+  $mmrl baseline --config "$config" "$@" --paths data/paths/all.json --json
 fi

@@ -166,3 +166,37 @@ fn taught_by_a_planner_that_sees_every_box_the_policy_learns_to_dodge_on_a_tiny_
     // point mass (tests/ppo.rs).
     taught_policy_learns_to_dodge("all", "database", 0.03, 1);
 }
+
+#[test]
+fn ppo_learns_to_follow_paths() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let exp = Experiment::load(
+        format!("{root}/configs/path.toml").as_ref(),
+        &[
+            "ppo.total_steps=100000".into(),
+            "task.path.length_m=[10.0, 15.0]".into(),
+        ],
+    )
+    .unwrap();
+    let (before, after) = train_and_compare(&exp, 40);
+    let deviation = |s: &EpisodeSummary| {
+        let p = s.path.as_ref().unwrap();
+        let groups = [p.smooth.as_ref(), p.corners.as_ref()];
+        let n: usize = groups.iter().flatten().map(|g| g.episodes).sum();
+        let sum: f32 = groups
+            .iter()
+            .flatten()
+            .map(|g| g.mean_deviation_m * g.episodes as f32)
+            .sum();
+        sum / n as f32
+    };
+    // MEASURED
+    assert!(
+        after.success_rate >= before.success_rate + 0.5,
+        "{before:?}\n{after:?}"
+    );
+    assert!(
+        deviation(&after) < 0.5 * deviation(&before),
+        "{before:?}\n{after:?}"
+    );
+}

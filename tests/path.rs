@@ -44,7 +44,7 @@ fn the_policy_sees_the_path_ahead_of_its_projection_spaced_by_the_speed() {
     let straight = given_path(&[[0.0, 0.0], [0.0, 20.0]], 1.5, 20.0).unwrap();
     env.play_given(vec![straight]);
     let mut obs = vec![0.0; env.observation_spec().size()];
-    assert_eq!(obs.len(), POSE_DIM + 2 * task.path.points + 2);
+    assert_eq!(obs.len(), POSE_DIM + 2 * task.path.points + 3);
     env.reset(3, &mut obs);
     // Started at the path's first point, facing along it: the path runs straight ahead.
     let spacing = 1.5 * task.path.point_spacing_s;
@@ -56,6 +56,7 @@ fn the_policy_sees_the_path_ahead_of_its_projection_spaced_by_the_speed() {
     let n = POSE_DIM + 2 * task.path.points;
     assert_eq!(obs[n], 1.5, "the target speed");
     assert_eq!(obs[n + 1], 10.0, "what is left, at most 10 m");
+    assert_eq!(obs[n + 2], 0.0, "no lag at the start");
     // Mirrored: the points' x change sign, the rest stays.
     let mut mirrored = obs.clone();
     let mut action = [0.0; 12];

@@ -59,3 +59,10 @@ fn the_shipped_route_policy_reaches_its_readme_figure() {
     let success = check("navigate", 100);
     assert!(success >= 0.62, "success {success} (README: 0.80)");
 }
+
+#[test]
+fn the_shipped_path_policy_follows_its_paths() {
+    // README: 1.00 on 1,000 random paths.
+    let success = check("path", 100);
+    assert!(success >= 0.95, "success {success} (README: 1.00)");
+}

@@ -259,3 +259,110 @@ fn a_click_on_the_page_sends_the_character_there() {
     assert_eq!(state["goals_reached"], 1, "{state}");
     assert!(report["reached_ms"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn paths_set_through_the_api_are_checked_and_followed() {
+    let server = Server::start(&["--scripted", "--config", "configs/path.toml"]);
+    let state = server.state();
+    assert_eq!(state["path"]["version"], 0, "{state}");
+    assert_eq!(
+        state["path"]["following"], false,
+        "no path until one is drawn"
+    );
+    let many: Vec<String> = (0..10_001)
+        .map(|k| format!("[0, {}]", k as f32 * 0.001))
+        .collect();
+    let too_many = format!("{{\"points\": [{}], \"speed\": 1.3}}", many.join(","));
+    for (body, says) in [
+        (r#"{"points": [[0, 1]], "speed": 1.3}"#, "at least 2 points"),
+        (
+            r#"{"points": [[0, 1], [1e999, 2]], "speed": 1.3}"#,
+            "number out of range",
+        ),
+        (
+            r#"{"points": [[0, 1], [0, 30]], "speed": 1.3}"#,
+            "outside the area",
+        ),
+        (r#"{"points": [[0, 1], [0, 5]], "speed": 0}"#, "speed"),
+        (r#"{"points": [[0, 1], [0, 5]]}"#, "speed"),
+        (too_many.as_str(), "more than 10000"),
+    ] {
+        let (status, text) = server.request("POST", "/api/path", body);
+        assert_eq!(status, 400, "{}: {text}", &body[..body.len().min(60)]);
+        assert!(text.contains(says), "{text}");
+    }
+    // A good one: an L from beside the character, walked at 1.3 m/s by the corner query.
+    let (status, text) = server.request(
+        "POST",
+        "/api/path",
+        r#"{"points": [[0, 0.5], [0, 4], [3, 4]], "speed": 1.3}"#,
+    );
+    assert_eq!(status, 200, "{text}");
+    let (status, text) = server.request("GET", "/api/path", "");
+    assert_eq!(status, 200);
+    let path: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(path["version"], 1);
+    assert!(path["points"].as_array().unwrap().len() > 60, "{text}");
+    let start = Instant::now();
+    let state = loop {
+        let state = server.state();
+        if state["path"]["following"] == false {
+            break state;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "{state}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(state["goals_reached"], 1, "{state}");
+    let mean = state["path"]["mean_deviation_m"].as_f64().unwrap();
+    assert!(mean < 0.3, "{state}");
+    // The goal task has no path to follow.
+    let goal = Server::start(&["--scripted", "--config", "configs/goal.toml"]);
+    let (status, text) = goal.request(
+        "POST",
+        "/api/path",
+        r#"{"points": [[0, 1], [0, 5]], "speed": 1}"#,
+    );
+    assert_eq!(status, 400, "{text}");
+    assert!(text.contains("follows no path"), "{text}");
+    assert_eq!(goal.state().get("path"), None);
+}
+
+#[test]
+fn a_path_drawn_on_the_page_is_followed() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    let playwright = root.join("tests/browser/node_modules/playwright-core");
+    if !std::path::Path::new(&chromium).is_file() || !playwright.is_dir() {
+        println!(
+            "skipping the page check: needs {chromium} (apt-get install chromium) and \
+             tests/browser/node_modules (npm ci --prefix tests/browser)"
+        );
+        return;
+    }
+    let server = Server::start(&["--checkpoint", "checkpoints/pretrained/path"]);
+    let url = format!("http://{}/", server.address);
+    let screenshot = std::env::var("MMRL_SCREENSHOT").unwrap_or_default();
+    let out = Command::new("node")
+        .arg(root.join("tests/browser/draw_path.mjs"))
+        .args([url.as_str(), "0,1;0,5;4,7;6,3", screenshot.as_str()])
+        .env("CHROMIUM", &chromium)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let report = String::from_utf8_lossy(&out.stdout);
+    println!("{report}");
+    let report: serde_json::Value = serde_json::from_str(report.trim()).unwrap();
+    // The stroke reached the server as drawn (its end within 5 cm of the point meant), and
+    // the policy followed it to the end, near it all the way.
+    assert!(report["end_error_m"].as_f64().unwrap() < 0.05, "{report}");
+    assert_eq!(report["goals_reached"], 1, "{report}");
+    assert!(
+        report["mean_deviation_m"].as_f64().unwrap() < 0.2,
+        "{report}"
+    );
+    assert!(
+        report["max_deviation_m"].as_f64().unwrap() < 0.8,
+        "{report}"
+    );
+}

@@ -40,9 +40,14 @@ pub struct PathConfig {
     /// corner), less below and above...
     pub reward_progress: f32,
     pub pace_tolerance: f32,
-    /// ...minus `reward_deviation * deviation (m)`, minus the jump penalty
-    /// (`task.reward_jump_scale`); `task.reward_success` on completing the path.
+    /// ...minus `reward_deviation * deviation (m)`...
     pub reward_deviation: f32,
+    /// ...minus `reward_lag * lag (s)`, how far the character is behind a point that left
+    /// the start with it and moves along the path at the target speed: time lost in a corner
+    /// or at the start is made up afterwards (the pace term alone pays each step for itself
+    /// only). Minus the jump penalty (`task.reward_jump_scale`); `task.reward_success` on
+    /// completing the path.
+    pub reward_lag: f32,
     /// Steps allowed per path: `slack x length / speed` seconds, plus 5 s to get going.
     pub time_slack: f32,
 }
@@ -65,6 +70,7 @@ impl Default for PathConfig {
             reward_progress: 1.0,
             pace_tolerance: 1.0,
             reward_deviation: 1.0,
+            reward_lag: 0.0,
             time_slack: 2.0,
         }
     }
@@ -87,6 +93,7 @@ pub const RANGES: &[Range] = &[
     Range::closed("path.reward_progress", 0.0, 100.0),
     Range::closed("path.pace_tolerance", 1.0, 10.0),
     Range::closed("path.reward_deviation", 0.0, 100.0),
+    Range::closed("path.reward_lag", 0.0, 100.0),
     Range::above("path.time_slack", 1.0, 100.0),
 ];
 

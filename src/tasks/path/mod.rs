@@ -3,15 +3,17 @@
 //! Observation (33 by default): the 15 normalized current-pose features; then
 //! `task.path.points` points of the path in the character's frame (x left, z forward; m), the
 //! first at the character's projection on the path and each `point_spacing_s` seconds of the
-//! target speed further; then the target speed (m/s) and what is left of the path (m, at most
-//! [`OBSERVED_REST_M`]). Action (12): the trajectory part of the motion-matching query.
+//! target speed further; then the target speed (m/s), what is left of the path (m, at most
+//! [`OBSERVED_REST_M`]) and how far behind the target speed's schedule it is (s, at most
+//! [`OBSERVED_LAG_S`]). Action (12): the trajectory part of the motion-matching query.
 //!
 //! The character's place along the path is its projection, searched forward only and no
 //! farther than it moved (so a figure-8's crossing or a corner cut is no shortcut). Reward:
 //! progress at the target speed, minus the distance from the path, minus the jump penalty
 //! (see [`PathConfig`]). The episode succeeds when the projection is within
-//! `task.success_radius_m` of the end, fails farther than `max_deviation_m` from the path,
-//! and is cut after `time_slack x length / speed + 5 s`.
+//! `task.success_radius_m` of the end, fails farther than `max_deviation_m` from the path
+//! (losing what the rest of the path would have paid), and is cut after `time_slack x length
+//! / speed + 5 s`.
 
 pub mod config;
 pub mod controllers;
@@ -36,8 +38,10 @@ use shapes::{corners, random_path, Corner, GivenPath};
 use stats::PathStats;
 use std::sync::Arc;
 
-/// What is left of the path is observed up to this many metres.
+/// What is left of the path is observed up to this many metres...
 pub const OBSERVED_REST_M: f32 = 10.0;
+/// ...and the lag behind the schedule up to this many seconds.
+pub const OBSERVED_LAG_S: f32 = 5.0;
 /// A random path's first direction is within this many degrees of the character's facing.
 const START_SPREAD_DEG: f32 = 30.0;
 /// Seconds an episode is given beyond `time_slack x length / speed`, to get going.
@@ -123,7 +127,14 @@ impl PathEnv {
     }
 
     fn state_size(&self) -> usize {
-        POSE_DIM + 2 * self.config.points + 2
+        POSE_DIM + 2 * self.config.points + 3
+    }
+
+    /// How far (s) the character is behind a point that left the start with it and moves
+    /// along the path at the target speed (0 when ahead of it).
+    pub fn lag_s(&self) -> f32 {
+        let g = &self.inner;
+        (g.steps as f32 * g.step_seconds() - self.along / self.path.speed).max(0.0)
     }
 
     /// Starts an episode on the next given path (the character at its start, facing along
@@ -269,7 +280,8 @@ impl PathEnv {
         );
         let rest = (self.path.way.length() - self.along).min(OBSERVED_REST_M);
         let n = POSE_DIM + 2 * self.config.points;
-        obs[n..n + 2].copy_from_slice(&[self.path.speed, rest]);
+        let lag = self.lag_s().min(OBSERVED_LAG_S);
+        obs[n..n + 3].copy_from_slice(&[self.path.speed, rest, lag]);
     }
 
     /// Moves the projection on from where it was, no farther than the character moved (times
@@ -297,11 +309,18 @@ impl PathEnv {
         let rest = self.path.way.length() - self.along;
         let success = rest < g.config.success_radius_m;
         let lost = self.deviation > c.max_deviation_m;
+        let lag_s = self.lag_s();
         let mut reward = c.reward_progress * pace_reward
             - c.reward_deviation * self.deviation
+            - c.reward_lag * lag_s
             - g.config.reward_jump_scale * g.last_pose_jump();
         if success {
             reward += g.config.reward_success;
+        }
+        if lost {
+            // What the rest of the path would have paid at the target speed: straying never
+            // pays, however much staying near the path costs.
+            reward -= c.reward_progress * rest / wanted;
         }
         self.episode_return += reward;
         let done = if success || lost {

@@ -119,16 +119,19 @@ fn straying_past_the_limit_fails_and_standing_times_out() {
         &ScriptedConfig::default(),
         &mut ahead,
     );
-    let info = loop {
+    let (info, last) = loop {
         let step = env.step(&ahead, &mut obs);
         if step.done != Done::No {
-            break step.episode.unwrap();
+            break (step.episode.unwrap(), step.reward);
         }
     };
     assert!(
         !info.success && !info.timeout,
         "lost, not timed out: {info:?}"
     );
+    // Straying costs what the rest of the path would have paid (1 per step of 1.3 m/s).
+    let rest_paid = info.final_distance / (1.3 * 0.2);
+    assert!(last < 1.0 - rest_paid, "{last} against {rest_paid}");
     assert!(env.deviation > 1.0);
     // Standing earns no progress, and the episode is cut after 2 x length / speed + 5 s.
     let long = given_path(&[[0.0, 0.0], [0.0, 13.0]], 1.3, 20.0).unwrap();

@@ -229,8 +229,10 @@ fn bad_requests_get_json_errors_and_the_server_carries_on() {
     assert!(after > before + 0.3, "{before} s, then {after} s");
 }
 
-#[test]
-fn a_click_on_the_page_sends_the_character_there() {
+/// Runs `script` (in tests/browser/) in headless Chromium against `server` with `args`
+/// after the page's address (and a screenshot path from `MMRL_SCREENSHOT`); its JSON report.
+/// `None`, with the reason printed, where Chromium or playwright-core is missing.
+fn in_the_browser(server: &Server, script: &str, args: &[&str]) -> Option<serde_json::Value> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
     let playwright = root.join("tests/browser/node_modules/playwright-core");
@@ -239,14 +241,15 @@ fn a_click_on_the_page_sends_the_character_there() {
             "skipping the page check: needs {chromium} (apt-get install chromium) and \
              tests/browser/node_modules (npm ci --prefix tests/browser)"
         );
-        return;
+        return None;
     }
-    let server = Server::start(&["--checkpoint", "checkpoints/pretrained/goal"]);
     let url = format!("http://{}/", server.address);
     let screenshot = std::env::var("MMRL_SCREENSHOT").unwrap_or_default();
     let out = Command::new("node")
-        .arg(root.join("tests/browser/click_goal.mjs"))
-        .args([url.as_str(), "2.5", "3", screenshot.as_str()])
+        .arg(root.join("tests/browser").join(script))
+        .arg(&url)
+        .args(args)
+        .arg(&screenshot)
         .env("CHROMIUM", &chromium)
         .output()
         .unwrap();
@@ -254,7 +257,15 @@ fn a_click_on_the_page_sends_the_character_there() {
     assert!(out.status.success(), "{err}");
     let report = String::from_utf8_lossy(&out.stdout);
     println!("{report}");
-    let report: serde_json::Value = serde_json::from_str(report.trim()).unwrap();
+    Some(serde_json::from_str(report.trim()).unwrap())
+}
+
+#[test]
+fn a_click_on_the_page_sends_the_character_there() {
+    let server = Server::start(&["--checkpoint", "checkpoints/pretrained/goal"]);
+    let Some(report) = in_the_browser(&server, "click_goal.mjs", &["2.5", "3"]) else {
+        return;
+    };
     let state = server.state();
     assert_eq!(state["goals_reached"], 1, "{state}");
     assert!(report["reached_ms"].as_f64().unwrap() > 0.0);
@@ -329,30 +340,10 @@ fn paths_set_through_the_api_are_checked_and_followed() {
 
 #[test]
 fn a_path_drawn_on_the_page_is_followed() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
-    let playwright = root.join("tests/browser/node_modules/playwright-core");
-    if !std::path::Path::new(&chromium).is_file() || !playwright.is_dir() {
-        println!(
-            "skipping the page check: needs {chromium} (apt-get install chromium) and \
-             tests/browser/node_modules (npm ci --prefix tests/browser)"
-        );
-        return;
-    }
     let server = Server::start(&["--checkpoint", "checkpoints/pretrained/path"]);
-    let url = format!("http://{}/", server.address);
-    let screenshot = std::env::var("MMRL_SCREENSHOT").unwrap_or_default();
-    let out = Command::new("node")
-        .arg(root.join("tests/browser/draw_path.mjs"))
-        .args([url.as_str(), "0,1;0,5;4,7;6,3", screenshot.as_str()])
-        .env("CHROMIUM", &chromium)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    let report = String::from_utf8_lossy(&out.stdout);
-    println!("{report}");
-    let report: serde_json::Value = serde_json::from_str(report.trim()).unwrap();
+    let Some(report) = in_the_browser(&server, "draw_path.mjs", &["0,1;0,5;4,7;6,3"]) else {
+        return;
+    };
     // The stroke reached the server as drawn (its end within 5 cm of the point meant), and
     // the policy followed it to the end, near it all the way.
     assert!(report["end_error_m"].as_f64().unwrap() < 0.05, "{report}");

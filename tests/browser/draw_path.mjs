@@ -20,7 +20,7 @@ try {
   // the point meant.
   await page.uncheck("#follow");
   await page.mouse.move(480, 320);
-  for (let k = 0; k < 5; k++) await page.mouse.wheel(0, 300);
+  for (let k = 0; k < 2; k++) await page.mouse.wheel(0, 300);
   await page.waitForTimeout(200);
   // The drawn stroke: every corner, and points 25 cm apart between them.
   const ground = [];

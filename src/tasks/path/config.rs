@@ -68,9 +68,9 @@ impl Default for PathConfig {
             point_spacing_s: 1.0 / 3.0,
             max_deviation_m: 2.0,
             reward_progress: 1.0,
-            pace_tolerance: 1.0,
-            reward_deviation: 1.0,
-            reward_lag: 0.0,
+            pace_tolerance: 1.2,
+            reward_deviation: 2.0,
+            reward_lag: 0.3,
             time_slack: 2.0,
         }
     }

@@ -6,6 +6,7 @@
 use super::PathEnv;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::tasks::obstacles::ground;
+use crate::tasks::scripted::query::set_future;
 use crate::tasks::scripted::{trajectory_towards, PathQuery, ScriptedConfig};
 use glam::{Vec2, Vec3};
 
@@ -74,11 +75,7 @@ pub fn hand_query(env: &PathEnv, revise_corners: bool, out: &mut [f32]) {
         let p = points[k + 1];
         let d = to_root * (Vec3::new(p.x, 0.0, p.y) - m.root_position);
         let f = way.direction_at(arcs[k + 1]);
-        let f = to_root * Vec3::new(f.x, 0.0, f.y);
-        out[2 * k] = d.x;
-        out[2 * k + 1] = d.z;
-        out[6 + 2 * k] = f.x;
-        out[6 + 2 * k + 1] = f.z;
+        set_future(out, k, d, to_root * Vec3::new(f.x, 0.0, f.y));
     }
     db.normalization
         .normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);

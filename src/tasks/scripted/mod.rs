@@ -11,7 +11,7 @@ use crate::motion::spring::predict_position;
 use crate::profile::{self, Section};
 mod config;
 mod grid_view;
-mod query;
+pub mod query;
 
 pub use config::{PathQuery, Planner, PlayOut, ScriptedConfig, Sight, RANGES};
 pub use query::trajectory_towards;

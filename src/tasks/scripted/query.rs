@@ -36,13 +36,17 @@ pub fn trajectory_towards(
             t,
         );
         let (q, _) = predict_rotation(q0, w0, target_rotation, config.rotation_halflife, t);
-        let d = inv * (x - x0);
-        let f = inv * (q * Vec3::Z);
-        out[2 * k] = d.x;
-        out[2 * k + 1] = d.z;
-        out[6 + 2 * k] = f.x;
-        out[6 + 2 * k + 1] = f.z;
+        set_future(out, k, inv * (x - x0), inv * (q * Vec3::Z));
     }
     db.normalization
         .normalize_part(POSE_DIM, &mut out[..TRAJECTORY_DIM]);
+}
+
+/// Writes future point `k` of a raw (not yet normalized) trajectory query: the root's
+/// `offset` and `facing` then, in the character's frame (only x and z are kept).
+pub fn set_future(out: &mut [f32], k: usize, offset: Vec3, facing: Vec3) {
+    out[2 * k] = offset.x;
+    out[2 * k + 1] = offset.z;
+    out[6 + 2 * k] = facing.x;
+    out[6 + 2 * k + 1] = facing.z;
 }

@@ -346,7 +346,7 @@ fn commands_that_play_a_character_refuse_the_point_mass_task() {
         assert_eq!(code, 2, "{args:?}: {err}");
         assert_eq!(
             err.trim(),
-            "error: task.kind = \"point_mass\" has no character; use \"goal\" or \"obstacles\"",
+            "error: task.kind = \"point_mass\" has no character; use \"goal\", \"obstacles\" or \"path\"",
             "{args:?}"
         );
     }

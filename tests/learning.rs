@@ -190,7 +190,11 @@ fn ppo_learns_to_follow_paths() {
             .sum();
         sum / n as f32
     };
-    // MEASURED
+    // Measured on training seeds 1-4 (one machine): success 0.925-0.975 against 0.20-0.275
+    // for the policy of one update (+0.70 to +0.75), the mean distance from the path 0.23-0.29
+    // of that policy's; each bound sits more than twice the spread beyond the worst seed.
+    // Trained at learning rate 1e-12 (untrained): success 0.10, deviation 0.75 m, as the
+    // one-update policy's.
     assert!(
         after.success_rate >= before.success_rate + 0.5,
         "{before:?}\n{after:?}"

@@ -263,3 +263,44 @@ fn bad_paths_files_are_refused_with_a_line_that_names_them() {
     assert!(err.contains("--paths: only the path task"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn play_follows_the_given_paths_in_turn_then_stands() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let dir = std::env::temp_dir().join(format!("mmrl-play-paths-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("square.json");
+    let (code, _, err) = mmrl(&[
+        "play",
+        "--checkpoint",
+        &format!("{root}/checkpoints/pretrained/path"),
+        "--paths",
+        &format!("{root}/data/paths/square.json"),
+        "--seconds",
+        "45",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        rec["paths"].as_array().unwrap().len(),
+        2,
+        "walked, then run"
+    );
+    let goals = rec["goals"].as_array().unwrap();
+    assert!(goals.iter().all(|g| g["reached"] == true), "{goals:?}");
+    // With both behind it, the character stands at the end (the square's corner it began at).
+    let frames = rec["frames"].as_array().unwrap();
+    let at = |f: &serde_json::Value| {
+        let p = &f["root_position"];
+        Vec2::new(p[0].as_f64().unwrap() as f32, p[2].as_f64().unwrap() as f32)
+    };
+    let last = at(frames.last().unwrap());
+    let earlier = at(&frames[frames.len() - 90]);
+    assert!(last.distance(earlier) < 0.3, "{earlier} -> {last}");
+    // Near it: a run ends 0.5 m before the end, and stopping from 3 m/s takes a metre.
+    assert!(last.length() < 2.0, "{last}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -62,7 +62,7 @@ fn the_shipped_route_policy_reaches_its_readme_figure() {
 
 #[test]
 fn the_shipped_path_policy_follows_its_paths() {
-    // README: 1.00 on 1,000 random paths.
+    // README: 0.995 on 1,000 random paths (1.00 smooth, 0.99 with corners).
     let success = check("path", 100);
-    assert!(success >= 0.95, "success {success} (README: 1.00)");
+    assert!(success >= 0.95, "success {success} (README: 0.995)");
 }

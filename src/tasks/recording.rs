@@ -21,7 +21,7 @@ use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
 use crate::tasks::obstacles::path_field::reachable;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
-use crate::tasks::scripted::{ScriptedConfig, Sight};
+use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskKind;
 use glam::{Quat, Vec2, Vec3};
@@ -256,7 +256,13 @@ pub fn record(
     };
 
     while rec.frames.len() < total {
-        act(env, &obs, &mut action);
+        // The path task with every path behind it: the character stands at the last end.
+        if env.path_task().is_some_and(|p| !p.following()) {
+            let m = &env.goal_env().matcher;
+            trajectory_towards(m, Vec3::ZERO, &ScriptedConfig::default(), &mut action);
+        } else {
+            act(env, &obs, &mut action);
+        }
         rec.events.push(Event::Search {
             frame: rec.frames.len(),
         });
@@ -302,9 +308,12 @@ pub fn record(
         });
         if follows_paths {
             let path = env.path_task_mut().expect("the path task");
-            active = path
-                .next_path(&mut rng, &mut obs)
-                .then(|| rec.note_path(env));
+            active = if path.next_path(&mut rng, &mut obs) {
+                Some(rec.note_path(env))
+            } else {
+                path.stop();
+                None
+            };
             continue;
         }
         let next = match listed.as_mut() {

@@ -51,6 +51,20 @@ impl PoseOutput {
     }
 }
 
+/// How a step may end an episode (see [`GoalEnv::conclude`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ending {
+    pub success: bool,
+    /// A true end other than success: a collision, straying from a path.
+    pub failure: bool,
+    /// The failure was a collision.
+    pub collision: bool,
+    /// The episode is truncated at this many steps.
+    pub step_limit: u32,
+    /// What [`EpisodeInfo::final_distance`] reports.
+    pub final_distance: f32,
+}
+
 /// The goal task around one motion-matching character.
 pub struct GoalEnv {
     pub matcher: Matcher,
@@ -181,6 +195,11 @@ impl GoalEnv {
     /// counters restart, the motion and the pose output carry on (a walk through several goals).
     pub fn set_goal(&mut self, goal: Vec3) {
         self.goal = goal;
+        self.restart_counters();
+    }
+
+    /// Starts the episode's step count and return afresh, the motion and goal going on.
+    pub fn restart_counters(&mut self) {
         self.steps = 0;
         self.episode_return = 0.0;
     }
@@ -280,10 +299,24 @@ impl GoalEnv {
         if success {
             reward += self.config.reward_success;
         }
+        let ending = Ending {
+            success,
+            failure: collision,
+            collision,
+            step_limit: self.config.max_steps,
+            final_distance: distance,
+        };
+        self.conclude(reward, ending)
+    }
+
+    /// Adds the step's `reward` to the episode and says whether and how the episode ended
+    /// (the step that reaches `ending.step_limit` truncates it): the end of every task's
+    /// judging.
+    pub fn conclude(&mut self, reward: f32, ending: Ending) -> Step {
         self.episode_return += reward;
-        let done = if success || collision {
+        let done = if ending.success || ending.failure {
             Done::Terminated
-        } else if self.steps >= self.config.max_steps {
+        } else if self.steps >= ending.step_limit {
             Done::Truncated
         } else {
             Done::No
@@ -291,11 +324,11 @@ impl GoalEnv {
         let episode = (done != Done::No).then(|| EpisodeInfo {
             steps: self.steps,
             episode_return: self.episode_return,
-            success,
-            collision,
+            success: ending.success,
+            collision: ending.collision,
             timeout: done == Done::Truncated,
             time_s: self.steps as f32 * self.step_seconds(),
-            final_distance: distance,
+            final_distance: ending.final_distance,
         });
         Step {
             reward,

@@ -27,11 +27,14 @@ use crate::rl::env::Env;
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::path::shapes::given_path;
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
 use std::sync::mpsc;
+
+/// The path task: a goal set before any path is a straight path walked at this speed (m/s).
+pub const DEFAULT_PATH_SPEED: f32 = 1.3;
 
 /// The goal task's live area, in goal ranges around the start: room to walk far beyond
 /// where training put goals, and a bound on what a click can ask.
@@ -81,6 +84,8 @@ pub struct LiveState {
 pub struct LivePath {
     /// Counts the paths set: a page fetches the points (`GET /api/path`) when it changes.
     pub version: u64,
+    /// A path (or a goal, a straight path) was set since the start or the last reset.
+    pub set: bool,
     /// Still following it (false once it is done).
     pub following: bool,
     /// Target speed (m/s) and length (m).
@@ -166,6 +171,10 @@ pub struct LiveSim {
     /// steps, steps, largest).
     path_version: u64,
     path_deviation: (f32, u32, f32),
+    /// A path or goal was set since the last reset.
+    path_set: bool,
+    /// The speed (m/s) of the last path set; a goal is a straight path at it.
+    path_speed: f32,
 }
 
 impl LiveSim {
@@ -217,6 +226,8 @@ impl LiveSim {
             speed: 0.0,
             path_version: 0,
             path_deviation: (0.0, 0, 0.0),
+            path_set: false,
+            path_speed: DEFAULT_PATH_SPEED,
         };
         sim.reset();
         sim
@@ -235,6 +246,12 @@ impl LiveSim {
         self.start = self.root();
         self.resting = self.start;
         self.aim_at(self.start);
+        // The path task: no path until one is drawn (not the reset's random one).
+        if self.path_set {
+            self.path_version += 1;
+            self.path_set = false;
+        }
+        self.path_deviation = (0.0, 0, 0.0);
     }
 
     /// The task's database frame rate.
@@ -267,6 +284,12 @@ impl LiveSim {
                 "the goal ({x}, {z}) is outside the task's area: {half} m around ({}, {})",
                 center.x, center.y
             ));
+        }
+        // The path task: a goal is a straight path to it, at the speed of the last path set.
+        if self.env.path_task().is_some() {
+            let root = self.root();
+            let points = [[root.x as f64, root.y as f64], [x as f64, z as f64]];
+            return self.set_path(&points, self.path_speed as f64);
         }
         if let Some(e) = self.env.obstacles() {
             let c = &e.inner.config;
@@ -312,6 +335,7 @@ impl LiveSim {
             );
         };
         env.follow(given_path(points, speed, half)?, &mut self.obs);
+        self.path_speed = speed as f32;
         let end = env.path.way.point_at(env.path.way.length());
         self.goal = Some(end);
         self.path_began();
@@ -319,18 +343,25 @@ impl LiveSim {
     }
 
     /// The path task's path now, for drawing.
+    /// (No points before the first path or goal is set.)
     pub fn path_points(&self) -> Option<LivePathPoints> {
         let env = self.env.path_task()?;
+        let points = if self.path_set {
+            env.path.way.points().iter().map(|p| p.to_array()).collect()
+        } else {
+            Vec::new()
+        };
         Some(LivePathPoints {
             version: self.path_version,
             speed_m_per_s: env.path.speed,
-            points: env.path.way.points().iter().map(|p| p.to_array()).collect(),
+            points,
         })
     }
 
     fn path_began(&mut self) {
         self.path_version += 1;
         self.path_deviation = (0.0, 0, 0.0);
+        self.path_set = true;
     }
 
     /// Who writes the query from the next step on; the policy only if there is one.
@@ -351,13 +382,8 @@ impl LiveSim {
 
     /// One control step; the frames it played are appended to `out`.
     pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
-        let idle = self.env.path_task().is_some_and(|p| !p.following());
         match (self.controller, self.policy.as_mut()) {
-            // With no path to follow, the character stands (whoever drives).
-            _ if idle => {
-                let m = &self.env.goal_env().matcher;
-                trajectory_towards(m, Vec3::ZERO, &self.scripted, &mut self.action);
-            }
+            _ if self.env.idle_query(&self.scripted, &mut self.action) => {}
             (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
             _ => self
                 .env
@@ -428,6 +454,7 @@ impl LiveSim {
                 let (sum, n, max) = self.path_deviation;
                 LivePath {
                     version: self.path_version,
+                    set: self.path_set,
                     following: p.following(),
                     speed_m_per_s: p.path.speed,
                     length_m: p.path.way.length(),

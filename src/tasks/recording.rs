@@ -21,7 +21,7 @@ use crate::rl::env::Env;
 use crate::tasks::baseline::episode_seed;
 use crate::tasks::obstacles::path_field::reachable;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
-use crate::tasks::scripted::{trajectory_towards, ScriptedConfig, Sight};
+use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use crate::tasks::TaskKind;
 use glam::{Quat, Vec2, Vec3};
@@ -257,10 +257,7 @@ pub fn record(
 
     while rec.frames.len() < total {
         // The path task with every path behind it: the character stands at the last end.
-        if env.path_task().is_some_and(|p| !p.following()) {
-            let m = &env.goal_env().matcher;
-            trajectory_towards(m, Vec3::ZERO, &ScriptedConfig::default(), &mut action);
-        } else {
+        if !env.idle_query(&ScriptedConfig::default(), &mut action) {
             act(env, &obs, &mut action);
         }
         rec.events.push(Event::Search {

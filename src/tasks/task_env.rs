@@ -32,6 +32,21 @@ pub trait MotionTask: Env {
         sight: Sight,
         policy_query: Option<&[f32]>,
     ) -> Vec3;
+    /// The query the scripted controller writes (12 normalized trajectory numbers into
+    /// `out`): the springs towards [`Self::scripted_velocity`] of the wanted velocity to the
+    /// goal. A task whose controller writes its query whole (the path task) says so here.
+    fn scripted_query(
+        &mut self,
+        scripted: &ScriptedConfig,
+        sight: Sight,
+        policy_query: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        let g = self.goal_env();
+        let desired = scripted.desired_velocity(g.matcher.root_position, g.goal);
+        let v = self.scripted_velocity(scripted, desired, sight, policy_query);
+        trajectory_towards(&self.goal_env().matcher, v, scripted, out);
+    }
     /// Points the character at a new `goal` mid-episode, without a reset (a walk through
     /// several goals), and writes the observation of it into `obs`.
     fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]);
@@ -139,8 +154,7 @@ impl MotionTask for PathEnv {
         &mut self.inner
     }
 
-    /// Along the path: the springs' chase of the point ahead (the path's hand-made queries
-    /// are written whole, by [`TaskEnv::scripted_query`]).
+    /// Along the path: the springs' chase of the point ahead.
     fn scripted_velocity(
         &mut self,
         _scripted: &ScriptedConfig,
@@ -149,6 +163,17 @@ impl MotionTask for PathEnv {
         _policy_query: Option<&[f32]>,
     ) -> Vec3 {
         chase_velocity(self)
+    }
+
+    /// The hand-made query `scripted.path_query` names (the springs' chase among them).
+    fn scripted_query(
+        &mut self,
+        scripted: &ScriptedConfig,
+        _sight: Sight,
+        _policy_query: Option<&[f32]>,
+        out: &mut [f32],
+    ) {
+        path_query(self, scripted.path_query, scripted, out);
     }
 
     /// A goal is a straight path from the character to it, at the path's speed now.
@@ -236,21 +261,11 @@ impl TaskEnv {
         self.task.path_task_mut()
     }
 
-    /// The scripted controller's wanted velocity: to the goal, around the obstacles it sees
-    /// (through the sensor, or all of them).
-    pub fn scripted_velocity(&mut self, scripted: &ScriptedConfig, sight: Sight) -> Vec3 {
-        self.scripted_velocity_near(scripted, sight, None)
-    }
-
     /// The query the scripted controller writes in this state (12 normalized trajectory
-    /// numbers into `out`): towards the goal, around what `sight` sees.
-    /// On the path task, the hand-made query `scripted.path_query` names.
+    /// numbers into `out`): towards the goal, around what `sight` sees; on the path task,
+    /// the hand-made query `scripted.path_query` names.
     pub fn scripted_query(&mut self, scripted: &ScriptedConfig, sight: Sight, out: &mut [f32]) {
-        if let Some(env) = self.path_task() {
-            return path_query(env, scripted.path_query, scripted, out);
-        }
-        let v = self.scripted_velocity(scripted, sight);
-        trajectory_towards(&self.goal_env().matcher, v, scripted, out);
+        self.task.scripted_query(scripted, sight, None, out);
     }
 
     /// The query the scripted controller `teacher` asks for in this state, planning with its
@@ -262,25 +277,19 @@ impl TaskEnv {
         policy_mean: &[f32],
         out: &mut [f32],
     ) {
-        if let Some(env) = self.path_task() {
-            return path_query(env, teacher.path_query, teacher, out);
-        }
-        let v = self.scripted_velocity_near(teacher, teacher.teacher_sight, Some(policy_mean));
-        trajectory_towards(&self.goal_env().matcher, v, teacher, out);
+        let sight = teacher.teacher_sight;
+        self.task
+            .scripted_query(teacher, sight, Some(policy_mean), out);
     }
 
-    /// [`Self::scripted_velocity`], which (seeing the boxes themselves) follows the query
-    /// `policy_query` as `scripted.follow_policy` says.
-    pub fn scripted_velocity_near(
-        &mut self,
-        scripted: &ScriptedConfig,
-        sight: Sight,
-        policy_query: Option<&[f32]>,
-    ) -> Vec3 {
-        let g = self.goal_env();
-        let v = scripted.desired_velocity(g.matcher.root_position, g.goal);
-        self.task
-            .scripted_velocity(scripted, v, sight, policy_query)
+    /// With nothing to do (the path task with every path behind it), writes the query that
+    /// stands still into `out` and says so: whoever drives, the character waits.
+    pub fn idle_query(&self, scripted: &ScriptedConfig, out: &mut [f32]) -> bool {
+        let idle = self.path_task().is_some_and(|p| !p.following());
+        if idle {
+            trajectory_towards(&self.goal_env().matcher, Vec3::ZERO, scripted, out);
+        }
+        idle
     }
 }
 

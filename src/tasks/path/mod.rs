@@ -26,15 +26,15 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::settings::MotionConfig;
-use crate::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
-use crate::tasks::goal::GoalEnv;
+use crate::rl::env::{Env, ObservationSpec, Step};
+use crate::tasks::goal::{Ending, GoalEnv};
 use crate::tasks::obstacles::ground;
 use crate::tasks::route::{observe_ahead, Polyline};
 use crate::tasks::TaskConfig;
 use glam::{Quat, Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use shapes::{corners, random_path, Corner, GivenPath};
+use shapes::{random_path, GivenPath};
 use stats::PathStats;
 use std::sync::Arc;
 
@@ -61,8 +61,6 @@ pub struct PathEnv {
     pub config: PathConfig,
     /// The path followed now, resampled every [`shapes::SAMPLE_SPACING_M`].
     pub path: GivenPath,
-    /// Its corners, for the overshoot measured after them.
-    pub corners: Vec<Corner>,
     /// Arc length (m) of the character's projection on the path.
     pub along: f32,
     /// Distance (m) from the path at the last step.
@@ -73,7 +71,6 @@ pub struct PathEnv {
     /// Curvature curriculum: 0 gentle paths, 1 the config's limits.
     sharpness: f32,
     step_limit: u32,
-    episode_return: f32,
     /// Per-frame deviations and overshoots, when recording ([`Self::record_stats`]).
     pub stats: Option<PathStats>,
     /// False once [`Self::stop`] was called (a live character with no path to follow), until
@@ -96,14 +93,12 @@ impl PathEnv {
             inner: GoalEnv::new(db, search, motion, config),
             config: config.path.clone(),
             path: straight,
-            corners: Vec::new(),
             along: 0.0,
             deviation: 0.0,
             given: Vec::new(),
             next_given: 0,
             sharpness: 1.0,
             step_limit: config.max_steps,
-            episode_return: 0.0,
             stats: None,
             following: true,
             symmetric,
@@ -169,7 +164,6 @@ impl PathEnv {
     fn begin(&mut self, path: GivenPath) {
         let end = path.way.point_at(path.way.length());
         self.inner.set_goal(Vec3::new(end.x, 0.0, end.y));
-        self.corners = corners(&path.way);
         let (along, deviation) = path.way.project_forward(self.root(), 0.0, 0.0);
         let seconds = self.config.time_slack * path.way.length() / path.speed + START_ALLOWANCE_S;
         let limit = (seconds / self.inner.step_seconds()).ceil() as u32;
@@ -178,9 +172,8 @@ impl PathEnv {
         self.following = true;
         self.along = along;
         self.deviation = deviation;
-        self.episode_return = 0.0;
         if let Some(stats) = &mut self.stats {
-            stats.begin(&self.path, &self.corners);
+            stats.begin(&self.path);
         }
     }
 
@@ -202,7 +195,6 @@ impl PathEnv {
             path
         };
         self.begin(path);
-        self.inner.steps = 0;
         self.observe(obs);
     }
 
@@ -220,8 +212,7 @@ impl PathEnv {
     /// Restarts the episode's counters on the same path, from where the character is along
     /// it (a live character that took too long or strayed goes on).
     pub fn carry_on(&mut self) {
-        self.inner.steps = 0;
-        self.episode_return = 0.0;
+        self.inner.restart_counters();
     }
 
     /// Goes on to the next path from where the character stands: the next given one (joined
@@ -322,31 +313,18 @@ impl PathEnv {
             // pays, however much staying near the path costs.
             reward -= c.reward_progress * rest / wanted;
         }
-        self.episode_return += reward;
-        let done = if success || lost {
-            Done::Terminated
-        } else if g.steps >= self.step_limit {
-            Done::Truncated
-        } else {
-            Done::No
-        };
-        let episode = (done != Done::No).then(|| EpisodeInfo {
-            steps: g.steps,
-            episode_return: self.episode_return,
+        let ending = Ending {
             success,
+            failure: lost,
             collision: false,
-            timeout: done == Done::Truncated,
-            time_s: g.steps as f32 * g.step_seconds(),
+            step_limit: self.step_limit,
             final_distance: rest,
-        });
-        if let (Some(stats), Some(info)) = (&mut self.stats, &episode) {
+        };
+        let step = self.inner.conclude(reward, ending);
+        if let (Some(stats), Some(info)) = (&mut self.stats, &step.episode) {
             stats.end(&self.path, info);
         }
-        Step {
-            reward,
-            done,
-            episode,
-        }
+        step
     }
 }
 

@@ -2,7 +2,7 @@
 //! distance from the path, the overshoot after corners, time against the path's length over
 //! its speed; split by smooth paths and paths with corners.
 
-use super::shapes::{Corner, GivenPath};
+use super::shapes::{corners, Corner, GivenPath};
 use super::{PROJECTION_REACH, PROJECTION_SLACK_M};
 use crate::rl::env::EpisodeInfo;
 use glam::Vec2;
@@ -49,13 +49,12 @@ pub struct PathStats {
 
 impl PathStats {
     /// A new path from its start.
-    pub fn begin(&mut self, path: &GivenPath, corners: &[Corner]) {
+    pub fn begin(&mut self, path: &GivenPath) {
         self.along = 0.0;
         self.last_root = None;
-        self.corners.clear();
-        self.corners.extend_from_slice(corners);
+        self.corners = corners(&path.way);
         self.overshoots.clear();
-        self.overshoots.resize(corners.len(), 0.0);
+        self.overshoots.resize(self.corners.len(), 0.0);
         self.cornered = path.cornered;
         (self.frames, self.deviation_sum, self.deviation_max) = (0, 0.0, 0.0);
     }
@@ -221,15 +220,14 @@ fn percentile(sorted: &[f32], q: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tasks::path::shapes::{corners, given_path};
+    use crate::tasks::path::shapes::given_path;
 
     #[test]
     fn overshoot_is_measured_outside_the_turn_after_the_corner() {
         // Up +z 4 m, then a right-angle turn towards +x: the outside is beyond z = 4.
         let path = given_path(&[[0.0, 0.0], [0.0, 4.0], [4.0, 4.0]], 1.0, 20.0).unwrap();
-        let found = corners(&path.way);
         let mut stats = PathStats::default();
-        stats.begin(&path, &found);
+        stats.begin(&path);
         for k in 0..=40 {
             stats.frame(&path, Vec2::new(0.0, k as f32 * 0.1), 0.0);
         }

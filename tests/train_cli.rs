@@ -302,3 +302,65 @@ fn a_resume_with_another_network_names_the_key_that_differs() {
         "{err}"
     );
 }
+
+#[test]
+fn a_checkpoint_file_cut_short_or_edited_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let config = point_mass_config(dir.path(), 1024);
+    let (code, _, err) = train(&config, &run, &[]);
+    assert_eq!(code, 0, "{err}");
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest.txt")).unwrap();
+    let ckpt = run.join("checkpoints").join(latest.trim());
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ckpt.join("meta.json")).unwrap()).unwrap();
+    for name in [
+        "config.toml",
+        "model.bpk",
+        "normalizer.bpk",
+        "optimizer.bpk",
+    ] {
+        let hash = meta["files"][name].as_str().unwrap_or_default();
+        assert_eq!(hash.len(), 64, "{name}: {hash:?}");
+    }
+    let eval = || {
+        mmrl(&[
+            "eval",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--episodes",
+            "2",
+        ])
+    };
+    assert_eq!(eval().0, 0, "the intact checkpoint evaluates");
+
+    // A config cut after its [experiment] table would otherwise evaluate with defaults.
+    let path = ckpt.join("config.toml");
+    let original = std::fs::read(&path).unwrap();
+    let text = String::from_utf8(original.clone()).unwrap();
+    let cut = &text[..text.find("[task]").unwrap()];
+    for damaged in [
+        cut.as_bytes().to_vec(),
+        text.replace("seed = 3", "seed = 4").into_bytes(),
+    ] {
+        std::fs::write(&path, &damaged).unwrap();
+        let (code, _, err) = eval();
+        assert_eq!(code, 2, "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("config.toml") && err.contains("damaged"),
+            "{err}"
+        );
+    }
+    std::fs::write(&path, &original).unwrap();
+    for name in ["model.bpk", "normalizer.bpk"] {
+        let path = ckpt.join(name);
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        let (code, _, err) = eval();
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(name) && err.contains("damaged"), "{err}");
+        std::fs::write(&path, &bytes).unwrap();
+    }
+    assert_eq!(eval().0, 0, "restored, it evaluates again");
+}

@@ -20,6 +20,7 @@
 //! named in `latest.txt` (itself replaced by rename). An interrupted write leaves at most a
 //! stray temp folder; `latest.txt` always names a complete checkpoint.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -63,6 +64,53 @@ pub struct CheckpointMeta {
     pub architecture: Architecture,
     /// Counters and RNG positions for `resume`.
     pub resume: ResumeState,
+    /// The sha256 (hex) of each file written beside `meta.json`, by name: a file that was
+    /// cut short or edited since is refused, naming it. Empty in checkpoints written before
+    /// the hashes were kept (nothing is checked then).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub files: BTreeMap<String, String>,
+}
+
+/// The files of a checkpoint that `meta.json` carries a hash of.
+pub const HASHED_FILES: [&str; 4] = [CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, OPTIMIZER_FILE];
+
+/// The sha256 of `bytes`, as lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Hashes of the [`HASHED_FILES`] in the checkpoint folder `ckpt`.
+fn file_hashes(ckpt: &Path) -> Result<BTreeMap<String, String>, RlError> {
+    HASHED_FILES
+        .iter()
+        .map(|name| {
+            let path = ckpt.join(name);
+            let bytes = fs::read(&path).map_err(|e| RlError::io(&path, e))?;
+            Ok((name.to_string(), sha256_hex(&bytes)))
+        })
+        .collect()
+}
+
+/// Refuses a checkpoint whose files no longer have the hashes in its `meta.json`.
+fn verify_files(ckpt: &Path, meta: &CheckpointMeta) -> Result<(), RlError> {
+    for (name, want) in &meta.files {
+        let path = ckpt.join(name);
+        let bytes = fs::read(&path).map_err(|e| RlError::io(&path, e))?;
+        if sha256_hex(&bytes) != *want {
+            return Err(RlError::checkpoint(
+                &path,
+                format!(
+                    "is damaged: its sha256 differs from the one in {META_FILE} (the file was \
+                     cut short or edited after training wrote it)"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Everything written into one checkpoint.
@@ -124,8 +172,12 @@ pub(crate) fn write_checkpoint(
         data.reward_scaler,
     )?;
     write_synced(&tmp.join(CONFIG_FILE), data.config_toml.as_bytes())?;
-    let meta = serde_json::to_string_pretty(data.meta)
-        .map_err(|e| RlError::io(&tmp.join(META_FILE), e))?;
+    let meta = CheckpointMeta {
+        files: file_hashes(&tmp)?,
+        ..data.meta.clone()
+    };
+    let meta =
+        serde_json::to_string_pretty(&meta).map_err(|e| RlError::io(&tmp.join(META_FILE), e))?;
     write_synced(&tmp.join(META_FILE), meta.as_bytes())?;
     sync_dir(&tmp);
 
@@ -176,6 +228,7 @@ pub fn read_meta(ckpt: &Path) -> Result<CheckpointMeta, RlError> {
             format!("format {} is not the supported {FORMAT}", meta.format),
         ));
     }
+    verify_files(ckpt, &meta)?;
     Ok(meta)
 }
 

@@ -239,6 +239,7 @@ pub fn train<E: Env>(
         last_metrics: last.clone(),
         architecture: ppo.arch.clone(),
         resume: ppo.resume_state(),
+        files: Default::default(),
     };
     let save = |ppo: &Ppo<E>, meta: &CheckpointMeta| {
         let data = CheckpointData {

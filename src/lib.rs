@@ -15,6 +15,7 @@
 
 pub mod atomic_file;
 pub mod config;
+pub mod export;
 pub mod motion;
 pub mod output;
 pub mod profile;

@@ -407,8 +407,8 @@ pub struct LoadedPolicy {
     pub meta: CheckpointMeta,
     /// The resolved experiment config the policy was trained with.
     pub config_toml: String,
-    policy: GaussianPolicy,
-    obs_norm: ObsNormalizer,
+    pub(crate) policy: GaussianPolicy,
+    pub(crate) obs_norm: ObsNormalizer,
     normalized: Vec<f32>,
     device: Device,
 }

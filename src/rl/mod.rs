@@ -15,33 +15,56 @@
 //! - [`imitation`]: how closely the network can fit its teacher, without PPO.
 //! - [`backend`]: the device choice.
 
+#[cfg(feature = "train")]
 pub mod activation;
+#[cfg(feature = "train")]
 pub mod backend;
+#[cfg(feature = "train")]
 pub mod bench;
+#[cfg(feature = "train")]
 pub mod checkpoint;
 pub mod config;
 pub mod env;
+#[cfg(feature = "train")]
 pub mod error;
+#[cfg(feature = "train")]
+pub mod export;
+pub mod fast_tanh;
+#[cfg(feature = "train")]
 pub mod gradients;
+#[cfg(feature = "train")]
 pub mod imitation;
+#[cfg(feature = "train")]
 pub mod init;
+#[cfg(feature = "train")]
 pub mod loss;
 pub mod mixture;
+#[cfg(feature = "train")]
 pub mod networks;
 pub mod normalizer;
 pub mod point_mass;
+#[cfg(feature = "train")]
 pub mod ppo;
+#[cfg(feature = "train")]
 pub mod rollout;
+#[cfg(feature = "train")]
 pub mod run_lock;
+#[cfg(feature = "train")]
 pub mod seeding;
+#[cfg(feature = "train")]
 pub mod teacher_memory;
+#[cfg(feature = "train")]
 pub mod train;
 
+#[cfg(feature = "train")]
 pub use bench::{bench_ppo, BenchPpoOptions, BenchPpoReport};
+#[cfg(feature = "train")]
 pub use checkpoint::{inspect, load_policy, InspectReport, LoadedPolicy};
 pub use config::{
     Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig, TeacherFollows,
 };
+#[cfg(feature = "train")]
 pub use error::RlError;
 pub use point_mass::{PointMass, PointMassConfig};
+#[cfg(feature = "train")]
 pub use train::{train, TrainSetup, TrainSummary};

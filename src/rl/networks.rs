@@ -132,10 +132,10 @@ pub struct ConvEncoder {
     pub conv2: Linear,
     pub dense: Linear,
     /// `[channels, height, width]` of the grid part of the observation.
-    grid: [usize; 3],
+    pub(crate) grid: [usize; 3],
     /// `[kernel, stride]` of each convolution.
-    conv1_ks: [usize; 2],
-    conv2_ks: [usize; 2],
+    pub(crate) conv1_ks: [usize; 2],
+    pub(crate) conv2_ks: [usize; 2],
 }
 
 /// Output side of a valid convolution, or `None` if the kernel does not fit.
@@ -236,7 +236,7 @@ impl ConvEncoder {
 pub struct Mlp {
     pub layers: Vec<Linear>,
     /// tanh (true) or ReLU (false).
-    tanh: bool,
+    pub(crate) tanh: bool,
 }
 
 impl Mlp {
@@ -322,7 +322,7 @@ pub struct GaussianPolicy {
     pub mode_logits: Option<Linear>,
     pub log_std: Param<Tensor<1>>,
     /// Numbers of the state it reads after the grid (the critic's inputs after them are not).
-    state: usize,
+    pub(crate) state: usize,
 }
 
 impl GaussianPolicy {

@@ -120,6 +120,11 @@ impl ObsNormalizer {
         n
     }
 
+    /// The `mean` and `1 / sqrt(var + eps)` that [`Self::normalize`] applies, as f32.
+    pub fn mean_and_inv_std(&self) -> (&[f32], &[f32]) {
+        (&self.mean32, &self.inv_std32)
+    }
+
     fn refresh(&mut self) {
         self.mean32 = self.stats.mean.iter().map(|&m| m as f32).collect();
         self.inv_std32 = self

@@ -85,6 +85,12 @@ fn run(cli: Cli) -> CliResult {
         }
         Some(Command::Play(args)) => cli::play::play(&args),
         Some(Command::Plot { dir }) => cli::play::plot(&dir),
+        Some(Command::Export {
+            checkpoint,
+            out,
+            golden,
+            seed,
+        }) => cli::export::export(&checkpoint, &out, golden, seed),
         Some(Command::Serve(args)) => cli::serve::serve(&args),
     }
 }

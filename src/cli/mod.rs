@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod commands;
+pub mod export;
 pub mod play;
 pub mod serve;
 pub mod train;
@@ -154,6 +155,21 @@ pub enum Command {
     Play(play::PlayArgs),
     /// Plot a run's learning curve: DIR/metrics.csv into DIR/learning_curve.png.
     Plot { dir: PathBuf },
+    /// Write a checkpoint as a bundle an engine loads: policy.onnx, the motion, a manifest
+    /// and golden pairs (see docs/engine.md).
+    Export {
+        #[arg(long, value_name = "DIR")]
+        checkpoint: PathBuf,
+        /// The bundle folder to write (a new folder, or a bundle to replace).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Golden pairs: observations from episodes and the actions mmrl plays for them.
+        #[arg(long, default_value_t = 1000)]
+        golden: usize,
+        /// Seeds the episodes the golden observations come from.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+    },
     /// Run the task live and serve it to the browser: click the ground to set a goal.
     Serve(serve::ServeArgs),
 }

@@ -3,5 +3,8 @@
 //! - [`onnx`]: the ONNX messages a policy graph needs, and a builder.
 //! - [`policy`]: the policy as plain arrays, its forward pass, and its ONNX graph.
 
+pub mod bundle;
+pub mod golden;
+pub mod motion_file;
 pub mod onnx;
 pub mod policy;

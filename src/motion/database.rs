@@ -362,6 +362,7 @@ impl Database {
             source: match self.source {
                 Source::Synthetic => "synthetic".into(),
                 Source::Bvh(_) => "bvh".into(),
+                Source::Bundle(_) => "bundle".into(),
             },
             clips: self.clips.len(),
             frames: self.frame_count(),

@@ -5,7 +5,7 @@ use crate::motion::bvh::Bvh;
 use glam::{Mat3, Vec3};
 
 /// Joints the motion-matching features need.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Roles {
     pub hips: usize,
     pub left_foot: usize,

@@ -15,4 +15,6 @@ pub struct SourceClip {
 pub enum Source {
     Synthetic,
     Bvh(PathBuf),
+    /// A database read back from an exported bundle's motion file.
+    Bundle(PathBuf),
 }

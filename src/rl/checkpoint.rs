@@ -36,6 +36,7 @@ use super::error::RlError;
 use super::networks::{ActorCritic, Architecture, GaussianPolicy};
 use super::normalizer::{ObsNormalizer, RewardScaler, RunningMeanStd};
 use super::ppo::{Metrics, ResumeState};
+use crate::export::bundle::sha256_hex;
 
 pub const MODEL_FILE: &str = "model.bpk";
 pub const OPTIMIZER_FILE: &str = "optimizer.bpk";
@@ -73,15 +74,6 @@ pub struct CheckpointMeta {
 
 /// The files of a checkpoint that `meta.json` carries a hash of.
 pub const HASHED_FILES: [&str; 4] = [CONFIG_FILE, MODEL_FILE, NORMALIZER_FILE, OPTIMIZER_FILE];
-
-/// The sha256 of `bytes`, as lowercase hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
 
 /// Hashes of the [`HASHED_FILES`] in the checkpoint folder `ckpt`.
 fn file_hashes(ckpt: &Path) -> Result<BTreeMap<String, String>, RlError> {

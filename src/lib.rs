@@ -20,5 +20,6 @@ pub mod motion;
 pub mod output;
 pub mod profile;
 pub mod rl;
+pub mod runtime;
 pub mod tasks;
 pub mod validate;

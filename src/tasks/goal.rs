@@ -191,6 +191,14 @@ impl GoalEnv {
         self.begin_episode();
     }
 
+    /// Starts an episode at database `frame` with the root at `position` facing `rotation`
+    /// (the goal unchanged): a character placed by its game.
+    pub fn place(&mut self, frame: usize, position: Vec3, rotation: Quat) {
+        self.previous_query = [0.0; TRAJECTORY_DIM];
+        self.matcher.reset(frame, position, rotation);
+        self.begin_episode();
+    }
+
     /// Points the character at a new goal from wherever it is, without a reset: the episode
     /// counters restart, the motion and the pose output carry on (a walk through several goals).
     pub fn set_goal(&mut self, goal: Vec3) {

@@ -55,6 +55,9 @@ pub trait MotionTask: Env {
     fn obstacles(&self) -> Option<&ObstacleEnv> {
         None
     }
+    fn obstacles_mut(&mut self) -> Option<&mut ObstacleEnv> {
+        None
+    }
     /// The path followed, for the path task.
     fn path_task(&self) -> Option<&PathEnv> {
         None
@@ -137,6 +140,10 @@ impl MotionTask for ObstacleEnv {
     }
 
     fn obstacles(&self) -> Option<&ObstacleEnv> {
+        Some(self)
+    }
+
+    fn obstacles_mut(&mut self) -> Option<&mut ObstacleEnv> {
         Some(self)
     }
 }
@@ -250,6 +257,10 @@ impl TaskEnv {
     /// The moving boxes, for a task that has them.
     pub fn obstacles(&self) -> Option<&ObstacleEnv> {
         self.task.obstacles()
+    }
+
+    pub fn obstacles_mut(&mut self) -> Option<&mut ObstacleEnv> {
+        self.task.obstacles_mut()
     }
 
     /// The path task, for a task that follows a path.

@@ -290,6 +290,24 @@ impl ObstacleEnv {
         self.observe(obs);
     }
 
+    /// Replaces the boxes (a game's obstacles, in the world frame) and writes the observation
+    /// of them: the sensor, and the route if the policy sees one. They move on from here at
+    /// their velocities, as the task's own boxes do.
+    pub fn set_boxes(&mut self, boxes: &[MovingBox], obs: &mut [f32]) {
+        self.boxes.clear();
+        self.boxes.extend_from_slice(boxes);
+        self.sense();
+        if self.config().route_points > 0 {
+            let at = ground(self.inner.matcher.root_position);
+            let radius = self.config().character_radius_m;
+            self.paths
+                .compute(&self.boxes, radius, ground(self.inner.goal), Some(at));
+            self.route.clear();
+            self.trace_route();
+        }
+        self.observe(obs);
+    }
+
     fn observe(&self, obs: &mut [f32]) {
         let n = self.current.len();
         obs[..n].copy_from_slice(&self.current);

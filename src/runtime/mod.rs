@@ -1,0 +1,378 @@
+//! The runtime: a bundle ([`crate::export::bundle`]) played the way a game drives its
+//! character. Without the `train` feature it is the whole library the C API (`capi/`) links:
+//! no burn, no server.
+//!
+//! The game places the character, sets goals, hands it its obstacles, and steps it by its own
+//! frame time; the runtime queries the policy every control step (0.2 s) and plays the
+//! motion at the database's frame rate in between. Poses change at that rate (30 fps): a
+//! game that renders faster shows each frame until the next.
+//!
+//! ```no_run
+//! use mmrl::runtime::Character;
+//! let mut character = Character::load("bundle".as_ref()).unwrap();
+//! character.reset(0.0, 0.0, 0.0, None).unwrap();
+//! character.set_goal(3.0, 4.0).unwrap();
+//! while character.state().goals_reached == 0 {
+//!     character.step(1.0 / 60.0).unwrap();
+//! }
+//! let pose = character.pose(); // root transform and every joint's local rotation
+//! # let _ = pose;
+//! ```
+
+mod frames;
+
+pub use frames::PoseFrame;
+
+use crate::export::bundle::{Bundle, Manifest};
+use crate::motion::block_search::BlockSearch;
+use crate::motion::skeleton::Skeleton;
+use crate::rl::env::Env;
+use crate::tasks::obstacles::boxes::MovingBox;
+use crate::tasks::obstacles::ground;
+use crate::tasks::task_env::TaskEnv;
+use crate::tasks::TaskKind;
+use frames::FrameBuffer;
+use glam::{Quat, Vec2, Vec3};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// The longest step one call may ask for (s): a game paused for longer resets.
+pub const MAX_DT_S: f32 = 1.0;
+
+/// What the game can read of the character besides its pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CharacterState {
+    /// Seconds played since the last reset.
+    pub time_s: f64,
+    /// The root on the ground (x, z) and its heading (radians about +Y, 0 facing +Z).
+    pub root: [f32; 2],
+    pub heading: f32,
+    /// The goal walked to, if any (a goal reached is cleared).
+    pub goal: Option<[f32; 2]>,
+    pub goals_reached: u64,
+    /// Boxes walked into (one per box touched; the character carries on).
+    pub collisions: u64,
+    /// The database frame shown.
+    pub database_frame: usize,
+}
+
+/// A character played from a bundle.
+pub struct Character {
+    env: TaskEnv,
+    bundle_policy: crate::export::policy::PolicyNet,
+    manifest: Manifest,
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    played: Arc<Mutex<FrameBuffer>>,
+    /// Frames of the last control step already shown.
+    shown: usize,
+    pose: PoseFrame,
+    frame_s: f64,
+    time_s: f64,
+    /// When the next frame is due (s).
+    next_frame_s: f64,
+    goal: Option<Vec2>,
+    /// Where the character stands without a goal: the last goal reached, or where it was put.
+    resting: Vec2,
+    goals_reached: u64,
+    collisions: u64,
+    touching: bool,
+}
+
+impl Character {
+    /// Loads the bundle in `dir` (see [`Bundle::load`]) and places the character at the
+    /// origin facing +Z.
+    pub fn load(dir: &Path) -> Result<Character, String> {
+        Self::new(Bundle::load(dir)?)
+    }
+
+    pub fn new(bundle: Bundle) -> Result<Character, String> {
+        let Bundle {
+            manifest,
+            mut experiment,
+            database,
+            policy,
+        } = bundle;
+        let task = &mut experiment.task;
+        if !matches!(task.kind, TaskKind::Goal | TaskKind::Obstacles) {
+            return Err(format!(
+                "the runtime plays the goal and obstacle tasks, not the {} task",
+                manifest.task
+            ));
+        }
+        // The way around the boxes only served the reward and the critic, which a game
+        // needs neither of; a policy that sees the route keeps it.
+        if task.route_points == 0 {
+            task.path_progress = false;
+            task.critic_inputs = false;
+        }
+        let db = Arc::new(database);
+        let search = Arc::new(BlockSearch::new(&db));
+        let mut env = TaskEnv::new(db.clone(), search, &experiment.motion, &experiment.task);
+        let size = env.observation_spec().size();
+        if size < policy.observation_size() {
+            return Err(format!(
+                "the task writes {size} numbers, the policy reads {}",
+                policy.observation_size()
+            ));
+        }
+        let played = Arc::new(Mutex::new(FrameBuffer::new(
+            env.goal_env().matcher.step_frames,
+            db.joint_count(),
+        )));
+        let sink = played.clone();
+        let g = env.goal_env_mut();
+        g.track_poses();
+        g.output.as_mut().expect("poses are tracked").on_frame =
+            Some(Box::new(move |event, pose| {
+                if let Ok(mut frames) = sink.lock() {
+                    frames.push(event, pose);
+                }
+            }));
+        let action = vec![0.0; env.action_size()];
+        let mut character = Character {
+            frame_s: 1.0 / db.fps as f64,
+            pose: PoseFrame::new(db.joint_count()),
+            env,
+            bundle_policy: policy,
+            manifest,
+            obs: vec![0.0; size],
+            action,
+            played,
+            shown: 0,
+            time_s: 0.0,
+            next_frame_s: 0.0,
+            goal: None,
+            resting: Vec2::ZERO,
+            goals_reached: 0,
+            collisions: 0,
+            touching: false,
+        };
+        character.reset(0.0, 0.0, 0.0, None)?;
+        Ok(character)
+    }
+
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.env.goal_env().matcher.db.skeleton
+    }
+
+    /// The frame a reset starts from unless told: the searchable frame whose root moves
+    /// least (a stand, where the data has one).
+    pub fn calmest_frame(&self) -> usize {
+        let db = &self.env.goal_env().matcher.db;
+        let speed = |f: usize| db.root_offset(f, 1).length();
+        db.searchable
+            .iter()
+            .map(|&f| f as usize)
+            .min_by(|&a, &b| speed(a).total_cmp(&speed(b)))
+            .unwrap_or(0)
+    }
+
+    /// Puts the character at ground `(x, z)` facing `heading` (radians about +Y, 0 facing
+    /// +Z) in database `frame` ([`Self::calmest_frame`] if `None`), with no goal and no boxes:
+    /// it stands there until given a goal.
+    pub fn reset(
+        &mut self,
+        x: f32,
+        z: f32,
+        heading: f32,
+        frame: Option<usize>,
+    ) -> Result<(), String> {
+        if ![x, z, heading].iter().all(|v| v.is_finite()) {
+            return Err(format!(
+                "reset: x, z and heading must be finite, got ({x}, {z}, {heading})"
+            ));
+        }
+        let frames = self.env.goal_env().matcher.db.frame_count();
+        let frame = match frame {
+            Some(f) if f >= frames => {
+                return Err(format!(
+                    "reset: frame {f} is beyond the database's {frames} frames"
+                ))
+            }
+            Some(f) => f,
+            None => self.calmest_frame(),
+        };
+        self.env.reset(0, &mut self.obs);
+        let position = Vec3::new(x, 0.0, z);
+        let rotation = Quat::from_rotation_y(heading);
+        self.env.goal_env_mut().place(frame, position, rotation);
+        if let Some(obstacles) = self.env.obstacles_mut() {
+            obstacles.origin = Vec2::new(x, z);
+            obstacles.set_boxes(&[], &mut self.obs);
+        }
+        self.goal = None;
+        self.resting = Vec2::new(x, z);
+        self.env.aim_at(position, &mut self.obs);
+        self.goals_reached = 0;
+        self.collisions = 0;
+        self.touching = false;
+        self.time_s = 0.0;
+        self.next_frame_s = self.frame_s;
+        self.played
+            .lock()
+            .map_err(|_| "the frame buffer is poisoned")?
+            .clear();
+        self.shown = 0;
+        let db = self.env.goal_env().matcher.db.clone();
+        self.pose.set_from_database(&db, frame, position, rotation);
+        Ok(())
+    }
+
+    /// Walks to ground `(x, z)` from wherever the character is (m); for the obstacle task it
+    /// must lie in the boxes' area (`task.area_size` around where the character was reset).
+    pub fn set_goal(&mut self, x: f32, z: f32) -> Result<(), String> {
+        if !(x.is_finite() && z.is_finite()) {
+            return Err(format!("set_goal: x and z must be finite, got ({x}, {z})"));
+        }
+        if let Some(o) = self.env.obstacles() {
+            let half = o.inner.config.area_size / 2.0;
+            let offset = (Vec2::new(x, z) - o.origin).abs();
+            if offset.x > half || offset.y > half {
+                return Err(format!(
+                    "set_goal: ({x}, {z}) is outside the boxes' area, {half} m around ({}, {})",
+                    o.origin.x, o.origin.y
+                ));
+            }
+        }
+        self.goal = Some(Vec2::new(x, z));
+        self.env.aim_at(Vec3::new(x, 0.0, z), &mut self.obs);
+        Ok(())
+    }
+
+    /// Stops walking: the character stands where it is.
+    pub fn clear_goal(&mut self) {
+        self.goal = None;
+        self.resting = ground(self.env.goal_env().matcher.root_position);
+        let at = Vec3::new(self.resting.x, 0.0, self.resting.y);
+        self.env.aim_at(at, &mut self.obs);
+    }
+
+    /// The obstacle task: replaces the boxes the character sees and collides with (world
+    /// frame). They move on at their velocities until the next call.
+    pub fn set_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
+        let Some(obstacles) = self.env.obstacles_mut() else {
+            return Err("set_boxes: this bundle's task (goal) has no obstacles".into());
+        };
+        for (i, b) in boxes.iter().enumerate() {
+            let numbers = [b.center, b.axis, b.half_extents, b.velocity];
+            if !numbers.iter().all(|v| v.is_finite()) || b.half_extents.min_element() < 0.0 {
+                return Err(format!(
+                    "set_boxes: box {i} has a number that is not finite, or a negative size"
+                ));
+            }
+        }
+        obstacles.set_boxes(boxes, &mut self.obs);
+        Ok(())
+    }
+
+    /// Advances the game's clock by `dt` seconds (0 to [`MAX_DT_S`]): the frames that fall
+    /// in it are played, with a policy query at the start of every control step.
+    pub fn step(&mut self, dt: f32) -> Result<(), String> {
+        if !(dt.is_finite() && (0.0..=MAX_DT_S).contains(&dt)) {
+            return Err(format!(
+                "step: dt must be between 0 and {MAX_DT_S} s, got {dt}"
+            ));
+        }
+        self.time_s += dt as f64;
+        // A microsecond of slack: a game stepping at the frame rate (1/30 in f32) is not a
+        // frame late for rounding.
+        while self.next_frame_s <= self.time_s + 1e-6 {
+            if self.shown == self.played_len() {
+                let n = self.bundle_policy.observation_size();
+                self.bundle_policy.act(&self.obs[..n], &mut self.action);
+                self.control_step();
+            }
+            self.show_next();
+        }
+        Ok(())
+    }
+
+    /// The policy's input now (grid, then state): what an engine that runs `policy.onnx`
+    /// itself feeds it.
+    pub fn observe(&self) -> &[f32] {
+        &self.obs[..self.bundle_policy.observation_size()]
+    }
+
+    /// One whole control step with `action` (the engine's own policy output): its frames are
+    /// played at once, and the clock moves to the last of them.
+    pub fn step_with_action(&mut self, action: &[f32]) -> Result<(), String> {
+        if action.len() != self.action.len() || !action.iter().all(|a| a.is_finite()) {
+            return Err(format!(
+                "step_with_action: the action must be {} finite numbers, got {}",
+                self.action.len(),
+                action.len()
+            ));
+        }
+        while self.shown < self.played_len() {
+            self.show_next();
+        }
+        self.action.copy_from_slice(action);
+        self.control_step();
+        while self.shown < self.played_len() {
+            self.show_next();
+        }
+        self.time_s = self.time_s.max(self.next_frame_s - self.frame_s);
+        Ok(())
+    }
+
+    /// The pose shown now.
+    pub fn pose(&self) -> &PoseFrame {
+        &self.pose
+    }
+
+    pub fn state(&self) -> CharacterState {
+        let m = &self.env.goal_env().matcher;
+        let facing = m.root_rotation * Vec3::Z;
+        CharacterState {
+            time_s: self.time_s,
+            root: ground(self.pose.root_position).to_array(),
+            heading: facing.x.atan2(facing.z),
+            goal: self.goal.map(|g| g.to_array()),
+            goals_reached: self.goals_reached,
+            collisions: self.collisions,
+            database_frame: self.pose.database_frame,
+        }
+    }
+
+    fn played_len(&self) -> usize {
+        self.played.lock().map_or(0, |f| f.len())
+    }
+
+    fn show_next(&mut self) {
+        if let Ok(frames) = self.played.lock() {
+            self.pose.copy_from(frames.get(self.shown));
+        }
+        self.shown += 1;
+        self.next_frame_s += self.frame_s;
+    }
+
+    /// Plays one control step with `self.action`; a goal reached is cleared, and whatever
+    /// ended the task's episode (a goal, a box, time), the character goes on from there.
+    fn control_step(&mut self) {
+        if let Ok(mut frames) = self.played.lock() {
+            frames.clear();
+        }
+        self.shown = 0;
+        let step = self.env.step(&self.action, &mut self.obs);
+        let Some(info) = step.episode else {
+            self.touching = false;
+            return;
+        };
+        if info.collision && !self.touching {
+            self.collisions += 1;
+        }
+        self.touching = info.collision;
+        if let (true, Some(goal)) = (info.success, self.goal) {
+            self.goals_reached += 1;
+            self.goal = None;
+            self.resting = goal;
+        }
+        let aim = self.goal.unwrap_or(self.resting);
+        self.env.aim_at(Vec3::new(aim.x, 0.0, aim.y), &mut self.obs);
+    }
+}

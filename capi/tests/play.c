@@ -1,0 +1,251 @@
+/* Plays bundles through the C API and walks every error path (run by tests/c_api.rs):
+ *
+ *   play GOAL_BUNDLE OBSTACLE_BUNDLE BAD_BUNDLES_DIR GOALS
+ *
+ * BAD_BUNDLES_DIR holds damaged copies of the goal bundle: damaged/ (a byte of the motion
+ * flipped), version/ (a manifest of another version), truncated/ (policy.onnx cut short).
+ * Prints one line per part and exits non-zero if any check failed. */
+#include "mmrl.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int failures = 0;
+
+#define CHECK(cond, ...)                                                  \
+    do {                                                                  \
+        if (!(cond)) {                                                    \
+            fprintf(stderr, "FAIL %s:%d: ", __FILE__, __LINE__);          \
+            fprintf(stderr, __VA_ARGS__);                                 \
+            fputc('\n', stderr);                                          \
+            failures++;                                                   \
+        }                                                                 \
+    } while (0)
+
+static uint64_t rng_state = 7;
+
+/* Uniform in [0, 1): a PCG-style LCG, so the goals are the same on every machine. */
+static float uniform(void) {
+    rng_state = rng_state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (float)((rng_state >> 40) / 16777216.0);
+}
+
+static int unit(const float *q) {
+    float n = sqrtf(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    return fabsf(n - 1.0f) < 1e-4f;
+}
+
+/* Checks the pose now: finite, unit quaternions. */
+static void check_pose(MmrlCharacter *c, size_t joints, float *rotations, float *translations) {
+    float position[3], rotation[4];
+    CHECK(mmrl_get_pose(c, position, rotation, rotations, translations, joints) == MMRL_OK,
+          "get_pose: %s", mmrl_last_error(c));
+    CHECK(isfinite(position[0]) && isfinite(position[2]), "root not finite");
+    CHECK(unit(rotation), "root rotation not unit");
+    for (size_t j = 0; j < joints; j++) {
+        CHECK(unit(rotations + 4 * j), "joint %zu rotation not unit", j);
+        CHECK(isfinite(translations[3 * j]), "joint %zu translation not finite", j);
+    }
+}
+
+/* Walks to `goals` goals drawn like the goal task's (within 10 m, at least 1 m away), each
+ * from a reset at the origin with a random heading; returns how many were reached. */
+static int play_goals(MmrlCharacter *c, int goals) {
+    size_t joints = mmrl_joint_count(c);
+    float *rotations = malloc(4 * joints * sizeof(float));
+    float *translations = malloc(3 * joints * sizeof(float));
+    int reached = 0;
+    double seconds = 0.0;
+    for (int i = 0; i < goals; i++) {
+        float heading = uniform() * 6.2831853f - 3.1415927f;
+        float x, z;
+        do {
+            x = uniform() * 20.0f - 10.0f;
+            z = uniform() * 20.0f - 10.0f;
+        } while (x * x + z * z < 1.0f);
+        CHECK(mmrl_reset(c, 0.0f, 0.0f, heading, -1) == MMRL_OK, "reset: %s", mmrl_last_error(c));
+        CHECK(mmrl_set_goal(c, x, z) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
+        MmrlState s;
+        for (int frame = 0; frame < 60 * 60; frame++) {
+            CHECK(mmrl_step(c, 1.0f / 60.0f) == MMRL_OK, "step: %s", mmrl_last_error(c));
+            if (frame % 15 == 0) {
+                check_pose(c, joints, rotations, translations);
+            }
+            mmrl_get_state(c, &s);
+            if (!s.has_goal) {
+                break;
+            }
+        }
+        /* The goal is cleared at the control step that reaches it, as the step's first frame
+         * is shown: the task judged its last frame, 5 frames (1/6 s) on. */
+        int reported = !s.has_goal && s.goals_reached == 1;
+        for (int frame = 0; frame < 10; frame++) {
+            mmrl_step(c, 1.0f / 60.0f);
+        }
+        mmrl_get_state(c, &s);
+        float dx = s.root_x - x, dz = s.root_z - z;
+        if (reported && dx * dx + dz * dz < 0.25f) {
+            reached++;
+        }
+        seconds += s.time_s;
+    }
+    printf("goal task: %d of %d goals reached, %.0f s played\n", reached, goals, seconds);
+    free(rotations);
+    free(translations);
+    return reached;
+}
+
+static void expect_refused(const char *dir, const char *words) {
+    char error[512];
+    MmrlCharacter *c = mmrl_create(dir, error, sizeof error);
+    CHECK(c == NULL, "%s loaded", dir);
+    CHECK(strstr(error, words) != NULL, "%s: the error \"%s\" does not say \"%s\"", dir, error, words);
+    mmrl_destroy(c);
+}
+
+static void bad_bundles(const char *bad) {
+    char path[1024];
+    expect_refused(NULL, "NULL");
+    snprintf(path, sizeof path, "%s/missing", bad);
+    expect_refused(path, "manifest.json");
+    snprintf(path, sizeof path, "%s/damaged", bad);
+    expect_refused(path, "motion.safetensors: is damaged");
+    snprintf(path, sizeof path, "%s/version", bad);
+    expect_refused(path, "version");
+    snprintf(path, sizeof path, "%s/truncated", bad);
+    expect_refused(path, "policy.onnx");
+    /* A short error buffer is cut, and terminated; no buffer at all is fine. */
+    char tiny[8];
+    snprintf(path, sizeof path, "%s/missing", bad);
+    CHECK(mmrl_create(path, tiny, sizeof tiny) == NULL && strlen(tiny) == 7, "tiny buffer");
+    CHECK(mmrl_create(path, NULL, 0) == NULL, "no buffer");
+    printf("bad bundles: refused with their reasons\n");
+}
+
+static void null_handle(void) {
+    float f[16] = {0};
+    MmrlState s;
+    MmrlBox b = {0};
+    CHECK(mmrl_reset(NULL, 0, 0, 0, -1) == MMRL_NULL_HANDLE, "reset");
+    CHECK(mmrl_set_goal(NULL, 1, 1) == MMRL_NULL_HANDLE, "set_goal");
+    CHECK(mmrl_clear_goal(NULL) == MMRL_NULL_HANDLE, "clear_goal");
+    CHECK(mmrl_set_boxes(NULL, &b, 1) == MMRL_NULL_HANDLE, "set_boxes");
+    CHECK(mmrl_step(NULL, 0.1f) == MMRL_NULL_HANDLE, "step");
+    CHECK(mmrl_observe(NULL, f, 16) == MMRL_NULL_HANDLE, "observe");
+    CHECK(mmrl_step_with_action(NULL, f, 12) == MMRL_NULL_HANDLE, "step_with_action");
+    CHECK(mmrl_get_pose(NULL, f, f, f, f, 1) == MMRL_NULL_HANDLE, "get_pose");
+    CHECK(mmrl_get_state(NULL, &s) == MMRL_NULL_HANDLE, "get_state");
+    CHECK(mmrl_observation_size(NULL) == 0 && mmrl_action_size(NULL) == 0, "sizes");
+    CHECK(mmrl_joint_count(NULL) == 0 && mmrl_joint_name(NULL, 0) == NULL, "joints");
+    CHECK(mmrl_joint_parent(NULL, 0) == -2, "parent");
+    CHECK(strlen(mmrl_last_error(NULL)) > 0, "last_error");
+    mmrl_destroy(NULL);
+    printf("NULL handle: every call refuses\n");
+}
+
+/* Every refusal of a live handle, which stays usable after each. */
+static void misuse(MmrlCharacter *c) {
+    size_t n = mmrl_observation_size(c), a = mmrl_action_size(c), joints = mmrl_joint_count(c);
+    float obs[64], action[12] = {0}, p[3], r[4];
+    float *rotations = malloc(4 * joints * sizeof(float));
+    MmrlBox wall = {0.0f, 3.0f, 2.0f, 0.2f, 1.5707964f, 0.0f, 0.0f};
+    CHECK(n == 17 && a == 12, "sizes %zu %zu", n, a);
+    CHECK(mmrl_step(c, -0.1f) == MMRL_ERROR && strstr(mmrl_last_error(c), "dt"), "negative dt");
+    CHECK(mmrl_step(c, NAN) == MMRL_ERROR, "NaN dt");
+    CHECK(mmrl_step(c, 5.0f) == MMRL_ERROR, "dt of 5 s");
+    CHECK(mmrl_reset(c, NAN, 0, 0, -1) == MMRL_ERROR, "NaN reset");
+    CHECK(mmrl_reset(c, 0, 0, 0, 1000000000) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "frame"), "frame out of range");
+    CHECK(mmrl_set_goal(c, INFINITY, 0) == MMRL_ERROR, "infinite goal");
+    CHECK(mmrl_set_boxes(c, &wall, 1) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "no obstacles"), "boxes for the goal task");
+    CHECK(mmrl_observe(c, obs, n + 1) == MMRL_ERROR, "observe length");
+    CHECK(mmrl_observe(c, NULL, n) == MMRL_ERROR, "observe NULL");
+    CHECK(mmrl_step_with_action(c, action, a - 1) == MMRL_ERROR, "action length");
+    CHECK(mmrl_step_with_action(c, NULL, a) == MMRL_ERROR, "action NULL");
+    action[3] = NAN;
+    CHECK(mmrl_step_with_action(c, action, a) == MMRL_ERROR, "NaN action");
+    action[3] = 0.0f;
+    CHECK(mmrl_get_pose(c, p, r, rotations, NULL, joints + 1) == MMRL_ERROR, "pose joints");
+    CHECK(mmrl_get_pose(c, NULL, r, rotations, NULL, joints) == MMRL_ERROR, "pose NULL");
+    CHECK(mmrl_get_state(c, NULL) == MMRL_ERROR, "state NULL");
+    CHECK(mmrl_joint_name(c, joints) == NULL && mmrl_joint_parent(c, joints) == -2, "joint range");
+    CHECK(mmrl_joint_name(c, 0) != NULL && mmrl_joint_parent(c, 0) == -1, "top joint");
+    /* Still usable: the engine's own policy step (here a zero action) moves the clock. */
+    MmrlState s;
+    CHECK(mmrl_reset(c, 0, 0, 0, -1) == MMRL_OK, "reset after errors: %s", mmrl_last_error(c));
+    CHECK(mmrl_observe(c, obs, n) == MMRL_OK, "observe: %s", mmrl_last_error(c));
+    CHECK(mmrl_step_with_action(c, action, a) == MMRL_OK, "step_with_action: %s", mmrl_last_error(c));
+    mmrl_get_state(c, &s);
+    CHECK(fabs(s.time_s - 0.2) < 1e-3, "one control step is 0.2 s, got %f", s.time_s);
+    free(rotations);
+    printf("misuse: every bad argument refused, the handle still plays\n");
+}
+
+/* The obstacle policy between a wall and its goal, boxes handed in every control step. */
+static void obstacles(const char *bundle) {
+    char error[512];
+    MmrlCharacter *c = mmrl_create(bundle, error, sizeof error);
+    CHECK(c != NULL, "obstacle bundle: %s", error);
+    if (c == NULL) {
+        return;
+    }
+    CHECK(mmrl_observation_size(c) == 2 * 16 * 16 + 17, "obstacle observation %zu",
+          mmrl_observation_size(c));
+    CHECK(mmrl_set_goal(c, 100.0f, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "area"),
+          "goal outside the area");
+    MmrlBox boxes[2] = {
+        {0.0f, 3.0f, 2.5f, 0.25f, 1.5707964f, 0.0f, 0.0f}, /* a 5 m wall across the way */
+        {4.0f, 8.0f, 1.0f, 0.3f, 0.0f, -0.3f, 0.0f},      /* a box drifting by */
+    };
+    CHECK(mmrl_set_boxes(c, NULL, 1) == MMRL_ERROR, "NULL boxes");
+    MmrlBox bad = boxes[0];
+    bad.half_width = NAN;
+    CHECK(mmrl_set_boxes(c, &bad, 1) == MMRL_ERROR, "NaN box");
+    CHECK(mmrl_set_goal(c, 0.0f, 7.0f) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
+    MmrlState s;
+    for (int step = 0; step < 150; step++) {
+        boxes[1].center_x += boxes[1].velocity_x * 0.2f;
+        CHECK(mmrl_set_boxes(c, boxes, 2) == MMRL_OK, "set_boxes: %s", mmrl_last_error(c));
+        CHECK(mmrl_step(c, 0.2f) == MMRL_OK, "step: %s", mmrl_last_error(c));
+        mmrl_get_state(c, &s);
+        if (!s.has_goal) {
+            break;
+        }
+    }
+    printf("obstacle task: goal behind a wall %s in %.1f s, %llu collisions\n",
+           s.goals_reached ? "reached" : "not reached", s.time_s,
+           (unsigned long long)s.collisions);
+    CHECK(s.goals_reached == 1, "the goal behind the wall was not reached");
+    mmrl_destroy(c);
+}
+
+int main(int argc, char **argv) {
+    if (argc != 5) {
+        fprintf(stderr, "usage: play GOAL_BUNDLE OBSTACLE_BUNDLE BAD_BUNDLES_DIR GOALS\n");
+        return 2;
+    }
+    int goals = atoi(argv[4]);
+    printf("mmrl %s\n", mmrl_version());
+    null_handle();
+    bad_bundles(argv[3]);
+    char error[512];
+    MmrlCharacter *c = mmrl_create(argv[1], error, sizeof error);
+    CHECK(c != NULL, "goal bundle: %s", error);
+    if (c == NULL) {
+        return 1;
+    }
+    misuse(c);
+    int reached = play_goals(c, goals);
+    CHECK(reached >= goals * 98 / 100, "only %d of %d goals reached", reached, goals);
+    /* Two handles at once are independent. */
+    MmrlCharacter *other = mmrl_create(argv[1], error, sizeof error);
+    CHECK(other != NULL && other != c, "a second handle: %s", error);
+    mmrl_destroy(other);
+    mmrl_destroy(c);
+    obstacles(argv[2]);
+    printf("%s\n", failures ? "FAILED" : "passed");
+    return failures ? 1 : 0;
+}

@@ -1,0 +1,199 @@
+//! The C library (`capi/`, `capi/include/mmrl.h`): a C program built against it plays the
+//! exported goal policy to its goals and the obstacle policy past a wall, and walks every
+//! error path (`capi/tests/play.c`); under valgrind too. The library links no trainer.
+
+mod common;
+
+use common::mmrl;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// `cargo ARGS` in the repository (the runtime is its own package: built alone, without
+/// the trainer's features).
+fn cargo(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "cargo {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Builds the runtime's static library; returns its path.
+fn static_library() -> PathBuf {
+    let out = cargo(&[
+        "build",
+        "--release",
+        "-p",
+        "mmrl-runtime",
+        "--message-format=json",
+    ]);
+    out.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|m| m["reason"] == "compiler-artifact" && m["target"]["name"] == "mmrl_runtime")
+        .flat_map(|m| m["filenames"].as_array().cloned().unwrap_or_default())
+        .filter_map(|f| f.as_str().map(PathBuf::from))
+        .find(|f| f.extension().is_some_and(|e| e == "a"))
+        .expect("cargo built the static library")
+}
+
+fn export(name: &str, out: &Path) {
+    let checkpoint = repo(&format!("checkpoints/pretrained/{name}"));
+    let (code, _, err) = mmrl(&[
+        "export",
+        "--checkpoint",
+        checkpoint.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--golden",
+        "10",
+    ]);
+    assert_eq!(code, 0, "{err}");
+}
+
+/// Copies of the goal bundle damaged three ways, as `play.c` expects them.
+fn bad_bundles(goal: &Path, bad: &Path) {
+    let copy = |name: &str| {
+        let dir = bad.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        for entry in std::fs::read_dir(goal).unwrap() {
+            let path = entry.unwrap().path();
+            std::fs::copy(&path, dir.join(path.file_name().unwrap())).unwrap();
+        }
+        dir
+    };
+    let damaged = copy("damaged").join("motion.safetensors");
+    let mut bytes = std::fs::read(&damaged).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x10;
+    std::fs::write(&damaged, bytes).unwrap();
+
+    let manifest = copy("version").join("manifest.json");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    std::fs::write(
+        &manifest,
+        text.replace("\"version\": 1,", "\"version\": 99,"),
+    )
+    .unwrap();
+
+    // Cut short, and its hash in the manifest updated: the file itself must be refused.
+    let dir = copy("truncated");
+    let onnx = std::fs::read(dir.join("policy.onnx")).unwrap();
+    let cut = &onnx[..onnx.len() / 2];
+    std::fs::write(dir.join("policy.onnx"), cut).unwrap();
+    let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
+    let old = mmrl::export::bundle::sha256_hex(&onnx);
+    let new = mmrl::export::bundle::sha256_hex(cut);
+    std::fs::write(dir.join("manifest.json"), text.replace(&old, &new)).unwrap();
+}
+
+/// Compiles `capi/tests/play.c` against the static library.
+fn compile_player(dir: &Path) -> PathBuf {
+    let library = static_library();
+    let exe = dir.join("play");
+    let out = Command::new("cc")
+        .args(["-std=c11", "-O2", "-g", "-Wall", "-Wextra", "-Werror", "-I"])
+        .arg(repo("capi/include"))
+        .arg(repo("capi/tests/play.c"))
+        .arg(&library)
+        .args(["-lm", "-lpthread", "-ldl", "-o"])
+        .arg(&exe)
+        .output()
+        .expect("a C compiler (cc)");
+    assert!(
+        out.status.success(),
+        "cc: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    exe
+}
+
+#[test]
+fn a_c_program_plays_the_exported_policies_and_every_error_path_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (goal, obstacles, bad) = (
+        dir.path().join("goal"),
+        dir.path().join("obstacles"),
+        dir.path().join("bad"),
+    );
+    export("goal", &goal);
+    export("obstacles", &obstacles);
+    bad_bundles(&goal, &bad);
+    let player = compile_player(dir.path());
+    let run = |wrapper: &[&str], goals: &str| {
+        let mut command = match wrapper.split_first() {
+            Some((program, args)) => {
+                let mut c = Command::new(program);
+                c.args(args).arg(&player);
+                c
+            }
+            None => Command::new(&player),
+        };
+        command
+            .args([&goal, &obstacles, &bad])
+            .arg(goals)
+            .output()
+            .unwrap()
+    };
+    let out = run(&[], "200");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    println!("{stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("passed"), "{stdout}");
+
+    if Command::new("valgrind").arg("--version").output().is_err() {
+        println!("valgrind is not installed: the memory check is skipped");
+        return;
+    }
+    let valgrind = [
+        "valgrind",
+        "--error-exitcode=3",
+        "--leak-check=full",
+        "--errors-for-leak-kinds=definite,indirect",
+        "-q",
+    ];
+    let out = run(&valgrind, "3");
+    assert!(
+        out.status.success(),
+        "valgrind: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("valgrind: no error, no leak");
+}
+
+#[test]
+fn the_runtime_links_neither_the_trainer_nor_the_server() {
+    let tree = cargo(&[
+        "tree",
+        "-p",
+        "mmrl-runtime",
+        "-e",
+        "normal",
+        "--prefix",
+        "none",
+    ]);
+    for crate_name in ["burn", "axum", "tokio", "clap"] {
+        assert!(
+            !tree
+                .lines()
+                .any(|l| l.starts_with(&format!("{crate_name} "))
+                    || l.starts_with(&format!("{crate_name}-"))),
+            "the runtime depends on {crate_name}:\n{tree}"
+        );
+    }
+    assert!(tree.contains("kiddo") && tree.contains("glam"), "{tree}");
+}

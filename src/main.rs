@@ -31,6 +31,12 @@ fn run(cli: Cli) -> CliResult {
                 mirror,
                 json,
             } => cli::bench::imitation(&config, states, epochs, noise, mirror, json),
+            BenchCommand::Runtime {
+                bundle,
+                episodes,
+                seed,
+                json,
+            } => cli::bench_runtime::runtime(&bundle, episodes, seed, json),
             BenchCommand::Env {
                 config,
                 seconds,

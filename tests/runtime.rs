@@ -128,3 +128,32 @@ fn the_runtime_walks_the_root_path_mmrl_play_walks() {
     assert_eq!(character.state().goals_reached, 4, "every goal reached");
     println!("30 s, 4 goals: largest distance from play's root {worst:e} m");
 }
+
+#[test]
+fn the_runtime_plays_the_obstacle_task_as_mmrl_eval_does() {
+    let bundle = bundle("obstacles");
+    let checkpoint = format!(
+        "{}/checkpoints/pretrained/obstacles",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let json = |args: &[&str]| -> serde_json::Value {
+        let (code, out, err) = mmrl(args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let common = ["--episodes", "30", "--seed", "7", "--json"];
+    let runtime = json(
+        &[
+            &["bench", "runtime", "--bundle", bundle.to_str().unwrap()][..],
+            &common,
+        ]
+        .concat(),
+    );
+    let eval = json(&[&["eval", "--checkpoint", &checkpoint][..], &common].concat());
+    for key in ["success_rate", "collision_rate", "timeout_rate"] {
+        let (a, b) = (runtime[key].as_f64().unwrap(), eval[key].as_f64().unwrap());
+        println!("{key}: runtime {a:.3}, eval {b:.3}");
+        assert!((a - b).abs() <= 0.02, "{key}: runtime {a}, eval {b}");
+    }
+    assert!(runtime["step_us_mean"].as_f64().unwrap() > 0.0);
+}

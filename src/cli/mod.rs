@@ -1,6 +1,7 @@
 //! Command-line interface: parses arguments and wires motion, tasks and RL together.
 
 pub mod bench;
+pub mod bench_runtime;
 pub mod commands;
 pub mod export;
 pub mod play;
@@ -270,6 +271,18 @@ pub enum BenchCommand {
         /// Seconds each goal is given.
         #[arg(long, default_value_t = 60.0)]
         limit_s: f32,
+        #[arg(long)]
+        json: bool,
+    },
+    /// A bundle (`mmrl export`) played through the runtime the C library wraps, on the
+    /// episodes `mmrl eval` plays: success, load time, cost per control step.
+    Runtime {
+        #[arg(long, value_name = "DIR")]
+        bundle: PathBuf,
+        #[arg(long, default_value_t = 200)]
+        episodes: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
         #[arg(long)]
         json: bool,
     },

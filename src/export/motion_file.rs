@@ -401,3 +401,55 @@ impl Reader<'_> {
         Ok(v.chunks_exact(4).map(Quat::from_slice).collect())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::settings::MotionConfig;
+
+    #[test]
+    fn a_database_reads_back_as_it_was_written() {
+        let db = Database::load(&MotionConfig::default()).unwrap();
+        let bytes = write_database(&db).unwrap();
+        let back = read_database(&bytes, Path::new("motion.safetensors")).unwrap();
+        let again = write_database(&back).unwrap();
+        let (a, b) = (
+            SafeTensors::deserialize(&bytes).unwrap(),
+            SafeTensors::deserialize(&again).unwrap(),
+        );
+        let mut names = a.names();
+        names.sort();
+        assert_eq!(names.len(), 20);
+        for name in names {
+            assert_eq!(a.tensor(name).unwrap(), b.tensor(name).unwrap(), "{name}");
+        }
+        let meta = |bytes: &[u8]| {
+            SafeTensors::read_metadata(bytes)
+                .unwrap()
+                .1
+                .metadata()
+                .clone()
+        };
+        assert_eq!(meta(&bytes), meta(&again));
+        assert_eq!(back.skeleton, db.skeleton);
+        assert_eq!(back.clips, db.clips);
+        assert_eq!(back.root_positions, db.root_positions);
+    }
+
+    #[test]
+    fn a_damaged_motion_file_is_an_error_not_a_panic() {
+        let db = Database::load(&MotionConfig::default()).unwrap();
+        let bytes = write_database(&db).unwrap();
+        let path = Path::new("m");
+        assert!(read_database(&bytes[..bytes.len() / 2], path).is_err());
+        assert!(read_database(b"not a file", path).is_err());
+        // An index out of range: the first searchable frame beyond the database.
+        let file = SafeTensors::deserialize(&bytes).unwrap();
+        let data = file.tensor("search.searchable").unwrap().data();
+        let start = data.as_ptr() as usize - bytes.as_ptr() as usize;
+        let mut bad = bytes.clone();
+        bad[start..start + 4].copy_from_slice(&i32::MAX.to_le_bytes());
+        let err = read_database(&bad, path).unwrap_err();
+        assert!(err.contains("search.searchable"), "{err}");
+    }
+}

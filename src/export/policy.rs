@@ -32,6 +32,11 @@ pub struct Conv {
     pub stride: usize,
     pub weight: Vec<f32>,
     pub bias: Vec<f32>,
+    /// `weight` as `[in * k * k, out]`: one patch times it gives every filter at once, an
+    /// inner loop over the filters that vectorizes.
+    by_patch: Vec<f32>,
+    patch: Vec<f32>,
+    sums: Vec<f32>,
 }
 
 /// The sensor grid's encoder: conv -> ReLU -> conv -> ReLU -> flatten -> dense -> ReLU.
@@ -109,25 +114,65 @@ impl Dense {
 }
 
 impl Conv {
+    pub fn new(
+        in_channels: usize,
+        out_channels: usize,
+        kernel: usize,
+        stride: usize,
+        weight: Vec<f32>,
+        bias: Vec<f32>,
+    ) -> Self {
+        let taps = in_channels * kernel * kernel;
+        let mut by_patch = vec![0.0; weight.len()];
+        for f in 0..out_channels {
+            for i in 0..taps {
+                by_patch[i * out_channels + f] = weight[f * taps + i];
+            }
+        }
+        Self {
+            in_channels,
+            out_channels,
+            kernel,
+            stride,
+            weight,
+            bias,
+            by_patch,
+            patch: Vec::with_capacity(taps),
+            sums: vec![0.0; out_channels],
+        }
+    }
+
     /// `[in, h, w]` -> `[out, oh, ow]`, then ReLU; returns `(oh, ow)`.
-    fn forward_relu(&self, x: &[f32], h: usize, w: usize, out: &mut Vec<f32>) -> (usize, usize) {
-        let (k, s) = (self.kernel, self.stride);
+    fn forward_relu(
+        &mut self,
+        x: &[f32],
+        h: usize,
+        w: usize,
+        out: &mut Vec<f32>,
+    ) -> (usize, usize) {
+        let (k, s, f) = (self.kernel, self.stride, self.out_channels);
         let (oh, ow) = ((h - k) / s + 1, (w - k) / s + 1);
         out.clear();
-        out.resize(self.out_channels * oh * ow, 0.0);
-        for f in 0..self.out_channels {
-            let wf = &self.weight[f * self.in_channels * k * k..(f + 1) * self.in_channels * k * k];
-            for y in 0..oh {
-                for xo in 0..ow {
-                    let mut sum = self.bias[f];
-                    for c in 0..self.in_channels {
-                        for ky in 0..k {
-                            let row = &x[(c * h + y * s + ky) * w + xo * s..][..k];
-                            let wr = &wf[(c * k + ky) * k..][..k];
-                            sum += row.iter().zip(wr).map(|(a, b)| a * b).sum::<f32>();
-                        }
+        out.resize(f * oh * ow, 0.0);
+        for y in 0..oh {
+            for xo in 0..ow {
+                // The patch under this output, in the weight's (channel, ky, kx) order.
+                self.patch.clear();
+                for c in 0..self.in_channels {
+                    for ky in 0..k {
+                        let row = (c * h + y * s + ky) * w + xo * s;
+                        self.patch.extend_from_slice(&x[row..row + k]);
                     }
-                    out[(f * oh + y) * ow + xo] = sum.max(0.0);
+                }
+                let sums = &mut self.sums;
+                sums.copy_from_slice(&self.bias);
+                for (i, &p) in self.patch.iter().enumerate() {
+                    for (acc, wv) in sums.iter_mut().zip(&self.by_patch[i * f..(i + 1) * f]) {
+                        *acc += p * wv;
+                    }
+                }
+                for (filter, v) in sums.iter().enumerate() {
+                    out[(filter * oh + y) * ow + xo] = v.max(0.0);
                 }
             }
         }
@@ -183,7 +228,7 @@ impl PolicyNet {
         let grid = self.grid_len();
         let mut s = std::mem::take(&mut self.scratch);
         s.a.clear();
-        if let Some(enc) = &self.encoder {
+        if let Some(enc) = &mut self.encoder {
             let [_, h, w] = enc.grid;
             let (h1, w1) = enc.conv1.forward_relu(&obs[..grid], h, w, &mut s.b);
             enc.conv2.forward_relu(&s.b, h1, w1, &mut s.heads);
@@ -355,14 +400,9 @@ fn read_policy(take: &mut TakeWeights<'_>, layout: &PolicyLayout) -> Result<Poli
         (Some(grid), Some(c1), Some(c2), Some(width)) => {
             let [c, h, w] = grid;
             let mut conv = |name: &str, inputs: usize, [filters, k, s]: [usize; 3]| {
-                Ok::<_, String>(Conv {
-                    in_channels: inputs,
-                    out_channels: filters,
-                    kernel: k,
-                    stride: s,
-                    weight: take(&format!("encoder.{name}.weight"), &[filters, inputs, k, k])?,
-                    bias: take(&format!("encoder.{name}.bias"), &[filters])?,
-                })
+                let weight = take(&format!("encoder.{name}.weight"), &[filters, inputs, k, k])?;
+                let bias = take(&format!("encoder.{name}.bias"), &[filters])?;
+                Ok::<_, String>(Conv::new(inputs, filters, k, s, weight, bias))
             };
             let conv1 = conv("conv1", c, c1)?;
             let conv2 = conv("conv2", c1[0], c2)?;

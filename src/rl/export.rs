@@ -47,14 +47,7 @@ fn conv(linear: &Linear, channels: usize, [kernel, stride]: [usize; 2]) -> Conv 
             }
         }
     }
-    Conv {
-        in_channels: channels,
-        out_channels: filters,
-        kernel,
-        stride,
-        weight,
-        bias,
-    }
+    Conv::new(channels, filters, kernel, stride, weight, bias)
 }
 
 fn encoder(enc: &ConvEncoder) -> Encoder {

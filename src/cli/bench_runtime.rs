@@ -1,0 +1,123 @@
+//! `mmrl bench runtime`: a bundle played through the runtime the C library wraps, on the
+//! episodes `mmrl eval` plays (same starts, goals and boxes), timed step by step.
+
+use crate::cli::{CliError, CliResult};
+use glam::Vec3;
+use mmrl::export::bundle::Bundle;
+use mmrl::motion::block_search::BlockSearch;
+use mmrl::rl::env::Env;
+use mmrl::runtime::Character;
+use mmrl::tasks::baseline::episode_seed;
+use mmrl::tasks::task_env::TaskEnv;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(serde::Serialize)]
+struct RuntimeBench {
+    task: String,
+    /// Loading the bundle: reading and hashing its files, building the search (ms).
+    load_ms: f64,
+    episodes: usize,
+    /// Goals reached with no box touched, within the task's step limit, as `mmrl eval`
+    /// counts them.
+    success_rate: f32,
+    collision_rate: f32,
+    timeout_rate: f32,
+    control_steps: u64,
+    /// One control step through `Character::step`: the policy, the search, the frames'
+    /// poses, the boxes and the sensor (us).
+    step_us_mean: f64,
+    step_us_p99: f64,
+    /// The policy's forward pass alone (us).
+    policy_us: f64,
+}
+
+pub fn runtime(bundle: &Path, episodes: usize, seed: u64, json: bool) -> CliResult {
+    if episodes == 0 {
+        return Err(CliError::input("--episodes must be at least 1"));
+    }
+    let start = Instant::now();
+    let mut character = Character::load(bundle)?;
+    let load_ms = start.elapsed().as_secs_f64() * 1e3;
+    let Bundle {
+        experiment,
+        database,
+        mut policy,
+        manifest,
+    } = Bundle::load(bundle)?;
+    let db = Arc::new(database);
+    let search = Arc::new(BlockSearch::new(&db));
+    let mut reference = TaskEnv::new(db, search, &experiment.motion, &experiment.task);
+    let mut obs = vec![0f32; reference.observation_spec().size()];
+    let (mut successes, mut collisions, mut times) = (0, 0, Vec::new());
+    for i in 0..episodes {
+        reference.reset(episode_seed(seed, i), &mut obs);
+        let g = reference.goal_env();
+        let facing = g.matcher.root_rotation * Vec3::Z;
+        let root = g.matcher.root_position;
+        let (frame, goal) = (g.matcher.frame, g.goal);
+        character.reset(root.x, root.z, facing.x.atan2(facing.z), Some(frame))?;
+        if let Some(o) = reference.obstacles() {
+            character.set_boxes(&o.boxes)?;
+        }
+        character.set_goal(goal.x, goal.z)?;
+        for _ in 0..experiment.task.max_steps {
+            let t = Instant::now();
+            character.step(manifest.control_step_s)?;
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+            let s = character.state();
+            if s.collisions > 0 {
+                collisions += 1;
+                break;
+            }
+            if s.goals_reached > 0 {
+                successes += 1;
+                break;
+            }
+        }
+    }
+    let mut action = vec![0f32; manifest.action.size];
+    let observation = character.observe().to_vec();
+    let t = Instant::now();
+    for _ in 0..1000 {
+        policy.act(&observation, &mut action);
+    }
+    let policy_us = t.elapsed().as_secs_f64() * 1e3;
+    let control_steps = times.len() as u64;
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    times.sort_by(f64::total_cmp);
+    let p99 = times.get(times.len() * 99 / 100).copied().unwrap_or(0.0);
+    let n = episodes as f32;
+    let report = RuntimeBench {
+        task: manifest.task,
+        load_ms,
+        episodes,
+        success_rate: successes as f32 / n,
+        collision_rate: collisions as f32 / n,
+        timeout_rate: (episodes - successes - collisions) as f32 / n,
+        control_steps,
+        step_us_mean: mean,
+        step_us_p99: p99,
+        policy_us,
+    };
+    if json {
+        println!("{}", serde_json::to_string(&report).expect("JSON"));
+    } else {
+        println!(
+            "{} bundle: loaded in {:.0} ms; {} episodes: success {:.3}, collisions {:.3}, timeouts {:.3}\n\
+             one control step {:.1} us (p99 {:.1} us) over {} steps; the policy alone {:.1} us",
+            report.task,
+            report.load_ms,
+            report.episodes,
+            report.success_rate,
+            report.collision_rate,
+            report.timeout_rate,
+            report.step_us_mean,
+            report.step_us_p99,
+            report.control_steps,
+            report.policy_us
+        );
+    }
+    Ok(())
+}

@@ -4,9 +4,10 @@
 
 mod common;
 
-use common::mmrl;
+use common::{episode_start, exported, played_roots};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 
 fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
@@ -46,20 +47,6 @@ fn static_library() -> PathBuf {
         .expect("cargo built the static library")
 }
 
-fn export(name: &str, out: &Path) {
-    let checkpoint = repo(&format!("checkpoints/pretrained/{name}"));
-    let (code, _, err) = mmrl(&[
-        "export",
-        "--checkpoint",
-        checkpoint.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--golden",
-        "10",
-    ]);
-    assert_eq!(code, 0, "{err}");
-}
-
 /// Copies of the goal bundle damaged three ways, as `play.c` expects them.
 fn bad_bundles(goal: &Path, bad: &Path) {
     let copy = |name: &str| {
@@ -96,8 +83,18 @@ fn bad_bundles(goal: &Path, bad: &Path) {
     std::fs::write(dir.join("manifest.json"), text.replace(&old, &new)).unwrap();
 }
 
-/// Compiles `capi/tests/play.c` against the static library.
-fn compile_player(dir: &Path) -> PathBuf {
+/// `capi/tests/play.c` compiled against the static library, once per run.
+fn player() -> PathBuf {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    let dir = DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        compile_player(dir.path());
+        dir
+    });
+    dir.path().join("play")
+}
+
+fn compile_player(dir: &Path) {
     let library = static_library();
     let exe = dir.join("play");
     let out = Command::new("cc")
@@ -114,21 +111,18 @@ fn compile_player(dir: &Path) -> PathBuf {
         "cc: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    exe
 }
 
 #[test]
 fn a_c_program_plays_the_exported_policies_and_every_error_path_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let (goal, obstacles, bad) = (
-        dir.path().join("goal"),
-        dir.path().join("obstacles"),
+        exported("goal"),
+        exported("obstacles"),
         dir.path().join("bad"),
     );
-    export("goal", &goal);
-    export("obstacles", &obstacles);
     bad_bundles(&goal, &bad);
-    let player = compile_player(dir.path());
+    let player = player();
     let run = |wrapper: &[&str], goals: &str| {
         let mut command = match wrapper.split_first() {
             Some((program, args)) => {
@@ -173,6 +167,43 @@ fn a_c_program_plays_the_exported_policies_and_every_error_path_is_refused() {
         String::from_utf8_lossy(&out.stderr)
     );
     println!("valgrind: no error, no leak");
+}
+
+#[test]
+fn the_c_library_walks_the_root_path_mmrl_play_walks() {
+    let goals = [[3.0f32, 4.0], [-5.0, 2.0], [6.0, -6.0], [0.0, 0.0]];
+    let played = played_roots(&goals.map(glam::Vec2::from_array), 3);
+    let bundle = exported("goal");
+    let (frame, root, heading) = episode_start(&bundle, 3);
+    let mut args = vec![
+        "--roots".to_string(),
+        bundle.display().to_string(),
+        frame.to_string(),
+    ];
+    args.extend([root.x, root.z, heading, 30.0].map(|v| format!("{v:.9}")));
+    args.extend(goals.iter().flatten().map(|v| v.to_string()));
+    let out = Command::new(player()).args(&args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let walked: Vec<[f32; 2]> = text
+        .lines()
+        .map(|l| {
+            let mut v = l.split(' ').map(|n| n.parse::<f32>().unwrap());
+            [v.next().unwrap(), v.next().unwrap()]
+        })
+        .collect();
+    assert_eq!(walked.len(), played.len());
+    let worst = walked
+        .iter()
+        .zip(&played)
+        .map(|(c, p)| ((c[0] - p.x).powi(2) + (c[1] - p.z).powi(2)).sqrt())
+        .fold(0f32, f32::max);
+    println!("30 s, 4 goals: the C library within {worst:e} m of mmrl play's root");
+    assert!(worst < 1e-3, "{worst} m apart");
 }
 
 #[test]

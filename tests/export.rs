@@ -4,37 +4,11 @@
 
 mod common;
 
-use common::mmrl;
+use common::{exported, mmrl};
 use mmrl::export::golden::read_golden;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-use std::sync::OnceLock;
 use tract_onnx::prelude::*;
-
-/// The shipped goal and obstacle policies exported once for the whole file.
-fn bundle(name: &str) -> PathBuf {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
-    let dir = DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        for name in ["goal", "obstacles"] {
-            let checkpoint = format!(
-                "{}/checkpoints/pretrained/{name}",
-                env!("CARGO_MANIFEST_DIR")
-            );
-            let out = dir.path().join(name);
-            let (code, _, err) = mmrl(&[
-                "export",
-                "--checkpoint",
-                &checkpoint,
-                "--out",
-                out.to_str().unwrap(),
-            ]);
-            assert_eq!(code, 0, "{err}");
-        }
-        dir
-    });
-    dir.path().join(name)
-}
 
 /// Runs policy.onnx on every golden observation with tract: the largest difference from the
 /// golden actions outside near-ties, and the near-ties.
@@ -69,7 +43,7 @@ fn tract_error(bundle: &Path) -> (f32, usize) {
 #[test]
 fn tract_plays_the_golden_actions_of_both_policies() {
     for name in ["goal", "obstacles"] {
-        let (worst, ties) = tract_error(&bundle(name));
+        let (worst, ties) = tract_error(&exported(name));
         println!("{name}: tract within {worst:e} of mmrl on 1,000 golden pairs ({ties} near-ties left out)");
         assert!(worst <= 1e-5, "{name}: {worst}");
         assert!(ties <= 20, "{name}: {ties} near-ties");
@@ -89,7 +63,7 @@ fn onnx_runtime_plays_the_golden_actions_of_both_policies() {
         let script = format!("{}/scripts/check_onnx.py", env!("CARGO_MANIFEST_DIR"));
         let out = Command::new("python3")
             .arg(script)
-            .arg(bundle(name))
+            .arg(exported(name))
             .output()
             .unwrap();
         let report = String::from_utf8_lossy(&out.stdout);
@@ -110,7 +84,7 @@ fn onnx_runtime_plays_the_golden_actions_of_both_policies() {
 
 #[test]
 fn the_manifest_describes_the_bundle_and_its_files() {
-    let dir = bundle("obstacles");
+    let dir = exported("obstacles");
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["format"], "mmrl-bundle");

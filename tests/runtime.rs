@@ -3,61 +3,9 @@
 
 mod common;
 
-use common::mmrl;
-use glam::{Vec2, Vec3};
-use mmrl::export::bundle::Bundle;
-use mmrl::motion::block_search::BlockSearch;
-use mmrl::rl::env::Env;
+use common::{episode_start, exported, mmrl, played_roots};
+use glam::Vec2;
 use mmrl::runtime::Character;
-use mmrl::tasks::baseline::episode_seed;
-use mmrl::tasks::task_env::TaskEnv;
-use std::path::{Path, PathBuf};
-use std::sync::{Arc, OnceLock};
-
-/// The shipped policies exported once for the whole file.
-fn bundle(name: &str) -> PathBuf {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
-    let dir = DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        for name in ["goal", "obstacles"] {
-            let checkpoint = format!(
-                "{}/checkpoints/pretrained/{name}",
-                env!("CARGO_MANIFEST_DIR")
-            );
-            let out = dir.path().join(name);
-            let (code, _, err) = mmrl(&[
-                "export",
-                "--checkpoint",
-                &checkpoint,
-                "--out",
-                out.to_str().unwrap(),
-            ]);
-            assert_eq!(code, 0, "{err}");
-        }
-        dir
-    });
-    dir.path().join(name)
-}
-
-/// Where `mmrl play` / `mmrl eval` start episode `i` of `seed`: the database frame, root,
-/// heading, and the task's goal and boxes.
-fn episode_start(bundle: &Path, seed: u64, i: usize) -> (usize, Vec3, f32, Vec3, TaskEnv) {
-    let b = Bundle::load(bundle).unwrap();
-    let db = Arc::new(b.database);
-    let search = Arc::new(BlockSearch::new(&db));
-    let mut env = TaskEnv::new(db, search, &b.experiment.motion, &b.experiment.task);
-    let mut obs = vec![0f32; env.observation_spec().size()];
-    env.reset(episode_seed(seed, i), &mut obs);
-    let m = &env.goal_env().matcher;
-    let facing = m.root_rotation * Vec3::Z;
-    let start = (
-        m.frame,
-        m.root_position,
-        facing.x.atan2(facing.z),
-        env.goal_env().goal,
-    );
-    (start.0, start.1, start.2, start.3, env)
-}
 
 #[test]
 fn the_runtime_walks_the_root_path_mmrl_play_walks() {
@@ -67,42 +15,11 @@ fn the_runtime_walks_the_root_path_mmrl_play_walks() {
         Vec2::new(6.0, -6.0),
         Vec2::new(0.0, 0.0),
     ];
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("play.json");
-    let listed: Vec<String> = goals.iter().map(|g| format!("{},{}", g.x, g.y)).collect();
-    let checkpoint = format!("{}/checkpoints/pretrained/goal", env!("CARGO_MANIFEST_DIR"));
-    let (code, _, err) = mmrl(&[
-        "play",
-        "--checkpoint",
-        &checkpoint,
-        "--goals",
-        &listed.join(";"),
-        "--seconds",
-        "30",
-        "--seed",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    let rec: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
-    let played: Vec<Vec3> = rec["frames"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|f| {
-            let p = &f["root_position"];
-            Vec3::new(
-                p[0].as_f64().unwrap() as f32,
-                0.0,
-                p[2].as_f64().unwrap() as f32,
-            )
-        })
-        .collect();
+    let played = played_roots(&goals, 3);
     assert_eq!(played.len(), 900);
 
-    let bundle = bundle("goal");
-    let (frame, root, heading, _, _) = episode_start(&bundle, 3, 0);
+    let bundle = exported("goal");
+    let (frame, root, heading) = episode_start(&bundle, 3);
     let mut character = Character::load(&bundle).unwrap();
     character
         .reset(root.x, root.z, heading, Some(frame))
@@ -131,7 +48,7 @@ fn the_runtime_walks_the_root_path_mmrl_play_walks() {
 
 #[test]
 fn the_runtime_plays_the_obstacle_task_as_mmrl_eval_does() {
-    let bundle = bundle("obstacles");
+    let bundle = exported("obstacles");
     let checkpoint = format!(
         "{}/checkpoints/pretrained/obstacles",
         env!("CARGO_MANIFEST_DIR")

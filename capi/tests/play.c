@@ -4,7 +4,8 @@
  *
  * BAD_BUNDLES_DIR holds damaged copies of the goal bundle: damaged/ (a byte of the motion
  * flipped), version/ (a manifest of another version), truncated/ (policy.onnx cut short).
- * Prints one line per part and exits non-zero if any check failed. */
+ * Prints one line per part and exits non-zero if any check failed. With --roots (see
+ * roots() below) it prints the root path of a walk through given goals instead. */
 #include "mmrl.h"
 
 #include <math.h>
@@ -222,7 +223,48 @@ static void obstacles(const char *bundle) {
     mmrl_destroy(c);
 }
 
+/* play --roots BUNDLE FRAME X Z HEADING SECONDS GX GZ [GX GZ ...]: from that start, walks to
+ * each goal in turn (the next one set once the last is reached), stepping at 30 Hz, and
+ * prints the root's ground position "x z" at every frame. */
+static int roots(int argc, char **argv) {
+    char error[512];
+    MmrlCharacter *c = mmrl_create(argv[2], error, sizeof error);
+    if (c == NULL) {
+        fprintf(stderr, "%s\n", error);
+        return 1;
+    }
+    if (mmrl_reset(c, strtof(argv[4], NULL), strtof(argv[5], NULL), strtof(argv[6], NULL),
+                   strtoll(argv[3], NULL, 10)) != MMRL_OK) {
+        fprintf(stderr, "%s\n", mmrl_last_error(c));
+        return 1;
+    }
+    int frames = (int)(strtof(argv[7], NULL) * 30.0f + 0.5f), next = 8;
+    size_t joints = mmrl_joint_count(c);
+    float *rotations = malloc(4 * joints * sizeof(float));
+    float position[3], rotation[4];
+    MmrlState s;
+    for (int frame = 0; frame < frames; frame++) {
+        mmrl_get_state(c, &s);
+        if (!s.has_goal && next + 1 < argc) {
+            mmrl_set_goal(c, strtof(argv[next], NULL), strtof(argv[next + 1], NULL));
+            next += 2;
+        }
+        if (mmrl_step(c, 1.0f / 30.0f) != MMRL_OK) {
+            fprintf(stderr, "%s\n", mmrl_last_error(c));
+            return 1;
+        }
+        mmrl_get_pose(c, position, rotation, rotations, NULL, joints);
+        printf("%.6f %.6f\n", position[0], position[2]);
+    }
+    free(rotations);
+    mmrl_destroy(c);
+    return 0;
+}
+
 int main(int argc, char **argv) {
+    if (argc >= 10 && strcmp(argv[1], "--roots") == 0) {
+        return roots(argc, argv);
+    }
     if (argc != 5) {
         fprintf(stderr, "usage: play GOAL_BUNDLE OBSTACLE_BUNDLE BAD_BUNDLES_DIR GOALS\n");
         return 2;

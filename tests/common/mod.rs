@@ -189,3 +189,79 @@ pub fn check_with_independent_reader(expected: &std::path::Path) -> String {
     );
     report
 }
+
+/// Where `mmrl play --seed SEED` starts the character: its database frame, root and heading.
+pub fn episode_start(bundle: &std::path::Path, seed: u64) -> (usize, Vec3, f32) {
+    use mmrl::rl::env::Env;
+    let b = mmrl::export::bundle::Bundle::load(bundle).unwrap();
+    let db = std::sync::Arc::new(b.database);
+    let search = std::sync::Arc::new(mmrl::motion::block_search::BlockSearch::new(&db));
+    let (motion, task) = (&b.experiment.motion, &b.experiment.task);
+    let mut env = mmrl::tasks::task_env::TaskEnv::new(db, search, motion, task);
+    let mut obs = vec![0f32; env.observation_spec().size()];
+    env.reset(mmrl::tasks::baseline::episode_seed(seed, 0), &mut obs);
+    let m = &env.goal_env().matcher;
+    let facing = m.root_rotation * Vec3::Z;
+    (m.frame, m.root_position, facing.x.atan2(facing.z))
+}
+
+/// The root on the ground at every frame of 30 s of `mmrl play --seed SEED` of the shipped
+/// goal policy walking to `goals` in turn.
+pub fn played_roots(goals: &[glam::Vec2], seed: u64) -> Vec<Vec3> {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("play.json");
+    let listed: Vec<String> = goals.iter().map(|g| format!("{},{}", g.x, g.y)).collect();
+    let checkpoint = format!("{}/checkpoints/pretrained/goal", env!("CARGO_MANIFEST_DIR"));
+    let seed = seed.to_string();
+    let (code, _, err) = mmrl(&[
+        "play",
+        "--checkpoint",
+        &checkpoint,
+        "--goals",
+        &listed.join(";"),
+        "--seconds",
+        "30",
+        "--seed",
+        &seed,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rec: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    rec["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let p = &f["root_position"];
+            let coordinate = |i: usize| p[i].as_f64().unwrap() as f32;
+            Vec3::new(coordinate(0), 0.0, coordinate(2))
+        })
+        .collect()
+}
+
+/// The shipped goal and obstacle policies exported (`mmrl export`) once per test binary:
+/// the bundle folder of `name`.
+pub fn exported(name: &str) -> PathBuf {
+    static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    let dir = DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["goal", "obstacles"] {
+            let checkpoint = format!(
+                "{}/checkpoints/pretrained/{name}",
+                env!("CARGO_MANIFEST_DIR")
+            );
+            let out = dir.path().join(name);
+            let (code, _, err) = mmrl(&[
+                "export",
+                "--checkpoint",
+                &checkpoint,
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 0, "{err}");
+        }
+        dir
+    });
+    dir.path().join(name)
+}

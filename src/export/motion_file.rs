@@ -367,37 +367,31 @@ impl Reader<'_> {
             .collect())
     }
 
-    fn vec3s(&self, name: &str, n: usize) -> Result<Vec<Vec3>, String> {
+    /// `n` vectors of `width` floats, whatever the tensor's shape.
+    fn vectors(&self, name: &str, n: usize, width: usize) -> Result<Vec<f32>, String> {
         let shape = self
             .file
             .tensor(name)
             .map(|t| t.shape().to_vec())
             .unwrap_or_default();
         let v = self.f32s(name, &shape)?;
-        if v.len() != 3 * n {
+        if v.len() != width * n {
             return Err(format!(
                 "the tensor {name} holds {} numbers, expected {}",
                 v.len(),
-                3 * n
+                width * n
             ));
         }
+        Ok(v)
+    }
+
+    fn vec3s(&self, name: &str, n: usize) -> Result<Vec<Vec3>, String> {
+        let v = self.vectors(name, n, 3)?;
         Ok(v.chunks_exact(3).map(Vec3::from_slice).collect())
     }
 
     fn quats(&self, name: &str, n: usize) -> Result<Vec<Quat>, String> {
-        let shape = self
-            .file
-            .tensor(name)
-            .map(|t| t.shape().to_vec())
-            .unwrap_or_default();
-        let v = self.f32s(name, &shape)?;
-        if v.len() != 4 * n {
-            return Err(format!(
-                "the tensor {name} holds {} numbers, expected {}",
-                v.len(),
-                4 * n
-            ));
-        }
+        let v = self.vectors(name, n, 4)?;
         Ok(v.chunks_exact(4).map(Quat::from_slice).collect())
     }
 }

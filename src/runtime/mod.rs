@@ -27,6 +27,7 @@ use crate::export::bundle::{Bundle, Manifest};
 use crate::motion::block_search::BlockSearch;
 use crate::motion::skeleton::Skeleton;
 use crate::rl::env::Env;
+use crate::tasks::live::LiveCounts;
 use crate::tasks::obstacles::boxes::MovingBox;
 use crate::tasks::obstacles::ground;
 use crate::tasks::task_env::TaskEnv;
@@ -71,12 +72,7 @@ pub struct Character {
     time_s: f64,
     /// When the next frame is due (s).
     next_frame_s: f64,
-    goal: Option<Vec2>,
-    /// Where the character stands without a goal: the last goal reached, or where it was put.
-    resting: Vec2,
-    goals_reached: u64,
-    collisions: u64,
-    touching: bool,
+    counts: LiveCounts,
 }
 
 impl Character {
@@ -142,11 +138,7 @@ impl Character {
             shown: 0,
             time_s: 0.0,
             next_frame_s: 0.0,
-            goal: None,
-            resting: Vec2::ZERO,
-            goals_reached: 0,
-            collisions: 0,
-            touching: false,
+            counts: LiveCounts::default(),
         };
         character.reset(0.0, 0.0, 0.0, None)?;
         Ok(character)
@@ -205,12 +197,11 @@ impl Character {
             obstacles.origin = Vec2::new(x, z);
             obstacles.set_boxes(&[], &mut self.obs);
         }
-        self.goal = None;
-        self.resting = Vec2::new(x, z);
+        self.counts = LiveCounts {
+            resting: Vec2::new(x, z),
+            ..LiveCounts::default()
+        };
         self.env.aim_at(position, &mut self.obs);
-        self.goals_reached = 0;
-        self.collisions = 0;
-        self.touching = false;
         self.time_s = 0.0;
         self.next_frame_s = self.frame_s;
         self.played
@@ -239,16 +230,16 @@ impl Character {
                 ));
             }
         }
-        self.goal = Some(Vec2::new(x, z));
+        self.counts.goal = Some(Vec2::new(x, z));
         self.env.aim_at(Vec3::new(x, 0.0, z), &mut self.obs);
         Ok(())
     }
 
     /// Stops walking: the character stands where it is.
     pub fn clear_goal(&mut self) {
-        self.goal = None;
-        self.resting = ground(self.env.goal_env().matcher.root_position);
-        let at = Vec3::new(self.resting.x, 0.0, self.resting.y);
+        self.counts.goal = None;
+        self.counts.resting = ground(self.env.goal_env().matcher.root_position);
+        let at = Vec3::new(self.counts.resting.x, 0.0, self.counts.resting.y);
         self.env.aim_at(at, &mut self.obs);
     }
 
@@ -332,9 +323,9 @@ impl Character {
             time_s: self.time_s,
             root: ground(self.pose.root_position).to_array(),
             heading: facing.x.atan2(facing.z),
-            goal: self.goal.map(|g| g.to_array()),
-            goals_reached: self.goals_reached,
-            collisions: self.collisions,
+            goal: self.counts.goal.map(|g| g.to_array()),
+            goals_reached: self.counts.goals_reached,
+            collisions: self.counts.collisions,
             database_frame: self.pose.database_frame,
         }
     }
@@ -360,19 +351,10 @@ impl Character {
         self.shown = 0;
         let step = self.env.step(&self.action, &mut self.obs);
         let Some(info) = step.episode else {
-            self.touching = false;
+            self.counts.touching = false;
             return;
         };
-        if info.collision && !self.touching {
-            self.collisions += 1;
-        }
-        self.touching = info.collision;
-        if let (true, Some(goal)) = (info.success, self.goal) {
-            self.goals_reached += 1;
-            self.goal = None;
-            self.resting = goal;
-        }
-        let aim = self.goal.unwrap_or(self.resting);
+        let aim = self.counts.episode_ended(&info);
         self.env.aim_at(Vec3::new(aim.x, 0.0, aim.y), &mut self.obs);
     }
 }

@@ -23,7 +23,7 @@
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
-use crate::rl::env::Env;
+use crate::rl::env::{Env, EpisodeInfo};
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::path::shapes::given_path;
@@ -139,6 +139,38 @@ pub struct SensorView {
     pub values: Vec<f32>,
 }
 
+/// The goals and collisions of a character that never resets (a live one, or a game's):
+/// a goal reached is cleared and the character stands there until the next.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LiveCounts {
+    /// The goal walked to, if any.
+    pub goal: Option<Vec2>,
+    /// Where the character stands when it has no goal: the last one reached, or the start.
+    pub resting: Vec2,
+    pub goals_reached: u64,
+    /// Boxes walked into, one per box touched.
+    pub collisions: u64,
+    /// A box touched the character at the last step.
+    pub touching: bool,
+}
+
+impl LiveCounts {
+    /// Counts how the task's episode ended (a goal, a box, time) and returns where the
+    /// character aims from here: the goal, or where it rests.
+    pub fn episode_ended(&mut self, info: &EpisodeInfo) -> Vec2 {
+        if info.collision && !self.touching {
+            self.collisions += 1;
+        }
+        self.touching = info.collision;
+        if let (true, Some(goal)) = (info.success, self.goal) {
+            self.goals_reached += 1;
+            self.goal = None;
+            self.resting = goal;
+        }
+        self.goal.unwrap_or(self.resting)
+    }
+}
+
 /// Around the character (m), the ground counts as free when goals are checked for a way to
 /// them: it stands there, and may stand in a slot between boxes narrower than the path
 /// grid's cells can show.
@@ -158,12 +190,7 @@ pub struct LiveSim {
     obs: Vec<f32>,
     action: Vec<f32>,
     frames: mpsc::Receiver<LiveFrame>,
-    goal: Option<Vec2>,
-    /// Where the character stands when it has no goal: the last one reached, or the start.
-    resting: Vec2,
-    goals_reached: u64,
-    collisions: u64,
-    touching: bool,
+    counts: LiveCounts,
     overlay: Overlay,
     time_s: f64,
     speed: f32,
@@ -216,11 +243,7 @@ impl LiveSim {
             obs,
             action,
             frames,
-            goal: None,
-            resting: Vec2::ZERO,
-            goals_reached: 0,
-            collisions: 0,
-            touching: false,
+            counts: LiveCounts::default(),
             overlay: Overlay::default(),
             time_s: 0.0,
             speed: 0.0,
@@ -237,14 +260,11 @@ impl LiveSim {
     pub fn reset(&mut self) {
         self.env.reset(self.seed, &mut self.obs);
         while self.frames.try_recv().is_ok() {}
-        self.goal = None;
-        self.goals_reached = 0;
-        self.collisions = 0;
-        self.touching = false;
+        self.counts = LiveCounts::default();
         self.time_s = 0.0;
         self.speed = 0.0;
         self.start = self.root();
-        self.resting = self.start;
+        self.counts.resting = self.start;
         self.aim_at(self.start);
         // The path task: no path until one is drawn (not the reset's random one).
         if self.path_set {
@@ -316,7 +336,7 @@ impl LiveSim {
                 ));
             }
         }
-        self.goal = Some(goal);
+        self.counts.goal = Some(goal);
         self.aim_at(goal);
         self.path_began();
         Ok(())
@@ -337,7 +357,7 @@ impl LiveSim {
         env.follow(given_path(points, speed, half)?, &mut self.obs);
         self.path_speed = speed as f32;
         let end = env.path.way.point_at(env.path.way.length());
-        self.goal = Some(end);
+        self.counts.goal = Some(end);
         self.path_began();
         Ok(())
     }
@@ -410,31 +430,22 @@ impl LiveSim {
             self.path_deviation = (sum + p.deviation, n + 1, max.max(p.deviation));
         }
         let Some(info) = step.episode else {
-            self.touching = false;
+            self.counts.touching = false;
             return;
         };
         if let Some(p) = self.env.path_task_mut() {
             // Done: stand at the end. Too slow or astray: go on along the same path.
             if info.success && p.following() {
-                self.goals_reached += 1;
-                self.goal = None;
+                self.counts.goals_reached += 1;
+                self.counts.goal = None;
                 p.stop();
             } else {
                 p.carry_on();
             }
             return;
         }
-        if info.collision && !self.touching {
-            self.collisions += 1;
-        }
-        self.touching = info.collision;
-        if let (true, Some(goal)) = (info.success, self.goal) {
-            self.goals_reached += 1;
-            self.goal = None;
-            self.resting = goal;
-        }
         // The episode ended (reached, timed out, or a box): the task goes on from here.
-        let aim = self.goal.unwrap_or(self.resting);
+        let aim = self.counts.episode_ended(&info);
         self.aim_at(aim);
     }
 
@@ -443,9 +454,9 @@ impl LiveSim {
         let frame = g.matcher.frame;
         LiveState {
             root: self.root().to_array(),
-            goal: self.goal.map(|g| g.to_array()),
-            goals_reached: self.goals_reached,
-            collisions: self.collisions,
+            goal: self.counts.goal.map(|g| g.to_array()),
+            goals_reached: self.counts.goals_reached,
+            collisions: self.counts.collisions,
             controller: self.controller,
             time_s: self.time_s,
             clip: g.matcher.db.clip(frame).name.clone(),

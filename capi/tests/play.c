@@ -79,13 +79,8 @@ static int play_goals(MmrlCharacter *c, int goals) {
                 break;
             }
         }
-        /* The goal is cleared at the control step that reaches it, as the step's first frame
-         * is shown: the task judged its last frame, 5 frames (1/6 s) on. */
+        /* The goal is cleared with the frame shown that reaches it. */
         int reported = !s.has_goal && s.goals_reached == 1;
-        for (int frame = 0; frame < 10; frame++) {
-            mmrl_step(c, 1.0f / 60.0f);
-        }
-        mmrl_get_state(c, &s);
         float dx = s.root_x - x, dz = s.root_z - z;
         if (reported && dx * dx + dz * dz < 0.25f) {
             reached++;

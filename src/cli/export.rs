@@ -43,6 +43,13 @@ pub fn export(checkpoint: &Path, out: &Path, golden: usize, seed: u64) -> CliRes
         size: policy_size,
         parts: observation_parts(&exp.task, &spec),
     };
+    let described: usize = observation.parts.iter().map(|p| p.len).sum();
+    if described != policy_size {
+        return Err(CliError::runtime(format!(
+            "the manifest would describe {described} of the observation's {policy_size} numbers: \
+             this task's layout is not known to the exporter"
+        )));
+    }
     let task = policy.meta.task.clone();
     let layout = serde_json::to_string(&observation).expect("JSON");
     let onnx = net.to_onnx(&[

@@ -130,6 +130,26 @@ pub fn observation_parts(task: &TaskConfig, spec: &ObservationSpec) -> Vec<Obser
          velocity (x, y, z each, m and m/s, character frame)"
             .into(),
     );
+    if task.kind == crate::tasks::TaskKind::Path {
+        let p = &task.path;
+        push(
+            "path",
+            2 * p.points,
+            format!(
+                "{} points of the path ahead (x, z; character frame, m), {} s of the target \
+                 speed apart",
+                p.points, p.point_spacing_s
+            ),
+        );
+        push(
+            "schedule",
+            3,
+            "the target speed (m/s), what is left of the path (m, at most 10) and how far \
+             behind the target speed's schedule the character is (s, at most 5)"
+                .into(),
+        );
+        return parts;
+    }
     push(
         "goal",
         2,

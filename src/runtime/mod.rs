@@ -48,7 +48,8 @@ pub struct CharacterState {
     /// The root on the ground (x, z) and its heading (radians about +Y, 0 facing +Z).
     pub root: [f32; 2],
     pub heading: f32,
-    /// The goal walked to, if any (a goal reached is cleared).
+    /// The goal walked to, if any: cleared with the frame shown that reaches it (the last
+    /// frame of the control step the task judged it reached).
     pub goal: Option<[f32; 2]>,
     pub goals_reached: u64,
     /// Boxes walked into (one per box touched; the character carries on).
@@ -73,6 +74,9 @@ pub struct Character {
     /// When the next frame is due (s).
     next_frame_s: f64,
     counts: LiveCounts,
+    /// `counts` as of the frame shown: a step's goal or collision shows with its last frame,
+    /// the one the task judged.
+    shown_counts: LiveCounts,
 }
 
 impl Character {
@@ -139,6 +143,7 @@ impl Character {
             time_s: 0.0,
             next_frame_s: 0.0,
             counts: LiveCounts::default(),
+            shown_counts: LiveCounts::default(),
         };
         character.reset(0.0, 0.0, 0.0, None)?;
         Ok(character)
@@ -201,6 +206,7 @@ impl Character {
             resting: Vec2::new(x, z),
             ..LiveCounts::default()
         };
+        self.shown_counts = self.counts;
         self.env.aim_at(position, &mut self.obs);
         self.time_s = 0.0;
         self.next_frame_s = self.frame_s;
@@ -231,6 +237,7 @@ impl Character {
             }
         }
         self.counts.goal = Some(Vec2::new(x, z));
+        self.shown_counts.goal = self.counts.goal;
         self.env.aim_at(Vec3::new(x, 0.0, z), &mut self.obs);
         Ok(())
     }
@@ -238,6 +245,7 @@ impl Character {
     /// Stops walking: the character stands where it is.
     pub fn clear_goal(&mut self) {
         self.counts.goal = None;
+        self.shown_counts.goal = None;
         self.counts.resting = ground(self.env.goal_env().matcher.root_position);
         let at = Vec3::new(self.counts.resting.x, 0.0, self.counts.resting.y);
         self.env.aim_at(at, &mut self.obs);
@@ -323,9 +331,9 @@ impl Character {
             time_s: self.time_s,
             root: ground(self.pose.root_position).to_array(),
             heading: facing.x.atan2(facing.z),
-            goal: self.counts.goal.map(|g| g.to_array()),
-            goals_reached: self.counts.goals_reached,
-            collisions: self.counts.collisions,
+            goal: self.shown_counts.goal.map(|g| g.to_array()),
+            goals_reached: self.shown_counts.goals_reached,
+            collisions: self.shown_counts.collisions,
             database_frame: self.pose.database_frame,
         }
     }
@@ -340,6 +348,9 @@ impl Character {
         }
         self.shown += 1;
         self.next_frame_s += self.frame_s;
+        if self.shown >= self.played_len() {
+            self.shown_counts = self.counts;
+        }
     }
 
     /// Plays one control step with `self.action`; a goal reached is cleared, and whatever

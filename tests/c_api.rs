@@ -29,8 +29,9 @@ fn cargo(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-/// Builds the runtime's static library; returns its path.
-fn static_library() -> PathBuf {
+/// Builds the runtime's libraries; returns the path of the one whose name ends in
+/// `extension` (`a`, `so`).
+fn runtime_library(extension: &str) -> PathBuf {
     let out = cargo(&[
         "build",
         "--release",
@@ -43,8 +44,8 @@ fn static_library() -> PathBuf {
         .filter(|m| m["reason"] == "compiler-artifact" && m["target"]["name"] == "mmrl_runtime")
         .flat_map(|m| m["filenames"].as_array().cloned().unwrap_or_default())
         .filter_map(|f| f.as_str().map(PathBuf::from))
-        .find(|f| f.extension().is_some_and(|e| e == "a"))
-        .expect("cargo built the static library")
+        .find(|f| f.extension().is_some_and(|e| e == extension))
+        .expect("cargo built the library")
 }
 
 /// Copies of the goal bundle damaged three ways, as `play.c` expects them.
@@ -95,7 +96,7 @@ fn player() -> PathBuf {
 }
 
 fn compile_player(dir: &Path) {
-    let library = static_library();
+    let library = runtime_library("a");
     let exe = dir.join("play");
     let out = Command::new("cc")
         .args(["-std=c11", "-O2", "-g", "-Wall", "-Wextra", "-Werror", "-I"])
@@ -204,6 +205,34 @@ fn the_c_library_walks_the_root_path_mmrl_play_walks() {
         .fold(0f32, f32::max);
     println!("30 s, 4 goals: the C library within {worst:e} m of mmrl play's root");
     assert!(worst < 1e-3, "{worst} m apart");
+}
+
+#[test]
+fn an_engine_running_policy_onnx_itself_walks_where_the_library_does() {
+    let has = Command::new("python3")
+        .args(["-c", "import onnxruntime"])
+        .output();
+    if !has.is_ok_and(|o| o.status.success()) {
+        println!("ONNX Runtime is not installed (pip install onnxruntime): check skipped");
+        return;
+    }
+    let out = Command::new("python3")
+        .arg(repo("scripts/onnx_loop.py"))
+        .arg(runtime_library("so"))
+        .arg(exported("goal"))
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{report}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("observe -> ONNX Runtime -> step_with_action against mmrl_step: {report}");
+    let v: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert_eq!(v["reached"], serde_json::json!([4, 4]), "{report}");
+    // ONNX Runtime's actions differ from the library's by ~1e-6, which can tip a search.
+    assert!(v["max_apart_m"].as_f64().unwrap() < 0.1, "{report}");
 }
 
 #[test]

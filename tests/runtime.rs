@@ -74,3 +74,37 @@ fn the_runtime_plays_the_obstacle_task_as_mmrl_eval_does() {
     }
     assert!(runtime["step_us_mean"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn the_interpolated_pose_blends_the_last_two_frames_shown() {
+    let mut character = Character::load(&exported("goal")).unwrap();
+    character.reset(0.0, 0.0, 0.0, None).unwrap();
+    character.set_goal(2.0, 8.0).unwrap();
+    // At 120 Hz a frame is due every 4th step; `j` steps after one, the interpolated pose is
+    // `j / 4` of the way from the frame before it to it.
+    let mut shown = Vec::new();
+    for k in 0..360usize {
+        character.step(1.0 / 120.0).unwrap();
+        shown.push(character.pose().clone());
+        let smooth = character.interpolated_pose().clone();
+        if k < 8 {
+            continue;
+        }
+        let j = (k + 1) % 4;
+        let (from, to) = (&shown[k - j - 1], &shown[k]);
+        let t = j as f32 / 4.0;
+        let want = from.root_position.lerp(to.root_position, t);
+        assert!(
+            (smooth.root_position - want).length() < 1e-5,
+            "step {k}: {} is not {want}",
+            smooth.root_position
+        );
+        for (i, q) in smooth.local_rotations.iter().enumerate() {
+            let want = from.local_rotations[i].slerp(to.local_rotations[i], t);
+            assert!(q.abs_diff_eq(want, 1e-5) || q.abs_diff_eq(-want, 1e-5));
+            assert!((q.length() - 1.0).abs() < 1e-4);
+        }
+    }
+    let moved = shown[359].root_position - shown[120].root_position;
+    assert!(moved.length() > 2.0, "the character walked ({moved})");
+}

@@ -61,7 +61,8 @@ int mmrl_clear_goal(MmrlCharacter *character);
 /* Obstacle task: replaces the boxes; they move at their velocities until the next call. */
 int mmrl_set_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
 /* Advances the clock by dt seconds (0 to 1). The policy is queried every control step
- * (0.2 s); the pose changes at the motion's frame rate (30 fps). */
+ * (0.2 s); the pose shown changes at the motion's frame rate (30 fps): for a game that
+ * renders faster, read mmrl_get_interpolated_pose. */
 int mmrl_step(MmrlCharacter *character, float dt);
 
 /* For engines that run policy.onnx themselves: the observation to feed it, and one whole
@@ -82,6 +83,11 @@ int32_t mmrl_joint_parent(const MmrlCharacter *character, size_t joint);
  * are relative to the root. `joints` must be mmrl_joint_count(). */
 int mmrl_get_pose(MmrlCharacter *character, float root_position[3], float root_rotation[4],
                   float *local_rotations, float *local_translations, size_t joints);
+/* The same, blended between the last two frames shown at the clock one motion frame ago:
+ * smooth at any render rate (mmrl_get_pose changes 30 times a second), 1/30 s behind. */
+int mmrl_get_interpolated_pose(MmrlCharacter *character, float root_position[3],
+                               float root_rotation[4], float *local_rotations,
+                               float *local_translations, size_t joints);
 int mmrl_get_state(MmrlCharacter *character, MmrlState *out);
 
 #ifdef __cplusplus

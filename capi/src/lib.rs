@@ -8,7 +8,7 @@
 //! a time.
 
 use glam::Vec2;
-use mmrl::runtime::Character;
+use mmrl::runtime::{Character, PoseFrame};
 use mmrl::tasks::obstacles::boxes::MovingBox;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -111,18 +111,20 @@ unsafe fn with(
     }
 }
 
-/// `len` floats at `ptr`, or an error naming `what`.
-unsafe fn floats<'a>(ptr: *const f32, len: usize, what: &str) -> Result<&'a [f32], String> {
+/// `len` floats at `ptr`, or an error naming the call and the argument.
+unsafe fn floats<'a>(ptr: *const f32, len: usize, what: [&str; 2]) -> Result<&'a [f32], String> {
     if ptr.is_null() {
-        return Err(format!("{what} is NULL"));
+        return Err(format!("{}: {} is NULL", what[0], what[1]));
     }
     Ok(std::slice::from_raw_parts(ptr, len))
 }
 
-unsafe fn floats_mut<'a>(ptr: *mut f32, len: usize, what: &str) -> Result<&'a mut [f32], String> {
-    if ptr.is_null() {
-        return Err(format!("{what} is NULL"));
-    }
+unsafe fn floats_mut<'a>(
+    ptr: *mut f32,
+    len: usize,
+    what: [&str; 2],
+) -> Result<&'a mut [f32], String> {
+    floats(ptr.cast_const(), len, what)?;
     Ok(std::slice::from_raw_parts_mut(ptr, len))
 }
 
@@ -321,7 +323,7 @@ pub unsafe extern "C" fn mmrl_observe(
                 obs.len()
             ));
         }
-        floats_mut(out, len, "observe: out")?.copy_from_slice(obs);
+        floats_mut(out, len, ["observe", "out"])?.copy_from_slice(obs);
         Ok(())
     })
 }
@@ -338,7 +340,7 @@ pub unsafe extern "C" fn mmrl_step_with_action(
     len: usize,
 ) -> i32 {
     with(handle, |h| {
-        let action = floats(action, len, "step_with_action: action")?;
+        let action = floats(action, len, ["step_with_action", "action"])?;
         h.character.step_with_action(action)
     })
 }
@@ -396,24 +398,72 @@ pub unsafe extern "C" fn mmrl_get_pose(
     local_translations: *mut f32,
     joints: usize,
 ) -> i32 {
+    let buffers = PoseBuffers {
+        root_position,
+        root_rotation,
+        local_rotations,
+        local_translations,
+        joints,
+    };
+    with(handle, |h| buffers.write("get_pose", h.character.pose()))
+}
+
+/// As [`mmrl_get_pose`], the pose one motion frame behind the clock blended between the
+/// last two frames shown: it moves at any render rate, where the pose shown changes at the
+/// motion's frame rate.
+///
+/// # Safety
+/// As [`mmrl_get_pose`].
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_get_interpolated_pose(
+    handle: *mut MmrlCharacter,
+    root_position: *mut f32,
+    root_rotation: *mut f32,
+    local_rotations: *mut f32,
+    local_translations: *mut f32,
+    joints: usize,
+) -> i32 {
+    let buffers = PoseBuffers {
+        root_position,
+        root_rotation,
+        local_rotations,
+        local_translations,
+        joints,
+    };
     with(handle, |h| {
-        let pose = h.character.pose();
+        buffers.write("get_interpolated_pose", h.character.interpolated_pose())
+    })
+}
+
+/// The caller's buffers a pose is written into.
+struct PoseBuffers {
+    root_position: *mut f32,
+    root_rotation: *mut f32,
+    local_rotations: *mut f32,
+    local_translations: *mut f32,
+    joints: usize,
+}
+
+impl PoseBuffers {
+    /// Fills the buffers from `pose`, or names (after `call`) the one that is wrong.
+    unsafe fn write(&self, call: &str, pose: &PoseFrame) -> Result<(), String> {
         let n = pose.local_rotations.len();
-        if joints != n {
+        if self.joints != n {
             return Err(format!(
-                "get_pose: the skeleton has {n} joints, not {joints}"
+                "{call}: the skeleton has {n} joints, not {}",
+                self.joints
             ));
         }
-        let position = floats_mut(root_position, 3, "get_pose: root_position")?;
+        let position = floats_mut(self.root_position, 3, [call, "root_position"])?;
         position.copy_from_slice(&pose.root_position.to_array());
-        let rotation = floats_mut(root_rotation, 4, "get_pose: root_rotation")?;
+        let rotation = floats_mut(self.root_rotation, 4, [call, "root_rotation"])?;
         rotation.copy_from_slice(&pose.root_rotation.to_array());
-        let rotations = floats_mut(local_rotations, 4 * n, "get_pose: local_rotations")?;
+        let rotations = floats_mut(self.local_rotations, 4 * n, [call, "local_rotations"])?;
         for (out, q) in rotations.chunks_exact_mut(4).zip(&pose.local_rotations) {
             out.copy_from_slice(&q.to_array());
         }
-        if !local_translations.is_null() {
-            let translations = floats_mut(local_translations, 3 * n, "")?;
+        if !self.local_translations.is_null() {
+            let translations = floats_mut(self.local_translations, 3 * n, [call, ""])?;
             for (out, t) in translations
                 .chunks_exact_mut(3)
                 .zip(&pose.local_translations)
@@ -422,7 +472,7 @@ pub unsafe extern "C" fn mmrl_get_pose(
             }
         }
         Ok(())
-    })
+    }
 }
 
 /// The clock, the root, the goal and the counters.

@@ -38,17 +38,58 @@ static int unit(const float *q) {
     return fabsf(n - 1.0f) < 1e-4f;
 }
 
-/* Checks the pose now: finite, unit quaternions. */
+typedef int (*GetPose)(MmrlCharacter *, float *, float *, float *, float *, size_t);
+
+/* Checks the pose now, as shown and as interpolated: finite, unit quaternions. */
 static void check_pose(MmrlCharacter *c, size_t joints, float *rotations, float *translations) {
-    float position[3], rotation[4];
-    CHECK(mmrl_get_pose(c, position, rotation, rotations, translations, joints) == MMRL_OK,
-          "get_pose: %s", mmrl_last_error(c));
-    CHECK(isfinite(position[0]) && isfinite(position[2]), "root not finite");
-    CHECK(unit(rotation), "root rotation not unit");
-    for (size_t j = 0; j < joints; j++) {
-        CHECK(unit(rotations + 4 * j), "joint %zu rotation not unit", j);
-        CHECK(isfinite(translations[3 * j]), "joint %zu translation not finite", j);
+    GetPose getters[2] = {mmrl_get_pose, mmrl_get_interpolated_pose};
+    for (int g = 0; g < 2; g++) {
+        float position[3], rotation[4];
+        CHECK(getters[g](c, position, rotation, rotations, translations, joints) == MMRL_OK,
+              "get_pose (%d): %s", g, mmrl_last_error(c));
+        CHECK(isfinite(position[0]) && isfinite(position[2]), "root not finite");
+        CHECK(unit(rotation), "root rotation not unit");
+        for (size_t j = 0; j < joints; j++) {
+            CHECK(unit(rotations + 4 * j), "joint %zu rotation not unit", j);
+            CHECK(isfinite(translations[3 * j]), "joint %zu translation not finite", j);
+        }
     }
+}
+
+/* A game rendering at 120 Hz: the pose shown changes on one frame in four, the interpolated
+ * pose on every one, in steps no larger than half the shown pose's jumps. */
+static void render_faster(MmrlCharacter *c) {
+    size_t joints = mmrl_joint_count(c);
+    float *rotations = malloc(4 * joints * sizeof(float));
+    float shown[3], smooth[3], last_shown[3], last_smooth[3], r[4];
+    CHECK(mmrl_reset(c, 0.0f, 0.0f, 0.0f, -1) == MMRL_OK, "reset: %s", mmrl_last_error(c));
+    CHECK(mmrl_set_goal(c, 0.0f, 9.0f) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
+    int still_shown = 0, still_smooth = 0, steps = 0;
+    float largest_shown = 0.0f, largest_smooth = 0.0f;
+    for (int frame = 0; frame < 120 * 3; frame++) {
+        CHECK(mmrl_step(c, 1.0f / 120.0f) == MMRL_OK, "step: %s", mmrl_last_error(c));
+        mmrl_get_pose(c, shown, r, rotations, NULL, joints);
+        mmrl_get_interpolated_pose(c, smooth, r, rotations, NULL, joints);
+        if (frame >= 120) { /* walking by then */
+            float ds = hypotf(shown[0] - last_shown[0], shown[2] - last_shown[2]);
+            float di = hypotf(smooth[0] - last_smooth[0], smooth[2] - last_smooth[2]);
+            still_shown += ds < 1e-5f;
+            still_smooth += di < 1e-5f;
+            largest_shown = fmaxf(largest_shown, ds);
+            largest_smooth = fmaxf(largest_smooth, di);
+            steps++;
+        }
+        memcpy(last_shown, shown, sizeof shown);
+        memcpy(last_smooth, smooth, sizeof smooth);
+    }
+    printf("120 Hz: the pose shown stood still on %d of %d frames, the interpolated on %d; "
+           "largest move %.4f vs %.4f m\n",
+           still_shown, steps, still_smooth, largest_shown, largest_smooth);
+    CHECK(still_shown >= steps * 7 / 10, "the pose shown moved on %d of %d frames",
+          steps - still_shown, steps);
+    CHECK(still_smooth == 0, "the interpolated pose stood still on %d frames", still_smooth);
+    CHECK(largest_smooth <= 0.5f * largest_shown, "interpolated moves of %f m", largest_smooth);
+    free(rotations);
 }
 
 /* Walks to `goals` goals drawn like the goal task's (within 10 m, at least 1 m away), each
@@ -132,6 +173,8 @@ static void null_handle(void) {
     CHECK(mmrl_observe(NULL, f, 16) == MMRL_NULL_HANDLE, "observe");
     CHECK(mmrl_step_with_action(NULL, f, 12) == MMRL_NULL_HANDLE, "step_with_action");
     CHECK(mmrl_get_pose(NULL, f, f, f, f, 1) == MMRL_NULL_HANDLE, "get_pose");
+    CHECK(mmrl_get_interpolated_pose(NULL, f, f, f, f, 1) == MMRL_NULL_HANDLE,
+          "get_interpolated_pose");
     CHECK(mmrl_get_state(NULL, &s) == MMRL_NULL_HANDLE, "get_state");
     CHECK(mmrl_observation_size(NULL) == 0 && mmrl_action_size(NULL) == 0, "sizes");
     CHECK(mmrl_joint_count(NULL) == 0 && mmrl_joint_name(NULL, 0) == NULL, "joints");
@@ -166,6 +209,10 @@ static void misuse(MmrlCharacter *c) {
     action[3] = 0.0f;
     CHECK(mmrl_get_pose(c, p, r, rotations, NULL, joints + 1) == MMRL_ERROR, "pose joints");
     CHECK(mmrl_get_pose(c, NULL, r, rotations, NULL, joints) == MMRL_ERROR, "pose NULL");
+    CHECK(mmrl_get_interpolated_pose(c, p, r, rotations, NULL, joints + 1) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "get_interpolated_pose"), "interpolated joints");
+    CHECK(mmrl_get_interpolated_pose(c, p, r, NULL, NULL, joints) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "local_rotations"), "interpolated NULL");
     CHECK(mmrl_get_state(c, NULL) == MMRL_ERROR, "state NULL");
     CHECK(mmrl_joint_name(c, joints) == NULL && mmrl_joint_parent(c, joints) == -2, "joint range");
     CHECK(mmrl_joint_name(c, 0) != NULL && mmrl_joint_parent(c, 0) == -1, "top joint");
@@ -276,6 +323,7 @@ int main(int argc, char **argv) {
     }
     misuse(c);
     int reached = play_goals(c, goals);
+    render_faster(c);
     CHECK(reached >= goals * 98 / 100, "only %d of %d goals reached", reached, goals);
     /* Two handles at once are independent. */
     MmrlCharacter *other = mmrl_create(argv[1], error, sizeof error);

@@ -36,6 +36,26 @@ impl PoseFrame {
             .copy_from_slice(&other.local_translations);
     }
 
+    /// `from` blended towards `to` by `t` in [0, 1]: positions straight, rotations along the
+    /// shorter arc; the database frame is the nearer one's.
+    pub fn blend(&mut self, from: &PoseFrame, to: &PoseFrame, t: f32) {
+        self.database_frame = if t < 0.5 {
+            from.database_frame
+        } else {
+            to.database_frame
+        };
+        self.root_position = from.root_position.lerp(to.root_position, t);
+        self.root_rotation = from.root_rotation.slerp(to.root_rotation, t);
+        let rotations = from.local_rotations.iter().zip(&to.local_rotations);
+        for (out, (a, b)) in self.local_rotations.iter_mut().zip(rotations) {
+            *out = a.slerp(*b, t);
+        }
+        let translations = from.local_translations.iter().zip(&to.local_translations);
+        for (out, (a, b)) in self.local_translations.iter_mut().zip(translations) {
+            *out = a.lerp(*b, t);
+        }
+    }
+
     /// Database frame `frame` as it stands, at the given root.
     pub fn set_from_database(&mut self, db: &Database, frame: usize, root: Vec3, rotation: Quat) {
         let (t, r) = db.pose(frame);

@@ -4,8 +4,9 @@
 //!
 //! The game places the character, sets goals, hands it its obstacles, and steps it by its own
 //! frame time; the runtime queries the policy every control step (0.2 s) and plays the
-//! motion at the database's frame rate in between. Poses change at that rate (30 fps): a
-//! game that renders faster shows each frame until the next.
+//! motion at the database's frame rate in between. [`Character::pose`] changes at that rate
+//! (30 fps); [`Character::interpolated_pose`] blends the last two frames shown, so a game
+//! that renders faster sees the character move every frame, one motion frame behind.
 //!
 //! ```no_run
 //! use mmrl::runtime::Character;
@@ -69,6 +70,9 @@ pub struct Character {
     /// Frames of the last control step already shown.
     shown: usize,
     pose: PoseFrame,
+    /// The frame shown before `pose`, and the blend of the two the game last asked for.
+    previous_pose: PoseFrame,
+    interpolated: PoseFrame,
     frame_s: f64,
     time_s: f64,
     /// When the next frame is due (s).
@@ -133,6 +137,8 @@ impl Character {
         let mut character = Character {
             frame_s: 1.0 / db.fps as f64,
             pose: PoseFrame::new(db.joint_count()),
+            previous_pose: PoseFrame::new(db.joint_count()),
+            interpolated: PoseFrame::new(db.joint_count()),
             env,
             bundle_policy: policy,
             manifest,
@@ -217,6 +223,7 @@ impl Character {
         self.shown = 0;
         let db = self.env.goal_env().matcher.db.clone();
         self.pose.set_from_database(&db, frame, position, rotation);
+        self.previous_pose.copy_from(&self.pose);
         Ok(())
     }
 
@@ -319,9 +326,21 @@ impl Character {
         Ok(())
     }
 
-    /// The pose shown now.
+    /// The pose shown now: the motion's frame due last, which stays until the next is due.
     pub fn pose(&self) -> &PoseFrame {
         &self.pose
+    }
+
+    /// The pose one motion frame (1/fps) behind the clock, blended between the last two
+    /// frames shown: it moves at any render rate where [`Self::pose`] moves at the motion's.
+    /// A clock on a frame gives the frame before; after [`Self::step_with_action`], the
+    /// control step's last frame but one.
+    pub fn interpolated_pose(&mut self) -> &PoseFrame {
+        let shown_at = self.next_frame_s - self.frame_s;
+        let t = ((self.time_s - shown_at) / self.frame_s).clamp(0.0, 1.0);
+        self.interpolated
+            .blend(&self.previous_pose, &self.pose, t as f32);
+        &self.interpolated
     }
 
     pub fn state(&self) -> CharacterState {
@@ -344,6 +363,7 @@ impl Character {
 
     fn show_next(&mut self) {
         if let Ok(frames) = self.played.lock() {
+            std::mem::swap(&mut self.previous_pose, &mut self.pose);
             self.pose.copy_from(frames.get(self.shown));
         }
         self.shown += 1;

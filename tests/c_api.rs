@@ -117,9 +117,10 @@ fn compile_player(dir: &Path) {
 #[test]
 fn a_c_program_plays_the_exported_policies_and_every_error_path_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let (goal, obstacles, bad) = (
+    let (goal, obstacles, path, bad) = (
         exported("goal"),
         exported("obstacles"),
+        exported("path"),
         dir.path().join("bad"),
     );
     bad_bundles(&goal, &bad);
@@ -134,7 +135,7 @@ fn a_c_program_plays_the_exported_policies_and_every_error_path_is_refused() {
             None => Command::new(&player),
         };
         command
-            .args([&goal, &obstacles, &bad])
+            .args([&goal, &obstacles, &path, &bad])
             .arg(goals)
             .output()
             .unwrap()

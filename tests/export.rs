@@ -41,8 +41,8 @@ fn tract_error(bundle: &Path) -> (f32, usize) {
 }
 
 #[test]
-fn tract_plays_the_golden_actions_of_both_policies() {
-    for name in ["goal", "obstacles"] {
+fn tract_plays_the_golden_actions_of_every_shipped_policy() {
+    for name in ["goal", "obstacles", "path"] {
         let (worst, ties) = tract_error(&exported(name));
         println!("{name}: tract within {worst:e} of mmrl on 1,000 golden pairs ({ties} near-ties left out)");
         assert!(worst <= 1e-5, "{name}: {worst}");
@@ -51,7 +51,7 @@ fn tract_plays_the_golden_actions_of_both_policies() {
 }
 
 #[test]
-fn onnx_runtime_plays_the_golden_actions_of_both_policies() {
+fn onnx_runtime_plays_the_golden_actions_of_every_shipped_policy() {
     let has = Command::new("python3")
         .args(["-c", "import onnx, onnxruntime"])
         .output();
@@ -59,7 +59,7 @@ fn onnx_runtime_plays_the_golden_actions_of_both_policies() {
         println!("ONNX Runtime is not installed (pip install onnx onnxruntime): check skipped");
         return;
     }
-    for name in ["goal", "obstacles"] {
+    for name in ["goal", "obstacles", "path"] {
         let script = format!("{}/scripts/check_onnx.py", env!("CARGO_MANIFEST_DIR"));
         let out = Command::new("python3")
             .arg(script)

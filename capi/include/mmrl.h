@@ -1,8 +1,8 @@
 /* mmrl runtime: a character steered by its exported policy through motion matching.
  *
- * Load a bundle written by `mmrl export`, place the character, give it goals (and, for the
- * obstacle task, its boxes), step it by the game's frame time, and read its pose. Lengths are
- * metres, Y is up (right-handed), the character faces +Z at heading 0, headings are radians
+ * Load a bundle written by `mmrl export`, place the character, give it goals or paths (and,
+ * for the obstacle task, its boxes), step it by the game's frame time, and read its pose.
+ * Lengths are metres, Y is up (right-handed), the character faces +Z at heading 0, headings are radians
  * about +Y, quaternions are (x, y, z, w). See docs/engine.md.
  *
  * Every call but the getters of sizes and names returns MMRL_OK or an error code; after
@@ -58,6 +58,10 @@ const char *mmrl_last_error(const MmrlCharacter *character);
 int mmrl_reset(MmrlCharacter *character, float x, float z, float heading, int64_t frame);
 int mmrl_set_goal(MmrlCharacter *character, float x, float z);
 int mmrl_clear_goal(MmrlCharacter *character);
+/* Path task: follows the path through `count` points (x0, z0, x1, z1, ...) at `speed` m/s
+ * (0 to 10) from where the character stands; its end counts as a goal reached. A goal set
+ * with mmrl_set_goal is a straight path at the last path's speed (1.3 m/s before any). */
+int mmrl_set_path(MmrlCharacter *character, const float *points, size_t count, float speed);
 /* Obstacle task: replaces the boxes; they move at their velocities until the next call. */
 int mmrl_set_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
 /* Advances the clock by dt seconds (0 to 1). The policy is queried every control step

@@ -234,6 +234,25 @@ pub unsafe extern "C" fn mmrl_set_goal(handle: *mut MmrlCharacter, x: f32, z: f3
     with(handle, |h| h.character.set_goal(x, z))
 }
 
+/// The path task: follows the path through `count` points (`2 * count` floats, x then z
+/// of each) at `speed` m/s from where the character stands. Its end counts as a goal.
+///
+/// # Safety
+/// `handle` is NULL or from [`mmrl_create`]; `points` holds `2 * count` floats.
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_set_path(
+    handle: *mut MmrlCharacter,
+    points: *const f32,
+    count: usize,
+    speed: f32,
+) -> i32 {
+    with(handle, |h| {
+        let numbers = floats(points, 2 * count, ["set_path", "points"])?;
+        let points: Vec<[f32; 2]> = numbers.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
+        h.character.set_path(&points, speed)
+    })
+}
+
 /// Stops walking: the character stands where it is.
 ///
 /// # Safety

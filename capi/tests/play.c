@@ -1,6 +1,6 @@
 /* Plays bundles through the C API and walks every error path (run by tests/c_api.rs):
  *
- *   play GOAL_BUNDLE OBSTACLE_BUNDLE BAD_BUNDLES_DIR GOALS
+ *   play GOAL_BUNDLE OBSTACLE_BUNDLE PATH_BUNDLE BAD_BUNDLES_DIR GOALS
  *
  * BAD_BUNDLES_DIR holds damaged copies of the goal bundle: damaged/ (a byte of the motion
  * flipped), version/ (a manifest of another version), truncated/ (policy.onnx cut short).
@@ -168,6 +168,7 @@ static void null_handle(void) {
     CHECK(mmrl_reset(NULL, 0, 0, 0, -1) == MMRL_NULL_HANDLE, "reset");
     CHECK(mmrl_set_goal(NULL, 1, 1) == MMRL_NULL_HANDLE, "set_goal");
     CHECK(mmrl_clear_goal(NULL) == MMRL_NULL_HANDLE, "clear_goal");
+    CHECK(mmrl_set_path(NULL, f, 2, 1.0f) == MMRL_NULL_HANDLE, "set_path");
     CHECK(mmrl_set_boxes(NULL, &b, 1) == MMRL_NULL_HANDLE, "set_boxes");
     CHECK(mmrl_step(NULL, 0.1f) == MMRL_NULL_HANDLE, "step");
     CHECK(mmrl_observe(NULL, f, 16) == MMRL_NULL_HANDLE, "observe");
@@ -200,6 +201,8 @@ static void misuse(MmrlCharacter *c) {
     CHECK(mmrl_set_goal(c, INFINITY, 0) == MMRL_ERROR, "infinite goal");
     CHECK(mmrl_set_boxes(c, &wall, 1) == MMRL_ERROR &&
               strstr(mmrl_last_error(c), "no obstacles"), "boxes for the goal task");
+    CHECK(mmrl_set_path(c, action, 2, 1.0f) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "follows no path"), "a path for the goal task");
     CHECK(mmrl_observe(c, obs, n + 1) == MMRL_ERROR, "observe length");
     CHECK(mmrl_observe(c, NULL, n) == MMRL_ERROR, "observe NULL");
     CHECK(mmrl_step_with_action(c, action, a - 1) == MMRL_ERROR, "action length");
@@ -265,6 +268,105 @@ static void obstacles(const char *bundle) {
     mmrl_destroy(c);
 }
 
+/* The distance (m) from (x, z) to the polyline through `n` points (x0, z0, x1, z1, ...). */
+static float distance_to(const float *points, int n, float x, float z) {
+    float best = INFINITY;
+    for (int i = 0; i + 1 < n; i++) {
+        float ax = points[2 * i], az = points[2 * i + 1];
+        float dx = points[2 * i + 2] - ax, dz = points[2 * i + 3] - az;
+        float t = ((x - ax) * dx + (z - az) * dz) / (dx * dx + dz * dz);
+        t = fminf(fmaxf(t, 0.0f), 1.0f);
+        best = fminf(best, hypotf(x - ax - t * dx, z - az - t * dz));
+    }
+    return best;
+}
+
+/* Walks `path` (n points) at `speed` from where the character stands, at 60 Hz; returns
+ * the seconds it took (negative if its end was not reached in 60 s). */
+static double walk_path(MmrlCharacter *c, const float *path, int n, float speed,
+                        float *mean_deviation, float *max_deviation) {
+    MmrlState s;
+    mmrl_get_state(c, &s);
+    double start = s.time_s, sum = 0.0;
+    uint64_t reached = s.goals_reached;
+    int frames = 0;
+    *max_deviation = 0.0f;
+    CHECK(mmrl_set_path(c, path, (size_t)n, speed) == MMRL_OK, "set_path: %s", mmrl_last_error(c));
+    for (; frames < 60 * 60; frames++) {
+        CHECK(mmrl_step(c, 1.0f / 60.0f) == MMRL_OK, "step: %s", mmrl_last_error(c));
+        mmrl_get_state(c, &s);
+        float d = distance_to(path, n, s.root_x, s.root_z);
+        sum += d;
+        *max_deviation = fmaxf(*max_deviation, d);
+        if (!s.has_goal) {
+            break;
+        }
+    }
+    *mean_deviation = (float)(sum / (frames + 1));
+    float dx = s.root_x - path[2 * n - 2], dz = s.root_z - path[2 * n - 1];
+    int arrived = s.goals_reached == reached + 1 && dx * dx + dz * dz < 0.25f;
+    return arrived ? s.time_s - start : -1.0;
+}
+
+/* The path policy along an L and back, and what set_path refuses. */
+static void paths(const char *bundle) {
+    char error[512];
+    MmrlCharacter *c = mmrl_create(bundle, error, sizeof error);
+    CHECK(c != NULL, "path bundle: %s", error);
+    if (c == NULL) {
+        return;
+    }
+    float ell[6] = {0.0f, 0.5f, 0.0f, 6.0f, 4.0f, 6.0f}, nan_point[4] = {0, 0, NAN, 2};
+    MmrlBox b = {0};
+    CHECK(mmrl_set_path(c, NULL, 3, 1.3f) == MMRL_ERROR && strstr(mmrl_last_error(c), "points"),
+          "NULL points");
+    CHECK(mmrl_set_path(c, ell, 1, 1.3f) == MMRL_ERROR && strstr(mmrl_last_error(c), "2 points"),
+          "one point");
+    CHECK(mmrl_set_path(c, ell, 3, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "speed"),
+          "speed 0");
+    CHECK(mmrl_set_path(c, ell, 3, NAN) == MMRL_ERROR, "NaN speed");
+    CHECK(mmrl_set_path(c, nan_point, 2, 1.3f) == MMRL_ERROR, "NaN point");
+    CHECK(mmrl_set_boxes(c, &b, 1) == MMRL_ERROR && strstr(mmrl_last_error(c), "(path)"),
+          "boxes for the path task");
+    CHECK(mmrl_set_goal(c, 0.05f, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "set_goal"),
+          "a goal too near to walk to");
+    float mean, max;
+    double seconds = walk_path(c, ell, 3, 1.3f, &mean, &max);
+    printf("path task: an L of 9.5 m at 1.3 m/s %s in %.1f s, mean deviation %.3f m, max %.3f m\n",
+           seconds > 0 ? "followed" : "not followed", seconds, mean, max);
+    CHECK(seconds > 0 && seconds < 1.3 * 9.5 / 1.3 + 2.0, "the L took %.1f s", seconds);
+    CHECK(mean < 0.2f && max < 1.0f, "strayed: mean %f, max %f m", mean, max);
+    /* A goal is a straight path at the last path's speed; then it stands at the end. */
+    MmrlState s;
+    CHECK(mmrl_set_goal(c, 4.0f, 1.0f) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
+    for (int frame = 0; frame < 60 * 30; frame++) {
+        mmrl_step(c, 1.0f / 60.0f);
+        mmrl_get_state(c, &s);
+        if (!s.has_goal) {
+            break;
+        }
+    }
+    CHECK(s.goals_reached == 2 && hypotf(s.root_x - 4.0f, s.root_z - 1.0f) < 0.5f,
+          "the goal at (4, 1): %llu reached, at (%f, %f)", (unsigned long long)s.goals_reached,
+          s.root_x, s.root_z);
+    /* It comes to a stop (from 1.3 m/s) within 2 s, and stays. */
+    float x = s.root_x, z = s.root_z, stop_x = 0.0f, stop_z = 0.0f;
+    for (int frame = 1; frame <= 60 * 5; frame++) {
+        mmrl_step(c, 1.0f / 60.0f);
+        mmrl_get_state(c, &s);
+        if (frame == 60 * 2) {
+            stop_x = s.root_x;
+            stop_z = s.root_z;
+        }
+    }
+    float stopping = hypotf(stop_x - x, stop_z - z), after = hypotf(s.root_x - stop_x, s.root_z - stop_z);
+    float from_goal = hypotf(s.root_x - 4.0f, s.root_z - 1.0f);
+    printf("path task: the goal set after it reached; stopped %.2f m on, %.2f m from the goal, "
+           "then moved %.2f m in 3 s\n", stopping, from_goal, after);
+    CHECK(stopping < 1.5f && from_goal < 1.0f && after < 0.2f, "it walked off after its path");
+    mmrl_destroy(c);
+}
+
 /* play --roots BUNDLE FRAME X Z HEADING SECONDS GX GZ [GX GZ ...]: from that start, walks to
  * each goal in turn (the next one set once the last is reached), stepping at 30 Hz, and
  * prints the root's ground position "x z" at every frame. */
@@ -307,14 +409,14 @@ int main(int argc, char **argv) {
     if (argc >= 10 && strcmp(argv[1], "--roots") == 0) {
         return roots(argc, argv);
     }
-    if (argc != 5) {
-        fprintf(stderr, "usage: play GOAL_BUNDLE OBSTACLE_BUNDLE BAD_BUNDLES_DIR GOALS\n");
+    if (argc != 6) {
+        fprintf(stderr, "usage: play GOAL_BUNDLE OBSTACLE_BUNDLE PATH_BUNDLE BAD_BUNDLES_DIR GOALS\n");
         return 2;
     }
-    int goals = atoi(argv[4]);
+    int goals = atoi(argv[5]);
     printf("mmrl %s\n", mmrl_version());
     null_handle();
-    bad_bundles(argv[3]);
+    bad_bundles(argv[4]);
     char error[512];
     MmrlCharacter *c = mmrl_create(argv[1], error, sizeof error);
     CHECK(c != NULL, "goal bundle: %s", error);
@@ -331,6 +433,7 @@ int main(int argc, char **argv) {
     mmrl_destroy(other);
     mmrl_destroy(c);
     obstacles(argv[2]);
+    paths(argv[3]);
     printf("%s\n", failures ? "FAILED" : "passed");
     return failures ? 1 : 0;
 }

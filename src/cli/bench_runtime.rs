@@ -20,7 +20,8 @@ struct RuntimeBench {
     load_ms: f64,
     episodes: usize,
     /// Goals reached with no box touched, within the task's step limit, as `mmrl eval`
-    /// counts them.
+    /// counts them; on the path task, paths followed to their end within that limit (where
+    /// eval also fails a path strayed from or walked too slowly).
     success_rate: f32,
     collision_rate: f32,
     timeout_rate: f32,
@@ -61,7 +62,14 @@ pub fn runtime(bundle: &Path, episodes: usize, seed: u64, json: bool) -> CliResu
         if let Some(o) = reference.obstacles() {
             character.set_boxes(&o.boxes)?;
         }
-        character.set_goal(goal.x, goal.z)?;
+        match reference.path_task() {
+            Some(p) => {
+                let points: Vec<[f32; 2]> =
+                    p.path.way.points().iter().map(|v| v.to_array()).collect();
+                character.set_path(&points, p.path.speed)?
+            }
+            None => character.set_goal(goal.x, goal.z)?,
+        }
         for _ in 0..experiment.task.max_steps {
             let t = Instant::now();
             character.step(manifest.control_step_s)?;

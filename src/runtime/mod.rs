@@ -31,8 +31,9 @@ use crate::rl::env::Env;
 use crate::tasks::live::LiveCounts;
 use crate::tasks::obstacles::boxes::MovingBox;
 use crate::tasks::obstacles::ground;
+use crate::tasks::path::shapes::given_path;
+use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::task_env::TaskEnv;
-use crate::tasks::TaskKind;
 use frames::FrameBuffer;
 use glam::{Quat, Vec2, Vec3};
 use std::path::Path;
@@ -40,6 +41,9 @@ use std::sync::{Arc, Mutex};
 
 /// The longest step one call may ask for (s): a game paused for longer resets.
 pub const MAX_DT_S: f32 = 1.0;
+
+/// The path task: a goal set before any path is a straight path walked at this speed (m/s).
+pub const DEFAULT_PATH_SPEED: f32 = crate::tasks::live::DEFAULT_PATH_SPEED;
 
 /// What the game can read of the character besides its pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,6 +85,10 @@ pub struct Character {
     /// `counts` as of the frame shown: a step's goal or collision shows with its last frame,
     /// the one the task judged.
     shown_counts: LiveCounts,
+    /// The path task: how a character with no path to follow stands, and the speed a goal
+    /// is walked at (the last path's).
+    scripted: ScriptedConfig,
+    path_speed: f32,
 }
 
 impl Character {
@@ -98,12 +106,6 @@ impl Character {
             policy,
         } = bundle;
         let task = &mut experiment.task;
-        if !matches!(task.kind, TaskKind::Goal | TaskKind::Obstacles) {
-            return Err(format!(
-                "the runtime plays the goal and obstacle tasks, not the {} task",
-                manifest.task
-            ));
-        }
         // The way around the boxes only served the reward and the critic, which a game
         // needs neither of; a policy that sees the route keeps it.
         if task.route_points == 0 {
@@ -150,6 +152,8 @@ impl Character {
             next_frame_s: 0.0,
             counts: LiveCounts::default(),
             shown_counts: LiveCounts::default(),
+            scripted: experiment.scripted,
+            path_speed: DEFAULT_PATH_SPEED,
         };
         character.reset(0.0, 0.0, 0.0, None)?;
         Ok(character)
@@ -228,10 +232,18 @@ impl Character {
     }
 
     /// Walks to ground `(x, z)` from wherever the character is (m); for the obstacle task it
-    /// must lie in the boxes' area (`task.area_size` around where the character was reset).
+    /// must lie in the boxes' area (`task.area_size` around where the character was reset),
+    /// for the path task it is a straight path at the last path's speed.
     pub fn set_goal(&mut self, x: f32, z: f32) -> Result<(), String> {
         if !(x.is_finite() && z.is_finite()) {
             return Err(format!("set_goal: x and z must be finite, got ({x}, {z})"));
+        }
+        if self.env.path_task().is_some() {
+            let root = ground(self.env.goal_env().matcher.root_position);
+            let speed = self.path_speed;
+            return self
+                .set_path(&[root.to_array(), [x, z]], speed)
+                .map_err(|e| e.replacen("set_path", "set_goal", 1));
         }
         if let Some(o) = self.env.obstacles() {
             let half = o.inner.config.area_size / 2.0;
@@ -249,6 +261,27 @@ impl Character {
         Ok(())
     }
 
+    /// The path task: follows the path through `points` (ground `[x, z]`, m) at `speed` m/s
+    /// (0 to 10) from where the character stands, joined to it by a straight line when it
+    /// starts elsewhere. Reaching its end counts as a goal; the character then stands there.
+    pub fn set_path(&mut self, points: &[[f32; 2]], speed: f32) -> Result<(), String> {
+        let task = self.manifest.task.clone();
+        let Some(env) = self.env.path_task_mut() else {
+            return Err(format!(
+                "set_path: this bundle's task ({task}) follows no path"
+            ));
+        };
+        let points: Vec<[f64; 2]> = points.iter().map(|p| p.map(f64::from)).collect();
+        let path = given_path(&points, speed as f64, f32::MAX)
+            .map_err(|why| format!("set_path: the path {why}"))?;
+        let end = path.way.point_at(path.way.length());
+        env.follow(path, &mut self.obs);
+        self.path_speed = speed;
+        self.counts.goal = Some(end);
+        self.shown_counts.goal = self.counts.goal;
+        Ok(())
+    }
+
     /// Stops walking: the character stands where it is.
     pub fn clear_goal(&mut self) {
         self.counts.goal = None;
@@ -261,8 +294,11 @@ impl Character {
     /// The obstacle task: replaces the boxes the character sees and collides with (world
     /// frame). They move on at their velocities until the next call.
     pub fn set_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
+        let task = self.manifest.task.clone();
         let Some(obstacles) = self.env.obstacles_mut() else {
-            return Err("set_boxes: this bundle's task (goal) has no obstacles".into());
+            return Err(format!(
+                "set_boxes: this bundle's task ({task}) has no obstacles"
+            ));
         };
         for (i, b) in boxes.iter().enumerate() {
             let numbers = [b.center, b.axis, b.half_extents, b.velocity];
@@ -289,8 +325,10 @@ impl Character {
         // frame late for rounding.
         while self.next_frame_s <= self.time_s + 1e-6 {
             if self.shown == self.played_len() {
-                let n = self.bundle_policy.observation_size();
-                self.bundle_policy.act(&self.obs[..n], &mut self.action);
+                if !self.env.idle_query(&self.scripted, &mut self.action) {
+                    let n = self.bundle_policy.observation_size();
+                    self.bundle_policy.act(&self.obs[..n], &mut self.action);
+                }
                 self.control_step();
             }
             self.show_next();
@@ -305,7 +343,8 @@ impl Character {
     }
 
     /// One whole control step with `action` (the engine's own policy output): its frames are
-    /// played at once, and the clock moves to the last of them.
+    /// played at once, and the clock moves to the last of them. A path-task character with no
+    /// path to follow stands, whatever the action.
     pub fn step_with_action(&mut self, action: &[f32]) -> Result<(), String> {
         if action.len() != self.action.len() || !action.iter().all(|a| a.is_finite()) {
             return Err(format!(
@@ -317,7 +356,9 @@ impl Character {
         while self.shown < self.played_len() {
             self.show_next();
         }
-        self.action.copy_from_slice(action);
+        if !self.env.idle_query(&self.scripted, &mut self.action) {
+            self.action.copy_from_slice(action);
+        }
         self.control_step();
         while self.shown < self.played_len() {
             self.show_next();
@@ -385,6 +426,10 @@ impl Character {
             self.counts.touching = false;
             return;
         };
+        if let Some(path) = self.env.path_task_mut() {
+            self.counts.path_episode_ended(&info, path);
+            return;
+        }
         let aim = self.counts.episode_ended(&info);
         self.env.aim_at(Vec3::new(aim.x, 0.0, aim.y), &mut self.obs);
     }

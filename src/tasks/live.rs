@@ -27,6 +27,7 @@ use crate::rl::env::{Env, EpisodeInfo};
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::{ground, PATH_CELL_M};
 use crate::tasks::path::shapes::given_path;
+use crate::tasks::path::PathEnv;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
 use glam::{Quat, Vec2, Vec3};
@@ -168,6 +169,18 @@ impl LiveCounts {
             self.resting = goal;
         }
         self.goal.unwrap_or(self.resting)
+    }
+
+    /// The path task's episode ended: done, the character stands at the end; too slow or
+    /// astray, it goes on along the same path.
+    pub fn path_episode_ended(&mut self, info: &EpisodeInfo, path: &mut PathEnv) {
+        if info.success && path.following() {
+            self.goals_reached += 1;
+            self.goal = None;
+            path.stop();
+        } else {
+            path.carry_on();
+        }
     }
 }
 
@@ -434,14 +447,7 @@ impl LiveSim {
             return;
         };
         if let Some(p) = self.env.path_task_mut() {
-            // Done: stand at the end. Too slow or astray: go on along the same path.
-            if info.success && p.following() {
-                self.counts.goals_reached += 1;
-                self.counts.goal = None;
-                p.stop();
-            } else {
-                p.carry_on();
-            }
+            self.counts.path_episode_ended(&info, p);
             return;
         }
         // The episode ended (reached, timed out, or a box): the task goes on from here.

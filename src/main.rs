@@ -35,8 +35,9 @@ fn run(cli: Cli) -> CliResult {
                 bundle,
                 episodes,
                 seed,
+                crowd,
                 json,
-            } => cli::bench_runtime::runtime(&bundle, episodes, seed, json),
+            } => cli::bench_runtime::runtime(&bundle, episodes, seed, crowd, json),
             BenchCommand::Env {
                 config,
                 seconds,

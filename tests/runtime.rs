@@ -5,7 +5,7 @@ mod common;
 
 use common::{episode_start, exported, mmrl, played_roots};
 use glam::Vec2;
-use mmrl::runtime::Character;
+use mmrl::runtime::{Character, SharedBundle};
 
 #[test]
 fn the_runtime_walks_the_root_path_mmrl_play_walks() {
@@ -107,4 +107,46 @@ fn the_interpolated_pose_blends_the_last_two_frames_shown() {
     }
     let moved = shown[359].root_position - shown[120].root_position;
     assert!(moved.length() > 2.0, "the character walked ({moved})");
+}
+
+#[test]
+fn characters_of_one_shared_bundle_walk_on_threads_of_their_own_as_they_would_alone() {
+    fn sendable<T: Send>() {}
+    fn shareable<T: Send + Sync>() {}
+    sendable::<Character>();
+    shareable::<SharedBundle>();
+    let bundle = SharedBundle::load(&exported("goal")).unwrap();
+    let walk = |c: &mut Character, goal: Vec2| {
+        c.set_goal(goal.x, goal.y).unwrap();
+        (0..600)
+            .map(|_| {
+                c.step(1.0 / 60.0).unwrap();
+                c.pose().root_position
+            })
+            .collect::<Vec<_>>()
+    };
+    let goals = [
+        Vec2::new(4.0, 5.0),
+        Vec2::new(-6.0, 1.0),
+        Vec2::new(2.0, -7.0),
+    ];
+    let alone: Vec<_> = goals
+        .iter()
+        .map(|&g| walk(&mut Character::load(&exported("goal")).unwrap(), g))
+        .collect();
+    let threads: Vec<_> = goals
+        .iter()
+        .map(|&g| {
+            let mut c = Character::from_shared(&bundle).unwrap();
+            std::thread::spawn(move || (walk(&mut c, g), c.state().goals_reached))
+        })
+        .collect();
+    for (thread, alone) in threads.into_iter().zip(alone) {
+        let (shared, reached) = thread.join().unwrap();
+        assert_eq!(reached, 1);
+        assert_eq!(
+            shared, alone,
+            "a shared character walks as one loaded alone"
+        );
+    }
 }

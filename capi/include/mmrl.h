@@ -50,6 +50,15 @@ const char *mmrl_version(void);
  * NULL on failure, with the reason written into `error` (`error_len` bytes; may be NULL). */
 MmrlCharacter *mmrl_create(const char *bundle_dir, char *error, size_t error_len);
 void mmrl_destroy(MmrlCharacter *character);
+
+/* Many characters of one bundle: load it once, then create each from it (a couple of ms and
+ * a few hundred kB each, where mmrl_create loads the whole bundle, ~60 MB, again). The
+ * bundle is immutable and may be freed before its characters; characters of one bundle
+ * may each run on a thread of their own. */
+typedef struct MmrlBundle MmrlBundle;
+MmrlBundle *mmrl_load_bundle(const char *bundle_dir, char *error, size_t error_len);
+MmrlCharacter *mmrl_create_from_bundle(const MmrlBundle *bundle, char *error, size_t error_len);
+void mmrl_free_bundle(MmrlBundle *bundle);
 /* The last error's text, owned by the handle ("" if none). */
 const char *mmrl_last_error(const MmrlCharacter *character);
 

@@ -8,7 +8,7 @@
 //! a time.
 
 use glam::Vec2;
-use mmrl::runtime::{Character, PoseFrame};
+use mmrl::runtime::{Character, PoseFrame, SharedBundle};
 use mmrl::tasks::obstacles::boxes::MovingBox;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -134,40 +134,14 @@ pub extern "C" fn mmrl_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
 }
 
-/// Loads the bundle in the folder `bundle_dir` and places the character at the origin
-/// facing +Z. NULL on failure, with the reason in `error` (`error_len` bytes, may be NULL).
-///
-/// # Safety
-/// `bundle_dir` is NULL or a NUL-terminated string; `error` is NULL or `error_len` bytes.
-#[no_mangle]
-pub unsafe extern "C" fn mmrl_create(
-    bundle_dir: *const c_char,
+/// Runs `make` with panics caught: its value, or NULL with the reason in `error`.
+unsafe fn made_or_null<T>(
+    make: impl FnOnce() -> Result<T, String>,
     error: *mut c_char,
     error_len: usize,
-) -> *mut MmrlCharacter {
-    let made = catch_unwind(|| {
-        if bundle_dir.is_null() {
-            return Err("the bundle folder is NULL".to_string());
-        }
-        let dir = CStr::from_ptr(bundle_dir)
-            .to_str()
-            .map_err(|_| "the bundle folder is not UTF-8".to_string())?;
-        let character = Character::load(Path::new(dir))?;
-        let names = character
-            .skeleton()
-            .names
-            .iter()
-            .map(|n| c_string(n))
-            .collect();
-        Ok(MmrlCharacter {
-            character,
-            names,
-            error: CString::default(),
-            broken: false,
-        })
-    });
-    match made {
-        Ok(Ok(h)) => Box::into_raw(Box::new(h)),
+) -> *mut T {
+    match catch_unwind(AssertUnwindSafe(make)) {
+        Ok(Ok(made)) => Box::into_raw(Box::new(made)),
         Ok(Err(e)) => {
             write_text(&e, error, error_len);
             std::ptr::null_mut()
@@ -180,6 +154,102 @@ pub unsafe extern "C" fn mmrl_create(
             );
             std::ptr::null_mut()
         }
+    }
+}
+
+/// The folder `bundle_dir` names.
+unsafe fn folder<'a>(bundle_dir: *const c_char) -> Result<&'a Path, String> {
+    if bundle_dir.is_null() {
+        return Err("the bundle folder is NULL".to_string());
+    }
+    let dir = CStr::from_ptr(bundle_dir)
+        .to_str()
+        .map_err(|_| "the bundle folder is not UTF-8".to_string())?;
+    Ok(Path::new(dir))
+}
+
+fn handle(character: Character) -> MmrlCharacter {
+    let names = character
+        .skeleton()
+        .names
+        .iter()
+        .map(|n| c_string(n))
+        .collect();
+    MmrlCharacter {
+        character,
+        names,
+        error: CString::default(),
+        broken: false,
+    }
+}
+
+/// Loads the bundle in the folder `bundle_dir` and places the character at the origin
+/// facing +Z. NULL on failure, with the reason in `error` (`error_len` bytes, may be NULL).
+///
+/// # Safety
+/// `bundle_dir` is NULL or a NUL-terminated string; `error` is NULL or `error_len` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_create(
+    bundle_dir: *const c_char,
+    error: *mut c_char,
+    error_len: usize,
+) -> *mut MmrlCharacter {
+    let make = || Ok(handle(Character::load(folder(bundle_dir)?)?));
+    made_or_null(make, error, error_len)
+}
+
+/// A bundle loaded once for many characters ([`mmrl_create_from_bundle`]), which share its
+/// motion. Immutable: its characters may each run on a thread of their own.
+pub struct MmrlBundle {
+    bundle: SharedBundle,
+}
+
+/// Loads and checks the bundle in `bundle_dir`. NULL on failure, with the reason in
+/// `error`, as [`mmrl_create`].
+///
+/// # Safety
+/// As [`mmrl_create`].
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_load_bundle(
+    bundle_dir: *const c_char,
+    error: *mut c_char,
+    error_len: usize,
+) -> *mut MmrlBundle {
+    let make = || {
+        Ok(MmrlBundle {
+            bundle: SharedBundle::load(folder(bundle_dir)?)?,
+        })
+    };
+    made_or_null(make, error, error_len)
+}
+
+/// A character of a loaded bundle, at the origin facing +Z: a few hundred kB and a couple
+/// of milliseconds, where [`mmrl_create`] loads the whole bundle again. The bundle may be
+/// freed before its characters.
+///
+/// # Safety
+/// `bundle` is NULL or from [`mmrl_load_bundle`]; `error` is NULL or `error_len` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_create_from_bundle(
+    bundle: *const MmrlBundle,
+    error: *mut c_char,
+    error_len: usize,
+) -> *mut MmrlCharacter {
+    let make = || {
+        let bundle = bundle.as_ref().ok_or("the bundle is NULL")?;
+        Ok(handle(Character::from_shared(&bundle.bundle)?))
+    };
+    made_or_null(make, error, error_len)
+}
+
+/// Frees the bundle (NULL is ignored); its characters keep what they share of it.
+///
+/// # Safety
+/// `bundle` is NULL or from [`mmrl_load_bundle`], and not used again.
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_free_bundle(bundle: *mut MmrlBundle) {
+    if !bundle.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(bundle))));
     }
 }
 

@@ -9,6 +9,7 @@
 #include "mmrl.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -367,6 +368,83 @@ static void paths(const char *bundle) {
     mmrl_destroy(c);
 }
 
+typedef struct Walker {
+    MmrlCharacter *character;
+    float goal_x, goal_z;
+    float end_x, end_z;
+    int reached;
+} Walker;
+
+/* Walks one character to its goal, 15 s at 60 Hz (the body of a thread). */
+static void *walk(void *arg) {
+    Walker *w = arg;
+    MmrlState s;
+    mmrl_set_goal(w->character, w->goal_x, w->goal_z);
+    for (int frame = 0; frame < 60 * 15; frame++) {
+        mmrl_step(w->character, 1.0f / 60.0f);
+    }
+    mmrl_get_state(w->character, &s);
+    w->end_x = s.root_x;
+    w->end_z = s.root_z;
+    w->reached = (int)s.goals_reached;
+    return NULL;
+}
+
+#define CROWD 12
+#define THREADS 4
+
+/* Characters of one loaded bundle: a crowd, each to its own goal, then some on threads of
+ * their own, which end where the same walks end one after another. */
+static void crowd(const char *goal_bundle, const char *bad) {
+    char error[512], path[1024];
+    CHECK(mmrl_load_bundle(NULL, error, sizeof error) == NULL && strstr(error, "NULL"),
+          "load_bundle(NULL)");
+    snprintf(path, sizeof path, "%s/damaged", bad);
+    CHECK(mmrl_load_bundle(path, error, sizeof error) == NULL && strstr(error, "is damaged"),
+          "a damaged bundle loaded");
+    CHECK(mmrl_create_from_bundle(NULL, error, sizeof error) == NULL &&
+              strstr(error, "bundle is NULL"), "create_from_bundle(NULL)");
+    mmrl_free_bundle(NULL);
+    MmrlBundle *bundle = mmrl_load_bundle(goal_bundle, error, sizeof error);
+    CHECK(bundle != NULL, "load_bundle: %s", error);
+    if (bundle == NULL) {
+        return;
+    }
+    Walker walkers[CROWD], threaded[THREADS];
+    for (int i = 0; i < CROWD; i++) {
+        walkers[i] = (Walker){mmrl_create_from_bundle(bundle, error, sizeof error),
+                              6.0f * sinf(0.5236f * i), 6.0f * cosf(0.5236f * i), 0, 0, 0};
+        CHECK(walkers[i].character != NULL, "create_from_bundle: %s", error);
+    }
+    for (int i = 0; i < THREADS; i++) {
+        threaded[i] = walkers[i];
+        threaded[i].character = mmrl_create_from_bundle(bundle, error, sizeof error);
+    }
+    mmrl_free_bundle(bundle); /* its characters keep what they share */
+    int reached = 0;
+    for (int i = 0; i < CROWD; i++) {
+        walk(&walkers[i]);
+        reached += walkers[i].reached;
+    }
+    pthread_t threads[THREADS];
+    for (int i = 0; i < THREADS; i++) {
+        CHECK(pthread_create(&threads[i], NULL, walk, &threaded[i]) == 0, "pthread_create");
+    }
+    int same = 0;
+    for (int i = 0; i < THREADS; i++) {
+        pthread_join(threads[i], NULL);
+        same += threaded[i].end_x == walkers[i].end_x && threaded[i].end_z == walkers[i].end_z;
+        mmrl_destroy(threaded[i].character);
+    }
+    for (int i = 0; i < CROWD; i++) {
+        mmrl_destroy(walkers[i].character);
+    }
+    printf("one bundle: %d of %d characters reached their goals; %d of %d on threads of their "
+           "own ended where they did one after another\n", reached, CROWD, same, THREADS);
+    CHECK(reached == CROWD, "only %d of %d reached", reached, CROWD);
+    CHECK(same == THREADS, "threads changed the walks");
+}
+
 /* play --roots BUNDLE FRAME X Z HEADING SECONDS GX GZ [GX GZ ...]: from that start, walks to
  * each goal in turn (the next one set once the last is reached), stepping at 30 Hz, and
  * prints the root's ground position "x z" at every frame. */
@@ -434,6 +512,7 @@ int main(int argc, char **argv) {
     mmrl_destroy(c);
     obstacles(argv[2]);
     paths(argv[3]);
+    crowd(argv[1], argv[4]);
     printf("%s\n", failures ? "FAILED" : "passed");
     return failures ? 1 : 0;
 }

@@ -6,7 +6,7 @@ use glam::Vec3;
 use mmrl::export::bundle::Bundle;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::rl::env::Env;
-use mmrl::runtime::Character;
+use mmrl::runtime::{Character, SharedBundle};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::task_env::TaskEnv;
 use std::path::Path;
@@ -32,15 +32,92 @@ struct RuntimeBench {
     step_us_p99: f64,
     /// The policy's forward pass alone (us).
     policy_us: f64,
+    /// Resident memory one `Character::load` added (MB; Linux only).
+    own_load_mb: Option<f64>,
+    crowd: Option<Crowd>,
 }
 
-pub fn runtime(bundle: &Path, episodes: usize, seed: u64, json: bool) -> CliResult {
+/// Characters of one [`SharedBundle`], each walking to its own goal.
+#[derive(serde::Serialize)]
+struct Crowd {
+    characters: usize,
+    /// `SharedBundle::load` (ms), and the resident memory it added (MB; Linux only).
+    shared_load_ms: f64,
+    shared_load_mb: Option<f64>,
+    /// One more character of it: `Character::from_shared` (ms), its resident memory (kB).
+    create_ms_each: f64,
+    memory_kb_each: Option<f64>,
+    /// One 60 Hz game frame of one character, averaged over 10 s of all of them (us).
+    frame_us_each: f64,
+    goals_reached: usize,
+}
+
+/// The process's resident memory (MB), where `/proc` tells it.
+fn resident_mb() -> Option<f64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: f64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096.0 / 1e6)
+}
+
+fn grown(before: Option<f64>, after: Option<f64>, per: usize) -> Option<f64> {
+    Some((after? - before?) / per as f64)
+}
+
+/// `n` characters of one load of `bundle`, walking for 10 s at 60 Hz, each to a goal 8 m
+/// off in its own direction.
+fn crowd(bundle: &Path, n: usize) -> Result<Crowd, String> {
+    let memory = resident_mb();
+    let start = Instant::now();
+    let shared = SharedBundle::load(bundle)?;
+    let shared_load_ms = start.elapsed().as_secs_f64() * 1e3;
+    let loaded = resident_mb();
+    let start = Instant::now();
+    let mut characters = (0..n)
+        .map(|_| Character::from_shared(&shared))
+        .collect::<Result<Vec<_>, _>>()?;
+    let create_ms_each = start.elapsed().as_secs_f64() * 1e3 / n as f64;
+    let created = resident_mb();
+    for (i, c) in characters.iter_mut().enumerate() {
+        let angle = i as f32 * std::f32::consts::TAU / n as f32;
+        c.set_goal(8.0 * angle.sin(), 8.0 * angle.cos())?;
+    }
+    let frames = 600;
+    let start = Instant::now();
+    for _ in 0..frames {
+        for c in &mut characters {
+            c.step(1.0 / 60.0)?;
+        }
+    }
+    let frame_us_each = start.elapsed().as_secs_f64() * 1e6 / (frames * n) as f64;
+    Ok(Crowd {
+        characters: n,
+        shared_load_ms,
+        shared_load_mb: grown(memory, loaded, 1),
+        create_ms_each,
+        memory_kb_each: grown(loaded, created, n).map(|mb| mb * 1e3),
+        frame_us_each,
+        goals_reached: characters
+            .iter()
+            .filter(|c| c.state().goals_reached > 0)
+            .count(),
+    })
+}
+
+pub fn runtime(
+    bundle: &Path,
+    episodes: usize,
+    seed: u64,
+    crowd_size: usize,
+    json: bool,
+) -> CliResult {
     if episodes == 0 {
         return Err(CliError::input("--episodes must be at least 1"));
     }
+    let memory = resident_mb();
     let start = Instant::now();
     let mut character = Character::load(bundle)?;
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
+    let own_load_mb = grown(memory, resident_mb(), 1);
     let Bundle {
         experiment,
         database,
@@ -108,6 +185,11 @@ pub fn runtime(bundle: &Path, episodes: usize, seed: u64, json: bool) -> CliResu
         step_us_mean: mean,
         step_us_p99: p99,
         policy_us,
+        own_load_mb,
+        crowd: match crowd_size {
+            0 => None,
+            n => Some(crowd(bundle, n)?),
+        },
     };
     if json {
         println!("{}", serde_json::to_string(&report).expect("JSON"));
@@ -126,6 +208,22 @@ pub fn runtime(bundle: &Path, episodes: usize, seed: u64, json: bool) -> CliResu
             report.control_steps,
             report.policy_us
         );
+        let mb = |m: Option<f64>| m.map_or("?".into(), |m| format!("{m:.1} MB"));
+        println!("one Character::load: {}", mb(report.own_load_mb));
+        if let Some(c) = &report.crowd {
+            println!(
+                "a crowd of {} sharing one load ({:.0} ms, {}): {:.2} ms and {:.0} kB each; \
+                 a 60 Hz frame {:.1} us each; {} of {} reached their goal in 10 s",
+                c.characters,
+                c.shared_load_ms,
+                mb(c.shared_load_mb),
+                c.create_ms_each,
+                c.memory_kb_each.unwrap_or(f64::NAN),
+                c.frame_us_each,
+                c.goals_reached,
+                c.characters
+            );
+        }
     }
     Ok(())
 }

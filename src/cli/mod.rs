@@ -275,7 +275,8 @@ pub enum BenchCommand {
         json: bool,
     },
     /// A bundle (`mmrl export`) played through the runtime the C library wraps, on the
-    /// episodes `mmrl eval` plays: success, load time, cost per control step.
+    /// episodes `mmrl eval` plays: success, load time, cost per control step; then a crowd
+    /// of characters sharing one load of it.
     Runtime {
         #[arg(long, value_name = "DIR")]
         bundle: PathBuf,
@@ -283,6 +284,9 @@ pub enum BenchCommand {
         episodes: usize,
         #[arg(long, default_value_t = 7)]
         seed: u64,
+        /// Characters of one shared load, each walking to its own goal for 10 s (0: none).
+        #[arg(long, default_value_t = 50)]
+        crowd: usize,
         #[arg(long)]
         json: bool,
     },

@@ -91,14 +91,34 @@ pub struct Character {
     path_speed: f32,
 }
 
-impl Character {
-    /// Loads the bundle in `dir` (see [`Bundle::load`]) and places the character at the
-    /// origin facing +Z.
-    pub fn load(dir: &Path) -> Result<Character, String> {
-        Self::new(Bundle::load(dir)?)
+/// A bundle loaded once for any number of characters: they share its motion database and
+/// search, and each keeps its own copy of the small policy. Immutable, so characters of one
+/// bundle may each run on a thread of their own.
+///
+/// ```no_run
+/// use mmrl::runtime::{Character, SharedBundle};
+/// let bundle = SharedBundle::load("bundle".as_ref()).unwrap();
+/// let crowd: Vec<Character> = (0..50)
+///     .map(|_| Character::from_shared(&bundle).unwrap())
+///     .collect();
+/// # let _ = crowd;
+/// ```
+#[derive(Clone)]
+pub struct SharedBundle {
+    manifest: Manifest,
+    experiment: crate::config::Experiment,
+    database: Arc<crate::motion::database::Database>,
+    search: Arc<BlockSearch>,
+    policy: crate::export::policy::PolicyNet,
+}
+
+impl SharedBundle {
+    /// Loads and checks the bundle in `dir` (see [`Bundle::load`]) and builds its search.
+    pub fn load(dir: &Path) -> Result<SharedBundle, String> {
+        Ok(Self::new(Bundle::load(dir)?))
     }
 
-    pub fn new(bundle: Bundle) -> Result<Character, String> {
+    pub fn new(bundle: Bundle) -> SharedBundle {
         let Bundle {
             manifest,
             mut experiment,
@@ -112,9 +132,44 @@ impl Character {
             task.path_progress = false;
             task.critic_inputs = false;
         }
-        let db = Arc::new(database);
-        let search = Arc::new(BlockSearch::new(&db));
-        let mut env = TaskEnv::new(db.clone(), search, &experiment.motion, &experiment.task);
+        let database = Arc::new(database);
+        let search = Arc::new(BlockSearch::new(&database));
+        SharedBundle {
+            manifest,
+            experiment,
+            database,
+            search,
+            policy,
+        }
+    }
+
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+}
+
+impl Character {
+    /// Loads the bundle in `dir` (see [`Bundle::load`]) and places the character at the
+    /// origin facing +Z. Many characters of one bundle share it through [`SharedBundle`].
+    pub fn load(dir: &Path) -> Result<Character, String> {
+        Self::new(Bundle::load(dir)?)
+    }
+
+    pub fn new(bundle: Bundle) -> Result<Character, String> {
+        Self::from_shared(&SharedBundle::new(bundle))
+    }
+
+    /// A character of a loaded bundle, at the origin facing +Z.
+    pub fn from_shared(bundle: &SharedBundle) -> Result<Character, String> {
+        let experiment = &bundle.experiment;
+        let policy = bundle.policy.clone();
+        let db = bundle.database.clone();
+        let mut env = TaskEnv::new(
+            db.clone(),
+            bundle.search.clone(),
+            &experiment.motion,
+            &experiment.task,
+        );
         let size = env.observation_spec().size();
         if size < policy.observation_size() {
             return Err(format!(
@@ -143,7 +198,7 @@ impl Character {
             interpolated: PoseFrame::new(db.joint_count()),
             env,
             bundle_policy: policy,
-            manifest,
+            manifest: bundle.manifest.clone(),
             obs: vec![0.0; size],
             action,
             played,

@@ -2,9 +2,9 @@
 //! character. Without the `train` feature it is the whole library the C API (`capi/`) links:
 //! no burn, no server.
 //!
-//! The game places the character, sets goals, hands it its obstacles, and steps it by its own
-//! frame time; the runtime queries the policy every control step (0.2 s) and plays the
-//! motion at the database's frame rate in between. [`Character::pose`] changes at that rate
+//! The game places the character, sets goals or paths, hands it its obstacles, and steps it
+//! by its own frame time; the runtime queries the policy every control step (0.2 s) and
+//! plays the motion at the database's frame rate in between. [`Character::pose`] changes at that rate
 //! (30 fps); [`Character::interpolated_pose`] blends the last two frames shown, so a game
 //! that renders faster sees the character move every frame, one motion frame behind.
 //!

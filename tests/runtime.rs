@@ -1,11 +1,13 @@
 //! The runtime that plays an exported bundle (`mmrl export`, `mmrl::runtime`): it walks the
-//! root path `mmrl play` walks, and plays the obstacle task as `mmrl eval` does.
+//! root path `mmrl play` walks, to goals and along a path, and plays the obstacle task as
+//! `mmrl eval` does.
 
 mod common;
 
-use common::{episode_start, exported, mmrl, played_roots};
+use common::{episode_start, exported, mmrl, path_episode_start, play_roots, played_roots};
 use glam::Vec2;
 use mmrl::runtime::{Character, SharedBundle};
+use mmrl::tasks::path::shapes::parse_paths;
 
 #[test]
 fn the_runtime_walks_the_root_path_mmrl_play_walks() {
@@ -149,4 +151,42 @@ fn characters_of_one_shared_bundle_walk_on_threads_of_their_own_as_they_would_al
             "a shared character walks as one loaded alone"
         );
     }
+}
+
+#[test]
+fn the_runtime_follows_a_path_as_mmrl_play_does() {
+    let json = r#"[{"points": [[0, 0], [0, 4], [3, 7], [7, 7], [7, 3]], "speed": 1.3}]"#;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("paths.json");
+    std::fs::write(&file, json).unwrap();
+    let played = play_roots(
+        "path",
+        &["--paths", file.to_str().unwrap(), "--seconds", "20"],
+        5,
+    );
+    assert_eq!(played.len(), 600);
+
+    let bundle = exported("path");
+    let given = parse_paths(json, "inline", 20.0).unwrap();
+    let (frame, root, heading) = path_episode_start(&bundle, 5, given);
+    let mut character = Character::load(&bundle).unwrap();
+    character
+        .reset(root.x, root.z, heading, Some(frame))
+        .unwrap();
+    let points = [[0.0, 0.0], [0.0, 4.0], [3.0, 7.0], [7.0, 7.0], [7.0, 3.0]];
+    character.set_path(&points, 1.3).unwrap();
+    let mut worst = 0f32;
+    for (i, want) in played.iter().enumerate() {
+        character.step(1.0 / 30.0).unwrap();
+        let got = character.pose().root_position;
+        worst = worst.max((got - *want).length());
+        assert!(
+            worst < 1e-3,
+            "frame {i}: the runtime is at {got}, play at {want}"
+        );
+    }
+    let state = character.state();
+    assert_eq!(state.goals_reached, 1, "the path's end reached");
+    assert!(state.goal.is_none());
+    println!("20 s along a path: largest distance from play's root {worst:e} m");
 }

@@ -192,12 +192,24 @@ pub fn check_with_independent_reader(expected: &std::path::Path) -> String {
 
 /// Where `mmrl play --seed SEED` starts the character: its database frame, root and heading.
 pub fn episode_start(bundle: &std::path::Path, seed: u64) -> (usize, Vec3, f32) {
+    path_episode_start(bundle, seed, Vec::new())
+}
+
+/// As [`episode_start`], for the path task given `paths` to play in turn.
+pub fn path_episode_start(
+    bundle: &std::path::Path,
+    seed: u64,
+    paths: Vec<mmrl::tasks::path::shapes::GivenPath>,
+) -> (usize, Vec3, f32) {
     use mmrl::rl::env::Env;
     let b = mmrl::export::bundle::Bundle::load(bundle).unwrap();
     let db = std::sync::Arc::new(b.database);
     let search = std::sync::Arc::new(mmrl::motion::block_search::BlockSearch::new(&db));
     let (motion, task) = (&b.experiment.motion, &b.experiment.task);
     let mut env = mmrl::tasks::task_env::TaskEnv::new(db, search, motion, task);
+    if let Some(p) = env.path_task_mut() {
+        p.play_given(paths);
+    }
     let mut obs = vec![0f32; env.observation_spec().size()];
     env.reset(mmrl::tasks::baseline::episode_seed(seed, 0), &mut obs);
     let m = &env.goal_env().matcher;
@@ -208,24 +220,33 @@ pub fn episode_start(bundle: &std::path::Path, seed: u64) -> (usize, Vec3, f32) 
 /// The root on the ground at every frame of 30 s of `mmrl play --seed SEED` of the shipped
 /// goal policy walking to `goals` in turn.
 pub fn played_roots(goals: &[glam::Vec2], seed: u64) -> Vec<Vec3> {
+    let listed: Vec<String> = goals.iter().map(|g| format!("{},{}", g.x, g.y)).collect();
+    play_roots(
+        "goal",
+        &["--goals", &listed.join(";"), "--seconds", "30"],
+        seed,
+    )
+}
+
+/// The root on the ground at every frame of `mmrl play --seed SEED ARGS` of the shipped
+/// policy `name`.
+pub fn play_roots(name: &str, args: &[&str], seed: u64) -> Vec<Vec3> {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("play.json");
-    let listed: Vec<String> = goals.iter().map(|g| format!("{},{}", g.x, g.y)).collect();
-    let checkpoint = format!("{}/checkpoints/pretrained/goal", env!("CARGO_MANIFEST_DIR"));
+    let checkpoint = format!(
+        "{}/checkpoints/pretrained/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let seed = seed.to_string();
-    let (code, _, err) = mmrl(&[
+    let play = [
         "play",
         "--checkpoint",
         &checkpoint,
-        "--goals",
-        &listed.join(";"),
-        "--seconds",
-        "30",
         "--seed",
         &seed,
         "--out",
-        out.to_str().unwrap(),
-    ]);
+    ];
+    let (code, _, err) = mmrl(&[&play[..], &[out.to_str().unwrap()], args].concat());
     assert_eq!(code, 0, "{err}");
     let rec: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     rec["frames"]
@@ -240,7 +261,7 @@ pub fn played_roots(goals: &[glam::Vec2], seed: u64) -> Vec<Vec3> {
         .collect()
 }
 
-/// The shipped goal and obstacle policies exported (`mmrl export`) once per test binary:
+/// The shipped goal, obstacle and path policies exported (`mmrl export`) once per test binary:
 /// the bundle folder of `name`.
 pub fn exported(name: &str) -> PathBuf {
     static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();

@@ -32,9 +32,15 @@ fn cargo(args: &[&str]) -> String {
 /// Builds the runtime's libraries; returns the path of the one whose name ends in
 /// `extension` (`a`, `so`).
 fn runtime_library(extension: &str) -> PathBuf {
+    built_library("release", extension)
+}
+
+/// The runtime library built with cargo's `profile`: the file of that extension.
+fn built_library(profile: &str, extension: &str) -> PathBuf {
     let out = cargo(&[
         "build",
-        "--release",
+        "--profile",
+        profile,
         "-p",
         "mmrl-runtime",
         "--message-format=json",
@@ -257,4 +263,36 @@ fn the_runtime_links_neither_the_trainer_nor_the_server() {
         );
     }
     assert!(tree.contains("kiddo") && tree.contains("glam"), "{tree}");
+}
+
+#[test]
+fn the_shipped_library_exports_every_function_of_the_header_and_no_other() {
+    let header = std::fs::read_to_string(repo("capi/include/mmrl.h")).unwrap();
+    let mut declared: Vec<&str> = header
+        .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .filter(|w| w.starts_with("mmrl_"))
+        .collect();
+    declared.sort();
+    declared.dedup();
+    let library = built_library("dist", "so");
+    let out = Command::new("nm")
+        .args(["-D", "--defined-only"])
+        .arg(&library)
+        .output()
+        .expect("nm (binutils)");
+    let symbols = String::from_utf8_lossy(&out.stdout);
+    let mut exported: Vec<&str> = symbols
+        .lines()
+        .filter_map(|l| l.split_whitespace().last())
+        .filter(|s| s.starts_with("mmrl_"))
+        .collect();
+    exported.sort();
+    assert_eq!(exported, declared, "the .so against the header");
+    let size = std::fs::metadata(&library).unwrap().len();
+    println!(
+        "--profile dist: {} functions, {:.2} MB",
+        exported.len(),
+        size as f64 / 1e6
+    );
+    assert!(size < 4_000_000, "the stripped library is {size} bytes");
 }

@@ -190,3 +190,35 @@ fn the_runtime_follows_a_path_as_mmrl_play_does() {
     assert!(state.goal.is_none());
     println!("20 s along a path: largest distance from play's root {worst:e} m");
 }
+
+#[test]
+fn a_games_boxes_move_in_straight_lines_unless_told_to_move_as_in_training() {
+    use mmrl::runtime::BoxMotion;
+    use mmrl::tasks::obstacles::boxes::MovingBox;
+    // A box drifting at a character that stands: in training it would bounce off the
+    // character; a game's box goes on, and touches it.
+    let drifting = MovingBox {
+        center: Vec2::new(0.0, 3.0),
+        axis: Vec2::X,
+        half_extents: Vec2::new(1.5, 0.3),
+        velocity: Vec2::new(0.0, -0.4),
+    };
+    let contacts = |motion: Option<BoxMotion>| {
+        let mut character = Character::load(&exported("obstacles")).unwrap();
+        if let Some(m) = motion {
+            character.set_box_motion(m);
+        }
+        character.set_boxes(&[drifting]).unwrap();
+        for _ in 0..10 * 60 {
+            character.step(1.0 / 60.0).unwrap();
+        }
+        character.state().collisions
+    };
+    let (straight, trained) = (contacts(None), contacts(Some(BoxMotion::AsTrained)));
+    println!("a box drifting at a standing character: {straight} contacts straight, {trained} as trained");
+    assert!(
+        straight >= 1,
+        "a game's box passed through the character untouched"
+    );
+    assert_eq!(trained, 0, "the trained boxes yield to the character");
+}

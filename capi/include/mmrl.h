@@ -39,7 +39,7 @@ typedef struct MmrlState {
     int32_t has_goal;       /* 1 while walking to a goal; a goal reached is cleared */
     float goal_x, goal_z;
     uint64_t goals_reached;
-    uint64_t collisions;    /* boxes walked into; the character carries on */
+    uint64_t collisions;    /* contacts with a box; the character carries on */
     int64_t database_frame; /* the motion database frame shown */
 } MmrlState;
 
@@ -71,7 +71,8 @@ int mmrl_clear_goal(MmrlCharacter *character);
  * (0 to 10) from where the character stands; its end counts as a goal reached. A goal set
  * with mmrl_set_goal is a straight path at the last path's speed (1.3 m/s before any). */
 int mmrl_set_path(MmrlCharacter *character, const float *points, size_t count, float speed);
-/* Obstacle task: replaces the boxes; they move at their velocities until the next call. */
+/* Obstacle task: replaces the boxes; they move on in straight lines at their velocities
+ * until the next call (through the character: a touch counts in MmrlState.collisions). */
 int mmrl_set_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
 /* Advances the clock by dt seconds (0 to 1). The policy is queried every control step
  * (0.2 s); the pose shown changes at the motion's frame rate (30 fps): for a game that

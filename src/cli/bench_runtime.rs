@@ -6,7 +6,7 @@ use glam::Vec3;
 use mmrl::export::bundle::Bundle;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::rl::env::Env;
-use mmrl::runtime::{Character, SharedBundle};
+use mmrl::runtime::{BoxMotion, Character, SharedBundle};
 use mmrl::tasks::baseline::episode_seed;
 use mmrl::tasks::task_env::TaskEnv;
 use std::path::Path;
@@ -116,6 +116,8 @@ pub fn runtime(
     let memory = resident_mb();
     let start = Instant::now();
     let mut character = Character::load(bundle)?;
+    // The boxes of eval's episodes, handed in once, move as eval moves them.
+    character.set_box_motion(BoxMotion::AsTrained);
     let load_ms = start.elapsed().as_secs_f64() * 1e3;
     let own_load_mb = grown(memory, resident_mb(), 1);
     let Bundle {

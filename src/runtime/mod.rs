@@ -45,6 +45,17 @@ pub const MAX_DT_S: f32 = 1.0;
 /// The path task: a goal set before any path is a straight path walked at this speed (m/s).
 pub const DEFAULT_PATH_SPEED: f32 = crate::tasks::live::DEFAULT_PATH_SPEED;
 
+/// How the boxes handed to [`Character::set_boxes`] move until the next call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BoxMotion {
+    /// In straight lines at their velocities, as a game's own boxes do.
+    #[default]
+    Straight,
+    /// As in training: bouncing off the edges of the task's area around where the character
+    /// was reset, and (with `task.boxes_yield`) off the character (what `mmrl eval` plays).
+    AsTrained,
+}
+
 /// What the game can read of the character besides its pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CharacterState {
@@ -57,7 +68,7 @@ pub struct CharacterState {
     /// frame of the control step the task judged it reached).
     pub goal: Option<[f32; 2]>,
     pub goals_reached: u64,
-    /// Boxes walked into (one per box touched; the character carries on).
+    /// Boxes touched (one per contact; the character carries on).
     pub collisions: u64,
     /// The database frame shown.
     pub database_frame: usize,
@@ -181,6 +192,9 @@ impl Character {
             env.goal_env().matcher.step_frames,
             db.joint_count(),
         )));
+        if let Some(obstacles) = env.obstacles_mut() {
+            obstacles.boxes_move_straight = true;
+        }
         let sink = played.clone();
         let g = env.goal_env_mut();
         g.track_poses();
@@ -346,8 +360,17 @@ impl Character {
         self.env.aim_at(at, &mut self.obs);
     }
 
+    /// The obstacle task: how boxes move between calls of [`Self::set_boxes`]
+    /// ([`BoxMotion::Straight`] unless set).
+    pub fn set_box_motion(&mut self, motion: BoxMotion) {
+        if let Some(obstacles) = self.env.obstacles_mut() {
+            obstacles.boxes_move_straight = motion == BoxMotion::Straight;
+        }
+    }
+
     /// The obstacle task: replaces the boxes the character sees and collides with (world
-    /// frame). They move on at their velocities until the next call.
+    /// frame). They move on in straight lines at their velocities until the next call (see
+    /// [`Self::set_box_motion`]).
     pub fn set_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
         let task = self.manifest.task.clone();
         let Some(obstacles) = self.env.obstacles_mut() else {

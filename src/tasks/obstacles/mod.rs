@@ -102,6 +102,9 @@ pub struct ObstacleEnv {
     pub boxes: Vec<MovingBox>,
     /// The start of the episode: the centre of the boxes' area.
     pub origin: Vec2,
+    /// Boxes move in straight lines at their velocities, through the area's edge and the
+    /// character, where training bounces them off both: a game that owns its boxes.
+    pub boxes_move_straight: bool,
     pub grid: SensorGrid,
     current: Vec<f32>,
     /// The second channel: the boxes `sensor_second_channel_s` from now.
@@ -158,6 +161,7 @@ impl ObstacleEnv {
             inner: GoalEnv::new(db, search, motion, config),
             boxes: Vec::with_capacity(config.obstacle_count),
             origin: Vec2::ZERO,
+            boxes_move_straight: false,
             grid: SensorGrid {
                 cells,
                 size: config.sensor_size_m,
@@ -607,6 +611,7 @@ impl Env for ObstacleEnv {
         let half = self.config().area_size / 2.0;
         let radius = self.config().character_radius_m;
         let boxes_yield = self.config().boxes_yield;
+        let straight = self.boxes_move_straight;
         let origin = self.origin;
         let boxes = &mut self.boxes;
         let stats = &mut self.collisions;
@@ -618,7 +623,9 @@ impl Env for ObstacleEnv {
             let p = ground(event.root_position);
             profile::time(Section::Boxes, || {
                 for b in boxes.iter_mut() {
-                    if boxes_yield {
+                    if straight {
+                        b.center += b.velocity * dt;
+                    } else if boxes_yield {
                         b.advance_yielding(dt, origin, half, p, radius);
                     } else {
                         b.advance(dt, origin, half);

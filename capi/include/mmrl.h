@@ -67,12 +67,14 @@ const char *mmrl_last_error(const MmrlCharacter *character);
 int mmrl_reset(MmrlCharacter *character, float x, float z, float heading, int64_t frame);
 int mmrl_set_goal(MmrlCharacter *character, float x, float z);
 int mmrl_clear_goal(MmrlCharacter *character);
-/* Path task: follows the path through `count` points (x0, z0, x1, z1, ...) at `speed` m/s
- * (0 to 10) from where the character stands; its end counts as a goal reached. A goal set
- * with mmrl_set_goal is a straight path at the last path's speed (1.3 m/s before any). */
+/* Path task: follows the path through `count` points (x0, z0, x1, z1, ...; at most 10,000)
+ * at `speed` m/s (0 to 10) from where the character stands; its end counts as a goal
+ * reached. A goal set with mmrl_set_goal is a straight path at the last path's speed
+ * (1.3 m/s before any). */
 int mmrl_set_path(MmrlCharacter *character, const float *points, size_t count, float speed);
-/* Obstacle task: replaces the boxes; they move on in straight lines at their velocities
- * until the next call (through the character: a touch counts in MmrlState.collisions). */
+/* Obstacle task: replaces the boxes (at most 65,536); they move on in straight lines at
+ * their velocities until the next call (through the character: a touch counts in
+ * MmrlState.collisions). */
 int mmrl_set_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
 /* Advances the clock by dt seconds (0 to 1). The policy is queried every control step
  * (0.2 s); the pose shown changes at the motion's frame rate (30 fps): for a game that

@@ -10,6 +10,7 @@
 use glam::Vec2;
 use mmrl::runtime::{Character, PoseFrame, SharedBundle};
 use mmrl::tasks::obstacles::boxes::MovingBox;
+use mmrl::tasks::path::shapes::MAX_GIVEN_POINTS;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
@@ -20,10 +21,16 @@ pub const MMRL_ERROR: i32 = -1;
 /// The handle was NULL.
 pub const MMRL_NULL_HANDLE: i32 = -2;
 
+/// The most boxes one [`mmrl_set_boxes`] may hand in: a count beyond it is a caller's
+/// mistake, refused before the memory it names is read.
+pub const MAX_BOXES: usize = 1 << 16;
+
 /// A character and the text of its last error.
 pub struct MmrlCharacter {
     character: Character,
     names: Vec<CString>,
+    /// The boxes of the last [`mmrl_set_boxes`], in slots kept from call to call.
+    boxes: Vec<MovingBox>,
     error: CString,
     /// A panic was caught: the character's state is unknown, so it refuses every call.
     broken: bool,
@@ -178,6 +185,7 @@ fn handle(character: Character) -> MmrlCharacter {
     MmrlCharacter {
         character,
         names,
+        boxes: Vec::new(),
         error: CString::default(),
         broken: false,
     }
@@ -317,6 +325,11 @@ pub unsafe extern "C" fn mmrl_set_path(
     speed: f32,
 ) -> i32 {
     with(handle, |h| {
+        if count > MAX_GIVEN_POINTS {
+            return Err(format!(
+                "set_path: the path has {count} points, more than {MAX_GIVEN_POINTS}"
+            ));
+        }
         let numbers = floats(points, 2 * count, ["set_path", "points"])?;
         let points: Vec<[f32; 2]> = numbers.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
         h.character.set_path(&points, speed)
@@ -347,21 +360,24 @@ pub unsafe extern "C" fn mmrl_set_boxes(
     count: usize,
 ) -> i32 {
     with(handle, |h| {
+        if count > MAX_BOXES {
+            return Err(format!(
+                "set_boxes: {count} boxes, more than the {MAX_BOXES} a call may hand in"
+            ));
+        }
         let given: &[MmrlBox] = match (boxes.is_null(), count) {
             (_, 0) => &[],
             (true, _) => return Err("set_boxes: boxes is NULL".into()),
             (false, n) => std::slice::from_raw_parts(boxes, n),
         };
-        let boxes: Vec<MovingBox> = given
-            .iter()
-            .map(|b| MovingBox {
-                center: Vec2::new(b.center_x, b.center_z),
-                axis: Vec2::new(b.heading.sin(), b.heading.cos()),
-                half_extents: Vec2::new(b.half_length, b.half_width),
-                velocity: Vec2::new(b.velocity_x, b.velocity_z),
-            })
-            .collect();
-        h.character.set_boxes(&boxes)
+        h.boxes.clear();
+        h.boxes.extend(given.iter().map(|b| MovingBox {
+            center: Vec2::new(b.center_x, b.center_z),
+            axis: Vec2::new(b.heading.sin(), b.heading.cos()),
+            half_extents: Vec2::new(b.half_length, b.half_width),
+            velocity: Vec2::new(b.velocity_x, b.velocity_z),
+        }));
+        h.character.set_boxes(&h.boxes)
     })
 }
 

@@ -248,6 +248,8 @@ static void obstacles(const char *bundle) {
         {4.0f, 8.0f, 1.0f, 0.3f, 0.0f, -0.3f, 0.0f},      /* a box drifting by */
     };
     CHECK(mmrl_set_boxes(c, NULL, 1) == MMRL_ERROR, "NULL boxes");
+    CHECK(mmrl_set_boxes(c, boxes, (size_t)-1) == MMRL_ERROR && strstr(mmrl_last_error(c), "more than"),
+          "a count no buffer holds");
     MmrlBox bad = boxes[0];
     bad.half_width = NAN;
     CHECK(mmrl_set_boxes(c, &bad, 1) == MMRL_ERROR, "NaN box");
@@ -321,6 +323,8 @@ static void paths(const char *bundle) {
     MmrlBox b = {0};
     CHECK(mmrl_set_path(c, NULL, 3, 1.3f) == MMRL_ERROR && strstr(mmrl_last_error(c), "points"),
           "NULL points");
+    CHECK(mmrl_set_path(c, ell, (size_t)-1 / 2, 1.3f) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "more than"), "a count no buffer holds");
     CHECK(mmrl_set_path(c, ell, 1, 1.3f) == MMRL_ERROR && strstr(mmrl_last_error(c), "2 points"),
           "one point");
     CHECK(mmrl_set_path(c, ell, 3, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "speed"),

@@ -9,6 +9,28 @@ use glam::Vec2;
 use mmrl::runtime::{Character, SharedBundle};
 use mmrl::tasks::path::shapes::parse_paths;
 
+/// Steps `character` at 30 Hz beside `played` (mmrl play's root at every frame), calling
+/// `between` after each frame, and returns the largest distance between the two roots,
+/// failing past 1 mm.
+fn walk_as_played(
+    character: &mut Character,
+    played: &[glam::Vec3],
+    mut between: impl FnMut(&mut Character),
+) -> f32 {
+    let mut worst = 0f32;
+    for (i, want) in played.iter().enumerate() {
+        character.step(1.0 / 30.0).unwrap();
+        let got = character.pose().root_position;
+        worst = worst.max((got - *want).length());
+        assert!(
+            worst < 1e-3,
+            "frame {i}: the runtime is at {got}, play at {want}"
+        );
+        between(character);
+    }
+    worst
+}
+
 #[test]
 fn the_runtime_walks_the_root_path_mmrl_play_walks() {
     let goals = [
@@ -29,21 +51,13 @@ fn the_runtime_walks_the_root_path_mmrl_play_walks() {
     let mut next = goals.iter();
     let g = next.next().unwrap();
     character.set_goal(g.x, g.y).unwrap();
-    let mut worst = 0f32;
-    for (i, want) in played.iter().enumerate() {
-        character.step(1.0 / 30.0).unwrap();
-        let got = character.pose().root_position;
-        worst = worst.max((got - *want).length());
-        assert!(
-            worst < 1e-3,
-            "frame {i}: the runtime is at {got}, play at {want}"
-        );
-        if character.state().goal.is_none() {
+    let worst = walk_as_played(&mut character, &played, |c| {
+        if c.state().goal.is_none() {
             if let Some(g) = next.next() {
-                character.set_goal(g.x, g.y).unwrap();
+                c.set_goal(g.x, g.y).unwrap();
             }
         }
-    }
+    });
     assert_eq!(character.state().goals_reached, 4, "every goal reached");
     println!("30 s, 4 goals: largest distance from play's root {worst:e} m");
 }
@@ -175,16 +189,7 @@ fn the_runtime_follows_a_path_as_mmrl_play_does() {
         .unwrap();
     let points = [[0.0, 0.0], [0.0, 4.0], [3.0, 7.0], [7.0, 7.0], [7.0, 3.0]];
     character.set_path(&points, 1.3).unwrap();
-    let mut worst = 0f32;
-    for (i, want) in played.iter().enumerate() {
-        character.step(1.0 / 30.0).unwrap();
-        let got = character.pose().root_position;
-        worst = worst.max((got - *want).length());
-        assert!(
-            worst < 1e-3,
-            "frame {i}: the runtime is at {got}, play at {want}"
-        );
-    }
+    let worst = walk_as_played(&mut character, &played, |_| {});
     let state = character.state();
     assert_eq!(state.goals_reached, 1, "the path's end reached");
     assert!(state.goal.is_none());

@@ -510,7 +510,7 @@ pub unsafe extern "C" fn mmrl_get_pose(
         local_translations,
         joints,
     };
-    with(handle, |h| buffers.write("get_pose", h.character.pose()))
+    buffers.fill(handle, "get_pose", |c| c.pose())
 }
 
 /// As [`mmrl_get_pose`], the pose one motion frame behind the clock blended between the
@@ -535,9 +535,7 @@ pub unsafe extern "C" fn mmrl_get_interpolated_pose(
         local_translations,
         joints,
     };
-    with(handle, |h| {
-        buffers.write("get_interpolated_pose", h.character.interpolated_pose())
-    })
+    buffers.fill(handle, "get_interpolated_pose", |c| c.interpolated_pose())
 }
 
 /// The caller's buffers a pose is written into.
@@ -550,6 +548,16 @@ struct PoseBuffers {
 }
 
 impl PoseBuffers {
+    /// Fills the buffers with the pose `pick` reads of the handle's character.
+    unsafe fn fill(
+        &self,
+        handle: *mut MmrlCharacter,
+        call: &str,
+        pick: impl FnOnce(&mut Character) -> &PoseFrame,
+    ) -> i32 {
+        with(handle, |h| self.write(call, pick(&mut h.character)))
+    }
+
     /// Fills the buffers from `pose`, or names (after `call`) the one that is wrong.
     unsafe fn write(&self, call: &str, pose: &PoseFrame) -> Result<(), String> {
         let n = pose.local_rotations.len();

@@ -116,9 +116,9 @@ pub fn runtime(
     let memory = resident_mb();
     let start = Instant::now();
     let mut character = Character::load(bundle)?;
+    let load_ms = start.elapsed().as_secs_f64() * 1e3;
     // The boxes of eval's episodes, handed in once, move as eval moves them.
     character.set_box_motion(BoxMotion::AsTrained);
-    let load_ms = start.elapsed().as_secs_f64() * 1e3;
     let own_load_mb = grown(memory, resident_mb(), 1);
     let Bundle {
         experiment,

@@ -4,9 +4,9 @@
 //!
 //! The game places the character, sets goals or paths, hands it its obstacles, and steps it
 //! by its own frame time; the runtime queries the policy every control step (0.2 s) and
-//! plays the motion at the database's frame rate in between. [`Character::pose`] changes at that rate
-//! (30 fps); [`Character::interpolated_pose`] blends the last two frames shown, so a game
-//! that renders faster sees the character move every frame, one motion frame behind.
+//! plays the motion at the database's frame rate in between. [`Character::pose`] changes at
+//! that rate (30 fps); [`Character::interpolated_pose`] blends the last two frames shown, so
+//! a game that renders faster sees the character move every frame, one motion frame behind.
 //!
 //! ```no_run
 //! use mmrl::runtime::Character;
@@ -29,6 +29,9 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::skeleton::Skeleton;
 use crate::rl::env::Env;
 use crate::tasks::live::LiveCounts;
+/// How the boxes handed to [`Character::set_boxes`] move until the next call
+/// ([`BoxMotion::Straight`] unless [`Character::set_box_motion`] says otherwise).
+pub use crate::tasks::obstacles::boxes::BoxMotion;
 use crate::tasks::obstacles::boxes::MovingBox;
 use crate::tasks::obstacles::ground;
 use crate::tasks::path::shapes::given_path;
@@ -44,17 +47,6 @@ pub const MAX_DT_S: f32 = 1.0;
 
 /// The path task: a goal set before any path is a straight path walked at this speed (m/s).
 pub const DEFAULT_PATH_SPEED: f32 = crate::tasks::live::DEFAULT_PATH_SPEED;
-
-/// How the boxes handed to [`Character::set_boxes`] move until the next call.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum BoxMotion {
-    /// In straight lines at their velocities, as a game's own boxes do.
-    #[default]
-    Straight,
-    /// As in training: bouncing off the edges of the task's area around where the character
-    /// was reset, and (with `task.boxes_yield`) off the character (what `mmrl eval` plays).
-    AsTrained,
-}
 
 /// What the game can read of the character besides its pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -193,7 +185,7 @@ impl Character {
             db.joint_count(),
         )));
         if let Some(obstacles) = env.obstacles_mut() {
-            obstacles.boxes_move_straight = true;
+            obstacles.box_motion = BoxMotion::Straight;
         }
         let sink = played.clone();
         let g = env.goal_env_mut();
@@ -309,10 +301,10 @@ impl Character {
         }
         if self.env.path_task().is_some() {
             let root = ground(self.env.goal_env().matcher.root_position);
-            let speed = self.path_speed;
+            let points = [[root.x as f64, root.y as f64], [x as f64, z as f64]];
             return self
-                .set_path(&[root.to_array(), [x, z]], speed)
-                .map_err(|e| e.replacen("set_path", "set_goal", 1));
+                .follow_path(&points, self.path_speed)
+                .map_err(|why| format!("set_goal: the straight path to it {why}"));
         }
         if let Some(o) = self.env.obstacles() {
             let half = o.inner.config.area_size / 2.0;
@@ -334,16 +326,26 @@ impl Character {
     /// (0 to 10) from where the character stands, joined to it by a straight line when it
     /// starts elsewhere. Reaching its end counts as a goal; the character then stands there.
     pub fn set_path(&mut self, points: &[[f32; 2]], speed: f32) -> Result<(), String> {
-        let task = self.manifest.task.clone();
-        let Some(env) = self.env.path_task_mut() else {
+        if self.env.path_task().is_none() {
             return Err(format!(
-                "set_path: this bundle's task ({task}) follows no path"
+                "set_path: this bundle's task ({}) follows no path",
+                self.manifest.task
             ));
-        };
+        }
         let points: Vec<[f64; 2]> = points.iter().map(|p| p.map(f64::from)).collect();
-        let path = given_path(&points, speed as f64, f32::MAX)
-            .map_err(|why| format!("set_path: the path {why}"))?;
+        self.follow_path(&points, speed)
+            .map_err(|why| format!("set_path: the path {why}"))
+    }
+
+    /// Follows the path through `points` at `speed` (the path task's); the error says what
+    /// is wrong with the path.
+    fn follow_path(&mut self, points: &[[f64; 2]], speed: f32) -> Result<(), String> {
+        let path = given_path(points, speed as f64, f32::MAX)?;
         let end = path.way.point_at(path.way.length());
+        let env = self
+            .env
+            .path_task_mut()
+            .ok_or("this task follows no path")?;
         env.follow(path, &mut self.obs);
         self.path_speed = speed;
         self.counts.goal = Some(end);
@@ -364,7 +366,7 @@ impl Character {
     /// ([`BoxMotion::Straight`] unless set).
     pub fn set_box_motion(&mut self, motion: BoxMotion) {
         if let Some(obstacles) = self.env.obstacles_mut() {
-            obstacles.boxes_move_straight = motion == BoxMotion::Straight;
+            obstacles.box_motion = motion;
         }
     }
 
@@ -372,10 +374,10 @@ impl Character {
     /// frame). They move on in straight lines at their velocities until the next call (see
     /// [`Self::set_box_motion`]).
     pub fn set_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
-        let task = self.manifest.task.clone();
         let Some(obstacles) = self.env.obstacles_mut() else {
             return Err(format!(
-                "set_boxes: this bundle's task ({task}) has no obstacles"
+                "set_boxes: this bundle's task ({}) has no obstacles",
+                self.manifest.task
             ));
         };
         for (i, b) in boxes.iter().enumerate() {

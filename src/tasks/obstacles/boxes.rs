@@ -5,6 +5,18 @@
 
 use glam::Vec2;
 
+/// How the boxes move between frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoxMotion {
+    /// As in training: bouncing off the area's edge around the episode's start
+    /// (`ObstacleEnv::origin`) and, with `task.boxes_yield`, off the character (what
+    /// `mmrl eval` plays).
+    AsTrained,
+    /// In straight lines at their velocities, through the edge and the character: boxes a
+    /// game owns and hands in.
+    Straight,
+}
+
 /// An oriented rectangle moving at constant velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MovingBox {
@@ -71,10 +83,16 @@ impl MovingBox {
         self.half_extents.length()
     }
 
+    /// Moves for `dt` seconds in a straight line.
+    #[inline]
+    pub fn drift(&mut self, dt: f32) {
+        self.center += self.velocity * dt;
+    }
+
     /// Moves for `dt` seconds, bouncing off the walls of the square `[-half_area, half_area]^2`
     /// (around `origin`) when the center crosses them.
     pub fn advance(&mut self, dt: f32, origin: Vec2, half_area: f32) {
-        self.center += self.velocity * dt;
+        self.drift(dt);
         let rel = self.center - origin;
         if rel.x.abs() > half_area {
             self.velocity.x = -self.velocity.x.abs() * rel.x.signum();

@@ -25,7 +25,7 @@ use crate::motion::settings::MotionConfig;
 use crate::profile::{self, Section};
 use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::goal::GoalEnv;
-use crate::tasks::obstacles::boxes::{left_of, MovingBox, SensorGrid};
+use crate::tasks::obstacles::boxes::{left_of, BoxMotion, MovingBox, SensorGrid};
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::seen_map::SeenMap;
 use crate::tasks::obstacles::space_time::SpaceTimeField;
@@ -102,9 +102,7 @@ pub struct ObstacleEnv {
     pub boxes: Vec<MovingBox>,
     /// The start of the episode: the centre of the boxes' area.
     pub origin: Vec2,
-    /// Boxes move in straight lines at their velocities, through the area's edge and the
-    /// character, where training bounces them off both: a game that owns its boxes.
-    pub boxes_move_straight: bool,
+    pub box_motion: BoxMotion,
     pub grid: SensorGrid,
     current: Vec<f32>,
     /// The second channel: the boxes `sensor_second_channel_s` from now.
@@ -161,7 +159,7 @@ impl ObstacleEnv {
             inner: GoalEnv::new(db, search, motion, config),
             boxes: Vec::with_capacity(config.obstacle_count),
             origin: Vec2::ZERO,
-            boxes_move_straight: false,
+            box_motion: BoxMotion::AsTrained,
             grid: SensorGrid {
                 cells,
                 size: config.sensor_size_m,
@@ -610,8 +608,8 @@ impl Env for ObstacleEnv {
         let dt = 1.0 / self.inner.matcher.db.fps;
         let half = self.config().area_size / 2.0;
         let radius = self.config().character_radius_m;
+        let straight = self.box_motion == BoxMotion::Straight;
         let boxes_yield = self.config().boxes_yield;
-        let straight = self.boxes_move_straight;
         let origin = self.origin;
         let boxes = &mut self.boxes;
         let stats = &mut self.collisions;
@@ -624,7 +622,7 @@ impl Env for ObstacleEnv {
             profile::time(Section::Boxes, || {
                 for b in boxes.iter_mut() {
                     if straight {
-                        b.center += b.velocity * dt;
+                        b.drift(dt);
                     } else if boxes_yield {
                         b.advance_yielding(dt, origin, half, p, radius);
                     } else {
@@ -653,169 +651,4 @@ impl Env for ObstacleEnv {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn collisions_tell_walking_into_a_box_from_being_run_over() {
-        // A wall along x whose near side is 0.3 m ahead (+z) of a character at the origin.
-        let wall = |velocity: Vec2| MovingBox {
-            center: Vec2::new(0.0, 0.5),
-            axis: Vec2::X,
-            half_extents: Vec2::new(2.0, 0.2),
-            velocity,
-        };
-        let mut stats = CollisionStats::default();
-        // Walking at 1.4 m/s into a still wall.
-        stats.record(Vec2::ZERO, Vec2::new(0.0, 1.4), &wall(Vec2::ZERO));
-        // Standing while the wall comes at 0.4 m/s.
-        stats.record(Vec2::ZERO, Vec2::ZERO, &wall(Vec2::new(0.0, -0.4)));
-        // Walking away at 0.3 m/s from a wall that comes faster, at 0.45 m/s.
-        stats.record(
-            Vec2::ZERO,
-            Vec2::new(0.0, -0.3),
-            &wall(Vec2::new(0.0, -0.45)),
-        );
-        // Walking along the wall (no speed towards it) while it drifts sideways.
-        stats.record(Vec2::ZERO, Vec2::new(1.0, 0.0), &wall(Vec2::new(0.3, 0.0)));
-        assert_eq!(stats.count, 4);
-        assert_eq!(stats.walked_into, 2, "the first and the last (0 >= 0)");
-        assert!((stats.speed_sum - (1.4 + 0.0 + 0.3 + 1.0)).abs() < 1e-6);
-    }
-
-    #[test]
-    fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
-        mirrors_as_the_mirrored_world(false);
-        mirrors_as_the_mirrored_world(true);
-    }
-
-    /// With `sensor_velocity` or without.
-    fn mirrors_as_the_mirrored_world(sensor_velocity: bool) {
-        let motion = MotionConfig::default();
-        let db = Arc::new(Database::load(&motion).unwrap());
-        let search = Arc::new(BlockSearch::new(&db));
-        let task = TaskConfig {
-            kind: crate::tasks::TaskKind::Obstacles,
-            sensor_velocity,
-            ..TaskConfig::default()
-        };
-        let mut env = ObstacleEnv::new(db, search, &motion, &task);
-        env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
-        let (at, facing) = (
-            env.inner.matcher.root_position,
-            env.inner.matcher.root_rotation,
-        );
-        // A point (or direction) given in the character's frame, in the world, and mirrored.
-        let world = |x: f32, z: f32| ground(at + facing * Vec3::new(x, 0.0, z));
-        let turn = |x: f32, z: f32| ground(facing * Vec3::new(x, 0.0, z));
-        let layout = |side: f32| {
-            vec![
-                // Ahead and to the right (or left), drifting across.
-                MovingBox {
-                    center: world(side * 1.13, 1.71),
-                    axis: turn(side * 0.6, 0.8),
-                    half_extents: Vec2::new(1.07, 0.23),
-                    velocity: turn(side * -0.31, -0.12),
-                },
-                // Behind, on the other side.
-                MovingBox {
-                    center: world(side * -2.2, -0.9),
-                    axis: turn(0.0, 1.0),
-                    half_extents: Vec2::new(0.81, 0.17),
-                    velocity: turn(0.0, 0.27),
-                },
-            ]
-        };
-        let size = env.observation_spec().size();
-        let observe = |env: &mut ObstacleEnv, side: f32| {
-            env.boxes = layout(side);
-            env.inner.goal = at + facing * Vec3::new(side * 3.3, 0.0, 4.1);
-            env.sense();
-            let mut obs = vec![0.0; size];
-            env.observe(&mut obs);
-            obs
-        };
-        let seen = observe(&mut env, 1.0);
-        let seen_mirrored = observe(&mut env, -1.0);
-        let grid = env.grid_channels() * 16 * 16;
-        assert_eq!(grid, if sensor_velocity { 4 } else { 2 } * 256);
-        // The boxes show on both channels, left of centre in one view and right in the other.
-        let right_half = |obs: &[f32]| (0..grid).filter(|&i| i % 16 >= 8 && obs[i] > 0.0).count();
-        assert!(right_half(&seen) > 0 && right_half(&seen_mirrored) > 0);
-        assert_ne!(seen[..grid], seen_mirrored[..grid]);
-
-        let mut mirrored = seen.clone();
-        let mut action: Vec<f32> = (0..TRAJECTORY_DIM).map(|i| i as f32 * 0.1 - 0.5).collect();
-        let original_action = action.clone();
-        assert!(env.mirror(&mut mirrored, &mut action));
-        let grids_agree = mirrored[..grid]
-            .iter()
-            .zip(&seen_mirrored[..grid])
-            .all(|(a, b)| (a - b).abs() < 1e-5);
-        assert!(grids_agree, "grids");
-        let goal = grid + crate::motion::features::POSE_DIM;
-        assert!((mirrored[goal] + seen[goal]).abs() < 1e-6);
-        assert!((mirrored[goal] - seen_mirrored[goal]).abs() < 1e-4);
-        assert!((mirrored[goal + 1] - seen_mirrored[goal + 1]).abs() < 1e-4);
-        // A mirror twice is the identity.
-        assert!(env.mirror(&mut mirrored, &mut action));
-        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
-        assert!(close(&mirrored, &seen) && close(&action, &original_action));
-    }
-
-    #[test]
-    fn the_memory_channel_keeps_a_wall_that_has_left_the_sensor() {
-        let motion = MotionConfig::default();
-        let db = Arc::new(Database::load(&motion).unwrap());
-        let search = Arc::new(BlockSearch::new(&db));
-        let task = TaskConfig {
-            kind: crate::tasks::TaskKind::Obstacles,
-            memory_size_m: 18.0,
-            ..TaskConfig::default()
-        };
-        let mut env = ObstacleEnv::new(db, search, &motion, &task);
-        env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
-        assert_eq!(env.grid_channels(), 3);
-        let (at, facing) = (
-            env.inner.matcher.root_position,
-            env.inner.matcher.root_rotation,
-        );
-        let world = |x: f32, z: f32| ground(at + facing * Vec3::new(x, 0.0, z));
-        // A wall 2 m to the left, along the way ahead.
-        env.boxes = vec![MovingBox {
-            center: world(2.0, 0.0),
-            axis: ground(facing * Vec3::Z),
-            half_extents: Vec2::new(1.0, 0.2),
-            velocity: Vec2::ZERO,
-        }];
-        env.sense();
-        let n = 16 * 16;
-        assert!(env.sensor().iter().any(|&v| v > 0.0));
-        assert!(env.memory.iter().any(|&v| v > 0.0));
-        // 6 m on, the wall is behind the sensor's square, but not out of mind.
-        env.inner.matcher.root_position = at + facing * Vec3::new(0.0, 0.0, 6.0);
-        env.clock_s += 4.0;
-        env.sense();
-        assert!(env.sensor().iter().all(|&v| v == 0.0));
-        let cell = 18.0 / 16.0;
-        let remembered: Vec<(usize, usize)> = (0..n)
-            .filter(|&i| env.memory[i] > 0.0)
-            .map(|i| (i / 16, i % 16))
-            .collect();
-        assert!(!remembered.is_empty());
-        for &(row, col) in &remembered {
-            // Rows from the back, columns from the right: the wall is 5-7 m back, 2 m left.
-            let (z, x) = (
-                (row as f32 + 0.5) * cell - 9.0,
-                (col as f32 + 0.5) * cell - 9.0,
-            );
-            assert!(
-                (-7.8..=-4.2).contains(&z) && (1.0..=3.0).contains(&x),
-                "{row}, {col}"
-            );
-        }
-        let mut obs = vec![0.0; env.observation_spec().size()];
-        env.observe(&mut obs);
-        assert_eq!(obs[2 * n..3 * n], env.memory[..]);
-    }
-}
+mod tests;

@@ -22,7 +22,8 @@ run() {
   # A fresh profile each run; no network, no background services.
   local profile
   profile=$(mktemp -d -p "$work")
-  "$chromium" --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
+  "$chromium" --headless --no-sandbox --use-angle=swiftshader --enable-unsafe-swiftshader \
+    --disable-quic --no-first-run \
     --disable-background-networking --disable-component-update --disable-sync \
     --user-data-dir="$profile" --window-size=1280,720 --hide-scrollbars \
     --virtual-time-budget=3000 --enable-logging=stderr --v=0 "$@" "$url"

@@ -4,6 +4,7 @@
 mod common;
 
 use common::mmrl;
+use common::page::{self, decode_png};
 
 use mmrl::motion::bvh::Bvh;
 use serde_json::Value;
@@ -33,25 +34,6 @@ fn read_json(path: &Path) -> Value {
 
 fn vec3(v: &Value) -> [f32; 3] {
     [0, 1, 2].map(|k| v[k].as_f64().unwrap() as f32)
-}
-
-/// RGB pixels of a PNG (any 8-bit colour type our writer or Chromium produce).
-fn decode_png(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut decoder = png::Decoder::new(file);
-    decoder.set_transformations(png::Transformations::normalize_to_color8());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let channels = info.color_type.samples();
-    let pixels = buf[..info.line_size * info.height as usize]
-        .chunks_exact(channels)
-        .map(|p| match channels {
-            1 | 2 => [p[0]; 3],
-            _ => [p[0], p[1], p[2]],
-        })
-        .collect();
-    (info.width, info.height, pixels)
 }
 
 /// The fraction of pixels that differ clearly from the most common colour (the background),
@@ -262,9 +244,19 @@ fn html_runs_in_a_headless_browser_and_shows_the_scene() {
     let page = dir.path().join("view.html");
     play(OBSTACLES, &[&page], &["--seconds", "6"]);
     let html = std::fs::read_to_string(&page).unwrap();
-    // One self-contained file: nothing fetched from anywhere.
-    for needle in ["http://", "https://", "<script src", "<link", "@import"] {
-        assert!(!html.contains(needle), "the page refers to {needle:?}");
+    // One self-contained file: nothing fetched from anywhere. (three.js, inlined, names
+    // XML namespaces and papers by URL; the browser check below sees that it fetches none.)
+    let own = html.replace(mmrl::output::three::script(), "");
+    assert!(own.len() < html.len(), "three.js is inlined");
+    for needle in [
+        "http://",
+        "https://",
+        "<script src",
+        "<link",
+        "@import",
+        "import(",
+    ] {
+        assert!(!own.contains(needle), "the page refers to {needle:?}");
     }
     assert!(html.contains("\"obstacles\":{"), "the boxes are embedded");
 
@@ -502,5 +494,274 @@ fn a_policy_closure_sees_each_new_goal_in_its_observation() {
         }
         // The env is left without the recorder's hook.
         assert!(env.goal_env().output.as_ref().unwrap().on_frame.is_none());
+    }
+}
+
+/// The viewer of `config`'s scripted rollout (with `extra` arguments) in headless Chromium at
+/// second 2, shadows on: the share of lit pixels around the character's hips and in the whole
+/// picture, with the script's report. `None` where the browser tools are missing.
+fn look_at_the_character(
+    dir: &Path,
+    name: &str,
+    config: &str,
+    extra: &[&str],
+) -> Option<(f64, f64, Value)> {
+    let page = dir.join(format!("{name}.html"));
+    let mut args = vec!["--seconds", "4"];
+    args.extend(extra);
+    play(config, &[&page], &args);
+    let shot = dir.join(format!("{name}.png"));
+    let url = format!("file://{}#t=2&pause&shadows=1", page.display());
+    let report = page::run_script("look.mjs", &[&url, shot.to_str().unwrap(), "2", "960x640"]);
+    let at = report["character_pixel"].as_array().unwrap();
+    let at = [at[0].as_f64().unwrap(), at[1].as_f64().unwrap()];
+    let (near, all) = page::lit_share(&shot, at, 12);
+    println!(
+        "{name}: {:.0}% lit around the hips, {:.1}% in all",
+        near * 100.0,
+        all * 100.0
+    );
+    Some((near, all, report))
+}
+
+#[test]
+fn the_viewer_shows_a_lit_body_on_every_skeleton() {
+    if let Err(why) = page::browser() {
+        println!("skipping: {why}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // The synthetic database written as BVH files: a skeleton read from disk, in metres.
+    let bvh_dir = dir.path().join("synth-bvh");
+    let (code, _, err) = mmrl(&["synth", "--out", bvh_dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let metres = format!("motion.bvh_dir={}", bvh_dir.display());
+    let mut sources = vec![("synthetic", String::new()), ("bvh-in-metres", metres)];
+    match common::bandai_dir() {
+        Some(d) => sources.push(("bandai", format!("motion.bvh_dir={}", d.display()))),
+        None => println!("skipping Bandai: not found beside the repository"),
+    }
+    for (name, set) in &sources {
+        let extra: Vec<&str> = if set.is_empty() {
+            vec![]
+        } else {
+            vec!["--set", set]
+        };
+        let (near, all, report) = look_at_the_character(dir.path(), name, GOAL, &extra).unwrap();
+        // The body fills the square around its hips; the dark ground elsewhere is unlit.
+        assert!(
+            near > 0.4,
+            "{name}: only {near} of the pixels at the hips are the body"
+        );
+        assert!(all < 0.1, "{name}: {all} of the picture is lit");
+        assert_eq!(report["shadows"], true, "{name}: {report}");
+        assert_eq!(
+            report["requests_elsewhere"],
+            serde_json::json!([]),
+            "{report}"
+        );
+    }
+}
+
+#[test]
+fn the_viewer_drops_shadows_rather_than_stutter_among_200_boxes() {
+    if let Err(why) = page::browser() {
+        println!("skipping: {why}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("boxes.html");
+    play(OBSTACLES, &[&page], &["--seconds", "20", "--seed", "3"]);
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert_eq!(html.matches("\"half_extents\":[[").count(), 1);
+    let mut rates = Vec::new();
+    for (fragment, seconds) in [("shadows=1", "4"), ("shadows=0", "4"), ("", "12")] {
+        let url = format!("file://{}#t=5&{fragment}", page.display());
+        let shot = dir.path().join("boxes.png");
+        let report = page::run_script("look.mjs", &[&url, shot.to_str().unwrap(), seconds]);
+        assert_eq!(
+            report["requests_elsewhere"],
+            serde_json::json!([]),
+            "{report}"
+        );
+        rates.push((fragment, report));
+    }
+    for (fragment, r) in &rates {
+        println!(
+            "200 boxes, 1280x720, {}: {} frames/s (shadows {}, resolution x{})",
+            if fragment.is_empty() {
+                "left to the page"
+            } else {
+                fragment
+            },
+            r["fps"],
+            r["shadows"],
+            r["resolution"]
+        );
+    }
+    // Left to itself, a page below 30 frames/s sheds its shadows (then resolution).
+    let auto = &rates[2].1;
+    let fps = auto["fps"].as_f64().unwrap();
+    assert!(
+        fps >= 30.0 || auto["shadows"] == false,
+        "slow ({fps} frames/s) and still drawing shadows: {auto}"
+    );
+    assert_eq!(rates[0].1["shadows"], true, "forced on");
+    assert_eq!(rates[1].1["shadows"], false, "forced off");
+}
+
+/// The GLB header and JSON chunk of `path`.
+fn glb_json(path: &Path) -> Value {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..4], b"glTF");
+    let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+    assert_eq!(word(4), 2, "glTF 2");
+    assert_eq!(word(8), bytes.len(), "the header gives the file's length");
+    assert_eq!(&bytes[16..20], b"JSON");
+    let json_len = word(12);
+    let bin_at = 20 + json_len;
+    assert_eq!(&bytes[bin_at + 4..bin_at + 8], b"BIN\0");
+    assert_eq!(bin_at + 8 + word(bin_at), bytes.len());
+    serde_json::from_slice(&bytes[20..bin_at]).unwrap()
+}
+
+#[test]
+fn glb_of_each_shipped_policy_is_valid_gltf_that_three_js_plays() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let modules = page::node_modules();
+    if let Err(why) = &modules {
+        println!("skipping the validator and three.js: {why}");
+    }
+    let bandai = common::bandai_dir().map(|d| format!("motion.bvh_dir={}", d.display()));
+    let mut runs: Vec<(String, Vec<String>)> = ["goal", "obstacles", "navigate", "path"]
+        .iter()
+        .map(|p| {
+            let checkpoint = root.join("checkpoints/pretrained").join(p);
+            let args = [
+                "--checkpoint",
+                checkpoint.to_str().unwrap(),
+                "--seconds",
+                "6",
+            ];
+            (p.to_string(), args.map(String::from).to_vec())
+        })
+        .collect();
+    if let Some(set) = &bandai {
+        let args = [
+            "--scripted",
+            "--config",
+            GOAL,
+            "--seconds",
+            "6",
+            "--set",
+            set,
+        ];
+        runs.push(("bandai".into(), args.map(String::from).to_vec()));
+    }
+    for (name, args) in runs {
+        let glb = dir.path().join(format!("{name}.glb"));
+        let json = dir.path().join(format!("{name}.json"));
+        let mut all: Vec<&str> = vec!["play"];
+        all.extend(args.iter().map(String::as_str));
+        all.extend([
+            "--out",
+            glb.to_str().unwrap(),
+            "--out",
+            json.to_str().unwrap(),
+        ]);
+        let (code, _, err) = mmrl(&all);
+        assert_eq!(code, 0, "{name}: {err}");
+        let gltf = glb_json(&glb);
+        let rec = read_json(&json);
+        let joints = rec["joints"].as_array().unwrap().len();
+        // A node per joint and the body; a rotation track per joint, and the root's (and the
+        // hips', below a joint of their own) translation.
+        assert_eq!(
+            gltf["nodes"].as_array().unwrap().len(),
+            joints + 1,
+            "{name}"
+        );
+        assert_eq!(gltf["skins"][0]["joints"].as_array().unwrap().len(), joints);
+        let translated = if rec["hips"] == 0 { 1 } else { 2 };
+        let channels = gltf["animations"][0]["channels"].as_array().unwrap();
+        assert_eq!(channels.len(), joints + translated, "{name}");
+        if modules.is_err() {
+            continue;
+        }
+        let report = page::run_script(
+            "check_glb.mjs",
+            &[glb.to_str().unwrap(), json.to_str().unwrap()],
+        );
+        assert_eq!(report["errors"], 0, "{name}: {report}");
+        assert_eq!(report["warnings"], 0, "{name}: {report}");
+        let frames = rec["frames"].as_array().unwrap().len();
+        let fps = rec["fps"].as_f64().unwrap();
+        let duration = report["animation_s"].as_f64().unwrap();
+        assert!(
+            (duration - (frames - 1) as f64 / fps).abs() < 1e-3,
+            "{report}"
+        );
+        assert_eq!(report["bones"], joints, "{report}");
+        assert!(
+            report["skinned_vertices"].as_u64().unwrap() > 1000,
+            "{report}"
+        );
+        // Bandai joints have position channels of their own, a little off their offsets.
+        let tolerance = if name == "bandai" { 3e-3 } else { 1e-3 };
+        let worst = report["worst_joint_error_m"].as_f64().unwrap();
+        assert!(
+            worst < tolerance,
+            "{name}: joints {worst} m from the recording"
+        );
+    }
+}
+
+#[test]
+fn vendored_three_js_is_the_pinned_release() {
+    use sha2::{Digest, Sha256};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("src/output/vendor/README.md")).unwrap();
+    let version = mmrl::output::three::VERSION;
+    assert!(
+        readme.contains(&format!("three@{version}")),
+        "README names {version}"
+    );
+    let installed = root.join("tests/browser/node_modules/three");
+    let package: Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("tests/browser/package.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        package["dependencies"]["three"], version,
+        "tests/browser/package.json"
+    );
+    for file in mmrl::output::three::FILES {
+        let on_disk = std::fs::read(root.join("src/output/vendor").join(file.name)).unwrap();
+        let hash = format!("{:x}", Sha256::digest(&on_disk));
+        assert_eq!(hash, file.sha256, "{}", file.name);
+        assert_eq!(file.text.as_bytes(), &on_disk[..], "{}", file.name);
+        assert!(
+            readme.contains(&hash),
+            "README records {}'s sha256",
+            file.name
+        );
+        // The same bytes as npm's package of that version, where it is installed.
+        let upstream = match file.name {
+            "OrbitControls.js" => installed.join("examples/jsm/controls").join(file.name),
+            name => installed.join("build").join(name),
+        };
+        match std::fs::read(&upstream) {
+            Ok(bytes) => assert_eq!(
+                format!("{:x}", Sha256::digest(&bytes)),
+                hash,
+                "{}",
+                upstream.display()
+            ),
+            Err(_) => println!(
+                "skipping the comparison with npm's: {} not installed",
+                upstream.display()
+            ),
+        }
     }
 }

@@ -1,5 +1,8 @@
 //! `mmrl serve`: the live simulation over HTTP, driven through its JSON API.
 
+mod common;
+
+use common::page;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command, Stdio};
@@ -356,4 +359,46 @@ fn a_path_drawn_on_the_page_is_followed() {
         report["max_deviation_m"].as_f64().unwrap() < 0.8,
         "{report}"
     );
+}
+
+#[test]
+fn the_live_page_draws_the_lit_body_and_the_boxes() {
+    if let Err(why) = page::browser() {
+        println!("skipping: {why}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for (config, body_check) in [
+        ("configs/goal.toml", true),
+        ("configs/obstacles.toml", false),
+    ] {
+        let server = Server::start(&["--scripted", "--config", config]);
+        let url = format!("http://{}/#shadows=1", server.address);
+        let shot = dir.path().join("live.png");
+        let report = page::run_script("look.mjs", &[&url, shot.to_str().unwrap(), "3", "960x640"]);
+        assert_eq!(
+            report["requests_elsewhere"],
+            serde_json::json!([]),
+            "{report}"
+        );
+        assert_eq!(report["shadows"], true, "{report}");
+        assert!(report["fps"].as_f64().unwrap() > 0.0, "{report}");
+        if body_check {
+            // Followed, the character stands mid-picture: the body fills the square around
+            // its hips, and the dark ground elsewhere is unlit.
+            let at = report["character_pixel"].as_array().unwrap();
+            let at = [at[0].as_f64().unwrap(), at[1].as_f64().unwrap()];
+            let (near, all) = page::lit_share(&shot, at, 6);
+            println!(
+                "{config}: {:.0}% lit at the hips, {:.1}% in all",
+                near * 100.0,
+                all * 100.0
+            );
+            assert!(
+                near > 0.4,
+                "only {near} of the pixels at the hips are the body"
+            );
+            assert!(all < 0.1, "{all} of the picture is lit");
+        }
+    }
 }

@@ -152,7 +152,7 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Play the task with a controller and write .bvh, .json, .html or .png files of it.
+    /// Play the task with a controller and write .bvh, .glb, .json, .html or .png files of it.
     Play(play::PlayArgs),
     /// Plot a run's learning curve: DIR/metrics.csv into DIR/learning_curve.png.
     Plot { dir: PathBuf },

@@ -25,8 +25,9 @@ pub struct PlayArgs {
     /// Steer with the policy of this run folder.
     #[arg(long, value_name = "DIR")]
     pub checkpoint: Option<PathBuf>,
-    /// Where to write: .bvh (motion), .json (everything recorded), .html (3-D viewer) or
-    /// .png (top-down plot); repeat for several files of one rollout.
+    /// Where to write: .bvh (motion), .glb (motion and a skinned body, glTF), .json (everything
+    /// recorded), .html (3-D viewer) or .png (top-down plot); repeat for several files of one
+    /// rollout.
     #[arg(long, value_name = "FILE", required = true)]
     pub out: Vec<PathBuf>,
     #[arg(long, default_value_t = 20.0)]

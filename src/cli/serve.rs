@@ -24,6 +24,7 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 use clap::Args;
 use mmrl::config::Experiment;
+use mmrl::output::body::{body_of, RestSkeleton};
 use mmrl::tasks::live::{Controller, LiveFrame, LivePathPoints, LiveSim, LiveState, PolicyFn};
 use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
@@ -245,7 +246,7 @@ fn box_centers(sim: &LiveSim) -> Option<Vec<[f32; 2]>> {
     Some(e.boxes.iter().map(|b| b.center.to_array()).collect())
 }
 
-/// What a page needs once: skeleton, frame rate, task, goal radius, the boxes' shapes.
+/// What a page needs once: skeleton and the body drawn on it, frame rate, task, goal radius, the boxes' shapes.
 fn header_json(sim: &LiveSim) -> String {
     let g = sim.env().goal_env();
     let sk = &g.matcher.db.skeleton;
@@ -264,6 +265,12 @@ fn header_json(sim: &LiveSim) -> String {
         "joints": sk.names,
         "parents": sk.parents,
         "hips": sk.roles.hips,
+        "body": body_of(&RestSkeleton {
+            names: &sk.names,
+            parents: &sk.parents,
+            offsets: &sk.offsets,
+            hips: sk.roles.hips,
+        }),
         "success_radius_m": g.config.success_radius_m,
         "has_policy": sim.has_policy(),
         "obstacles": obstacles,

@@ -1,6 +1,6 @@
 //! Files that show a [`Recording`], chosen by extension: `.bvh` (the motion on the database's
-//! skeleton), `.json` (the recording itself, for other tools), `.html` (a self-contained 3-D
-//! viewer), `.png` (a top-down plot). Also the learning-curve plot of a training run.
+//! skeleton), `.glb` (the same with a skinned body, as glTF), `.json` (the recording itself,
+//! for other tools), `.html` (a self-contained 3-D viewer), `.png` (a top-down plot). Also the learning-curve plot of a training run.
 //!
 //! Every file is written to a temporary name beside it and renamed into place, so a failed
 //! write never leaves a half file, nor destroys the one that was there. Errors are one line
@@ -12,10 +12,14 @@
 //! # }
 //! ```
 
+pub mod body;
 pub mod bvh;
+pub mod capsule;
+pub mod gltf;
 pub mod html;
 pub mod json;
 pub mod png;
+pub mod three;
 
 use crate::tasks::recording::Recording;
 use std::path::{Path, PathBuf};
@@ -41,6 +45,7 @@ impl OutputError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
     Bvh,
+    Glb,
     Json,
     Html,
     Png,
@@ -54,12 +59,13 @@ impl Format {
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
             Some("bvh") => Ok(Format::Bvh),
+            Some("glb") => Ok(Format::Glb),
             Some("json") => Ok(Format::Json),
             Some("html" | "htm") => Ok(Format::Html),
             Some("png") => Ok(Format::Png),
             _ => Err(OutputError::new(
                 path,
-                "unknown output type: the name must end in .bvh, .json, .html or .png",
+                "unknown output type: the name must end in .bvh, .glb, .json, .html or .png",
             )),
         }
     }
@@ -89,6 +95,10 @@ pub fn check_output(path: &Path) -> Result<Format, OutputError> {
 pub fn write(recording: &Recording, path: &Path) -> Result<(), OutputError> {
     match Format::from_path(path)? {
         Format::Bvh => bvh::write(recording, path),
+        Format::Glb => {
+            let bytes = gltf::to_glb(recording).map_err(|e| OutputError::new(path, e))?;
+            write_atomic(path, &bytes)
+        }
         Format::Json => write_atomic(path, json::to_json(recording).as_bytes()),
         Format::Html => write_atomic(path, html::to_html(recording).as_bytes()),
         Format::Png => write_atomic(path, &png::plot_path(recording).encode()),

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod page;
+
 use glam::Vec3;
 use mmrl::motion::bvh::{Bvh, BvhJoint, Channel};
 use std::path::PathBuf;
@@ -22,10 +24,19 @@ pub fn mmrl(args: &[&str]) -> (i32, String, String) {
 /// The Bandai Namco dataset beside the repository, or `None` (with the reason printed) when a
 /// clone elsewhere does not have it.
 pub fn bandai_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/mocap/bandai-namco-2"
-    ));
+    shared_mocap("bandai-namco-2")
+}
+
+/// The three CMU clips (subject 131, 120 fps, CMU's own length unit) beside the repository,
+/// or `None` with the reason printed.
+pub fn cmu_dir() -> Option<PathBuf> {
+    shared_mocap("cmu-131")
+}
+
+fn shared_mocap(name: &str) -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/mocap")
+        .join(name);
     if dir.is_dir() {
         Some(dir)
     } else {

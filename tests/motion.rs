@@ -125,6 +125,44 @@ fn centimetre_files_are_detected_and_give_the_same_features() {
     }
 }
 
+/// CMU's skeleton is in its own unit (~0.0564 m): neither metres nor centimetres, so auto
+/// scales the hips to a standing adult's height, and a number gives the unit itself.
+#[test]
+fn cmu_unit_files_are_read_at_their_true_size() {
+    let Some(dir) = common::cmu_dir() else {
+        return;
+    };
+    let at = |units: Units| {
+        let config = MotionConfig {
+            bvh_dir: Some(dir.clone()),
+            units,
+            ..MotionConfig::default()
+        };
+        Database::load(&config).unwrap().stats()
+    };
+    let auto = at(Units::Auto);
+    let given = at(Units::Metres(0.0564));
+    let as_cm = at(Units::Cm);
+    println!(
+        "auto: {:.4} m per unit, hips {:.3} m, fastest {:.2} m/s; given 0.0564: hips {:.3} m; \
+         as centimetres: hips {:.3} m",
+        auto.metres_per_unit,
+        auto.hip_height_p50_m,
+        auto.speed_max_m_per_s,
+        given.hip_height_p50_m,
+        as_cm.hip_height_p50_m
+    );
+    assert!(
+        (auto.metres_per_unit / 0.0564 - 1.0).abs() < 0.03,
+        "{auto:?}"
+    );
+    assert!((0.85..1.0).contains(&auto.hip_height_p50_m), "{auto:?}");
+    assert!((0.85..1.0).contains(&given.hip_height_p50_m), "{given:?}");
+    // A walk, not the 0.31 m/s the centimetre reading gave.
+    assert!((1.2..2.5).contains(&auto.speed_max_m_per_s), "{auto:?}");
+    assert!(as_cm.hip_height_p50_m < 0.2, "{as_cm:?}");
+}
+
 #[test]
 fn a_missing_role_lists_the_joints_found() {
     let mut bvh = glider(1.0, 0.0, 40, 1.0);

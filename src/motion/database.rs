@@ -9,7 +9,7 @@
 
 use crate::motion::bvh::Bvh;
 use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
-use crate::motion::settings::{FootHold, Forward, MotionConfig, Units};
+use crate::motion::settings::{FootHold, Forward, MotionConfig};
 use crate::motion::skeleton::Skeleton;
 use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
@@ -73,6 +73,9 @@ pub struct Database {
     pub future_frames: [usize; 3],
     /// The fastest the root moves between two frames of a clip (m/s).
     pub max_root_speed: f32,
+    /// Metres per unit of the source files (`motion.units`, or what `"auto"` chose; 1 for
+    /// the synthetic database and bundles, which are in metres).
+    pub metres_per_unit: f32,
 }
 
 /// Summary numbers (`mmrl db`).
@@ -93,6 +96,10 @@ pub struct DatabaseStats {
     /// See [`Database::low_feet_moving_fraction`]; `motion.foot_hold = "auto"` holds every
     /// foot that is down below 5%.
     pub low_feet_moving_fraction: f32,
+    /// Metres per file unit: what `motion.units` gave or `"auto"` chose.
+    pub metres_per_unit: f32,
+    /// The median hip height over all frames (m): about 0.9 for an adult at true size.
+    pub hip_height_p50_m: f32,
 }
 
 /// Every `.bvh` file below `dir`, sorted by path.
@@ -139,19 +146,6 @@ pub fn load_bvh_dir(dir: &Path) -> Result<Vec<SourceClip>, String> {
             Ok(SourceClip { name, bvh })
         })
         .collect()
-}
-
-/// Scale from file units to metres.
-fn unit_scale(units: Units, hip_height: f32) -> f32 {
-    match units {
-        Units::M => 1.0,
-        Units::Cm => 0.01,
-        Units::Mm => 0.001,
-        // A standing human's hips are ~0.9 m: ~90 in centimetres, ~900 in millimetres.
-        Units::Auto if hip_height > 300.0 => 0.001,
-        Units::Auto if hip_height > 3.0 => 0.01,
-        Units::Auto => 1.0,
-    }
 }
 
 /// World positions and rotations of all joints from local ones.
@@ -283,6 +277,7 @@ impl Database {
             .fold(0.0, f32::max);
         Ok(Database {
             max_root_speed,
+            metres_per_unit: scale,
             source,
             contacts: feet.contacts,
             low_feet: feet.low,
@@ -358,6 +353,12 @@ impl Database {
             }
         }
         speeds.sort_by(f32::total_cmp);
+        let joints = self.joint_count();
+        let hips = self.skeleton.roles.hips;
+        let mut hip_heights: Vec<f32> = (0..self.frame_count())
+            .map(|f| self.local_translations[f * joints + hips].y)
+            .collect();
+        hip_heights.sort_by(f32::total_cmp);
         DatabaseStats {
             source: match self.source {
                 Source::Synthetic => "synthetic".into(),
@@ -376,6 +377,11 @@ impl Database {
             speed_max_m_per_s: self.max_root_speed,
             raw_foot_sliding_cm_per_s: self.raw_foot_sliding_cm_per_s,
             low_feet_moving_fraction: self.low_feet_moving_fraction,
+            metres_per_unit: self.metres_per_unit,
+            hip_height_p50_m: hip_heights
+                .get(hip_heights.len() / 2)
+                .copied()
+                .unwrap_or(0.0),
         }
     }
 
@@ -429,7 +435,7 @@ fn metric_skeleton(first: &Bvh, config: &MotionConfig) -> Result<(Skeleton, f32)
         heights.sort_by(f32::total_cmp);
         heights.get(heights.len() / 2).copied().unwrap_or(1.0)
     };
-    let scale = unit_scale(config.units, hip_height);
+    let scale = config.units.metres_per_unit(hip_height);
     Ok((Skeleton::from_bvh(first, scale, &config.joints)?, scale))
 }
 

@@ -5,15 +5,94 @@ use crate::validate::{check_ranges, require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// Length unit of BVH files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
+/// Length unit of BVH files: `"auto"`, `"m"`, `"cm"`, `"mm"`, or a number, the metres one
+/// file unit stands for (CMU's skeleton: `units = 0.0564`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(try_from = "UnitsToml", into = "UnitsToml")]
 pub enum Units {
-    /// Centimetres when the standing hip height is above 3 units, else metres.
+    /// From the first clip's median hip height: the named unit (m, cm, mm) that puts it at a
+    /// human 0.5-1.5 m, else the scale that puts it at [`TYPICAL_HIP_HEIGHT_M`].
     Auto,
     M,
     Cm,
     Mm,
+    /// Metres per file unit.
+    Metres(f32),
+}
+
+/// A standing adult's hip height (m): where `units = "auto"` puts a hip of no known unit.
+pub const TYPICAL_HIP_HEIGHT_M: f32 = 0.9;
+
+impl Units {
+    /// Metres per file unit, for a first clip whose median hip height is `hip_height` units.
+    pub fn metres_per_unit(self, hip_height: f32) -> f32 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+            Units::Metres(m) => m,
+            Units::Auto => auto_metres_per_unit(hip_height),
+        }
+    }
+}
+
+/// The named unit in which the hips stand at a human height (0.5-1.5 m), else the scale
+/// that stands them at [`TYPICAL_HIP_HEIGHT_M`]: CMU's skeleton (hips ~15.6 units of
+/// ~0.0564 m) is neither metres nor centimetres.
+fn auto_metres_per_unit(hip_height: f32) -> f32 {
+    let human = 0.5..=1.5;
+    match [1.0, 0.01, 0.001]
+        .into_iter()
+        .find(|s| human.contains(&(hip_height * s)))
+    {
+        Some(scale) => scale,
+        None if hip_height.is_finite() && hip_height > 0.0 => TYPICAL_HIP_HEIGHT_M / hip_height,
+        None => 1.0,
+    }
+}
+
+/// `motion.units` as TOML writes it: a name or a number.
+#[derive(Deserialize, Serialize)]
+#[serde(untagged)]
+enum UnitsToml {
+    Name(String),
+    Metres(f64),
+}
+
+impl TryFrom<UnitsToml> for Units {
+    type Error = String;
+    fn try_from(value: UnitsToml) -> Result<Self, String> {
+        match value {
+            UnitsToml::Name(name) => match name.as_str() {
+                "auto" => Ok(Units::Auto),
+                "m" => Ok(Units::M),
+                "cm" => Ok(Units::Cm),
+                "mm" => Ok(Units::Mm),
+                _ => Err(format!(
+                    "unknown unit \"{name}\": expected \"auto\", \"m\", \"cm\", \"mm\" or \
+                     the metres per file unit (e.g. 0.0564)"
+                )),
+            },
+            UnitsToml::Metres(m) if m.is_finite() && m > 0.0 && m <= 1000.0 => {
+                Ok(Units::Metres(m as f32))
+            }
+            UnitsToml::Metres(m) => Err(format!(
+                "{m} metres per file unit: must be above 0 and at most 1000"
+            )),
+        }
+    }
+}
+
+impl From<Units> for UnitsToml {
+    fn from(units: Units) -> Self {
+        match units {
+            Units::Auto => UnitsToml::Name("auto".into()),
+            Units::M => UnitsToml::Name("m".into()),
+            Units::Cm => UnitsToml::Name("cm".into()),
+            Units::Mm => UnitsToml::Name("mm".into()),
+            Units::Metres(m) => UnitsToml::Metres(m as f64),
+        }
+    }
 }
 
 /// How the character's facing direction is found.
@@ -185,5 +264,24 @@ impl MotionConfig {
             })?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_units_name_the_unit_of_a_human_hip_and_scale_any_other() {
+        let auto = |hip: f32| Units::Auto.metres_per_unit(hip);
+        assert_eq!(auto(0.95), 1.0);
+        assert_eq!(auto(92.0), 0.01);
+        assert_eq!(auto(1050.0), 0.001);
+        // CMU's unit (~0.0564 m): hips at ~15.6 units stand at 0.9 m.
+        assert!((auto(15.6) * 15.6 - TYPICAL_HIP_HEIGHT_M).abs() < 1e-6);
+        assert!((auto(0.2) * 0.2 - TYPICAL_HIP_HEIGHT_M).abs() < 1e-6);
+        assert_eq!(auto(0.0), 1.0);
+        assert_eq!(auto(f32::NAN), 1.0);
+        assert_eq!(Units::Metres(0.0564).metres_per_unit(15.6), 0.0564);
     }
 }

@@ -229,6 +229,60 @@ fn the_planner_that_sees_every_box_heads_for_the_end_of_a_wall_beyond_the_sensor
         };
         plans_round_the_end_of_a_wall_beyond_the_sensor(&scripted);
     }
+    // The look-ahead teacher, which plays its candidates on the character itself.
+    let scripted = ScriptedConfig {
+        play_out: PlayOut::Database,
+        lookahead_steps: 4,
+        ..ScriptedConfig::default()
+    };
+    plans_round_the_end_of_a_wall_beyond_the_sensor(&scripted);
+}
+
+/// The planner seeing every box on `episodes` episodes of the default obstacle task.
+fn oracle(scripted: &mmrl::tasks::scripted::ScriptedConfig, episodes: usize) -> (f32, f32) {
+    use mmrl::tasks::baseline::run_baseline;
+    use mmrl::tasks::scripted::Sight;
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).expect("the synthetic database builds"));
+    let search = Arc::new(BlockSearch::new(&db));
+    let task = TaskConfig {
+        max_steps: 300,
+        ..default_obstacles()
+    };
+    let summary = run_baseline(
+        db,
+        search,
+        &motion,
+        &task,
+        scripted,
+        Sight::All,
+        episodes,
+        7,
+    );
+    (summary.success_rate, summary.collision_rate)
+}
+
+#[test]
+fn the_look_ahead_teacher_stops_short_of_the_boxes_the_sampled_planner_walks_into() {
+    use mmrl::tasks::scripted::{PlayOut, ScriptedConfig};
+    let sampled = ScriptedConfig {
+        play_out: PlayOut::Database,
+        velocity_halflife: 0.6,
+        rotation_halflife: 0.6,
+        ..ScriptedConfig::default()
+    };
+    let lookahead = ScriptedConfig {
+        lookahead_steps: 4,
+        seeing_margin_m: 0.0,
+        ..sampled
+    };
+    let (sampled_success, sampled_collisions) = oracle(&sampled, 40);
+    let (success, collisions) = oracle(&lookahead, 40);
+    // Measured: the sampled planner walks into boxes in a few of these episodes; the
+    // look-ahead, which knows the character can stop and the boxes yield, in none.
+    assert!(sampled_collisions > 0.0, "{sampled_collisions}");
+    assert_eq!(collisions, 0.0, "success {success}");
+    assert!(success > sampled_success, "{success} vs {sampled_success}");
 }
 
 /// The character's facing, its left on the ground, and a map from its frame (x left, y
@@ -685,4 +739,62 @@ fn refused_without_path_progress(task: TaskConfig, key: &str) {
         e.starts_with(&format!("{key} needs task.path_progress")),
         "{e}"
     );
+}
+
+#[test]
+fn standing_costs_only_when_the_way_ahead_is_free() {
+    use mmrl::tasks::obstacles::boxes::MovingBox;
+    use mmrl::tasks::scripted::{trajectory_towards, ScriptedConfig};
+    let scripted = ScriptedConfig::default();
+    // The reward of a standing (or, after a second of it, walking) step, after two seconds
+    // of standing, with a goal 8 m ahead and `wall` (in the character's frame: centre and
+    // velocity).
+    let reward = |scale: f32, walk: f32, wall: Option<(Vec2, Vec2)>| {
+        let mut env = obstacle_env(TaskConfig {
+            obstacle_count: 0,
+            reward_idle_scale: scale,
+            ..default_obstacles()
+        });
+        let mut obs = vec![0.0; env.observation_spec().size()];
+        let mut q = vec![0.0; env.action_size()];
+        env.reset(5, &mut obs);
+        for _ in 0..10 {
+            trajectory_towards(&env.inner.matcher, Vec3::ZERO, &scripted, &mut q);
+            env.step(&q, &mut obs);
+        }
+        let (rotation, left, world) = character_frame(&env);
+        let goal = world(Vec2::new(0.0, 8.0));
+        env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+        env.boxes = wall
+            .map(|(center, velocity)| MovingBox {
+                center: world(center),
+                axis: left,
+                half_extents: Vec2::new(5.0, 0.1),
+                velocity: world(velocity) - world(Vec2::ZERO),
+            })
+            .into_iter()
+            .collect();
+        let velocity = rotation * Vec3::new(0.0, 0.0, walk);
+        let steps = if walk > 0.0 { 5 } else { 0 };
+        for _ in 0..steps {
+            trajectory_towards(&env.inner.matcher, velocity, &scripted, &mut q);
+            env.step(&q, &mut obs);
+        }
+        trajectory_towards(&env.inner.matcher, velocity, &scripted, &mut q);
+        env.step(&q, &mut obs).reward
+    };
+    let idle =
+        |walk: f32, wall: Option<(Vec2, Vec2)>| reward(0.0, walk, wall) - reward(1.0, walk, wall);
+    assert!(
+        (idle(0.0, None) - 1.0).abs() < 1e-5,
+        "standing, nothing ahead"
+    );
+    assert_eq!(idle(1.4, None), 0.0, "walking");
+    let across = Some((Vec2::new(0.0, 0.8), Vec2::ZERO));
+    assert_eq!(idle(0.0, across), 0.0, "a wall across the way");
+    // A wall 1.9 m ahead coming at 0.5 m/s is in the way within the second.
+    let coming = Some((Vec2::new(0.0, 1.9), Vec2::new(0.0, -0.5)));
+    assert_eq!(idle(0.0, coming), 0.0, "a wall coming into the way");
+    let leaving = Some((Vec2::new(0.0, 1.9), Vec2::new(0.0, 0.5)));
+    assert!((idle(0.0, leaving) - 1.0).abs() < 1e-5, "a wall moving off");
 }

@@ -1046,3 +1046,63 @@ fn a_teacher_that_fades_late_leaves_ppo_alone_at_the_untaught_learning_rate() {
         }
     }
 }
+
+/// A teacher as a plain function.
+type TeacherFn = fn(&[f32], &mut [f32]) -> bool;
+
+/// The point mass taught by the PD controller, its reward multiplied by `scale`.
+struct ScaledReward {
+    taught: TaughtPointMass<TeacherFn>,
+    scale: f32,
+}
+
+impl Env for ScaledReward {
+    fn observation_spec(&self) -> ObservationSpec {
+        self.taught.observation_spec()
+    }
+    fn action_size(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.taught.reset(seed, obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {
+        let mut step = self.taught.step(action, obs);
+        step.reward *= self.scale;
+        step
+    }
+    fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
+        self.taught.teacher_action(policy_mean, action)
+    }
+}
+
+#[test]
+fn without_the_policy_gradient_while_taught_the_reward_cannot_move_the_policy() {
+    // Trained on the reward and on its negation, with the teacher at full weight throughout:
+    // PPO's surrogate pulls the two apart, imitation alone (DAgger) gives the same policy.
+    let actions = |policy_gradient: f64, scale: f32| {
+        let mut run = Run::point_mass(4, 1);
+        run.ppo.epochs = 2;
+        run.ppo.teacher_coef = 1.0;
+        run.ppo.teacher_fraction = 0.0;
+        run.ppo.taught_policy_gradient = policy_gradient;
+        // The gradient is clipped by the norm over both networks, so the value loss (which
+        // the reward's sign changes) could still scale the policy's step: no clipping here.
+        run.ppo.max_grad_norm = 1e5;
+        let make = |_: usize| ScaledReward {
+            taught: TaughtPointMass::new(pd_teacher as TeacherFn),
+            scale,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let mut summary = run.train(dir.path(), false, &make).unwrap();
+        let mut out = Vec::new();
+        for probe in [[0.5f32, -0.2, 0.1, 0.0], [-1.0, 0.7, 0.0, -0.3]] {
+            let mut a = [0.0f32; 2];
+            summary.policy.act(&probe, &mut a);
+            out.extend(a);
+        }
+        out
+    };
+    assert_eq!(actions(0.0, 1.0), actions(0.0, -1.0));
+    assert_ne!(actions(1.0, 1.0), actions(1.0, -1.0));
+}

@@ -138,6 +138,12 @@ pub struct PpoConfig {
     /// The fraction of training at which that fall begins: the policy first learns its
     /// teacher at full weight, then PPO takes over (0: from the start).
     pub teacher_fade_start: f64,
+    /// The weight the teacher term keeps once it has faded (0: none, PPO alone): a small
+    /// pull towards the teacher's answers that keeps PPO from trading motion for safety.
+    pub teacher_floor: f64,
+    /// The clipped surrogate's weight while the teacher is at full weight (1: PPO and the
+    /// teacher together; 0: imitation alone, DAgger, while the value function learns).
+    pub taught_policy_gradient: f64,
     /// Once a fading teacher's weight is 0, the learning rate is this, constant, instead of
     /// `learning_rate`'s schedule: PPO fine-tunes what was imitated in small steps, which
     /// keep it from unlearning the teacher (unset: the schedule goes on).
@@ -186,6 +192,8 @@ impl Default for PpoConfig {
             teacher_coef: 0.0,
             teacher_fraction: 0.5,
             teacher_fade_start: 0.0,
+            teacher_floor: 0.0,
+            taught_policy_gradient: 1.0,
             untaught_learning_rate: None,
             teacher_mirror: false,
             teacher_follows: TeacherFollows::Drawn,
@@ -260,6 +268,8 @@ pub const PPO_RANGES: &[Range] = &[
     Range::closed("teacher_coef", 0.0, 1000.0),
     Range::closed("teacher_fraction", 0.0, 100.0),
     Range::closed("teacher_fade_start", 0.0, 1.0),
+    Range::closed("teacher_floor", 0.0, 1000.0),
+    Range::closed("taught_policy_gradient", 0.0, 1.0),
     Range::above("untaught_learning_rate", 0.0, 1.0),
     Range::closed("teacher_memory", 0.0, 1000.0),
     Range::above("teacher_label_fraction", 0.0, 1.0),
@@ -293,7 +303,16 @@ impl PpoConfig {
             return self.teacher_coef;
         }
         let faded = (progress - self.teacher_fade_start).max(0.0);
-        self.teacher_coef * (1.0 - faded / self.teacher_fraction).max(0.0)
+        let weight = self.teacher_coef * (1.0 - faded / self.teacher_fraction).max(0.0);
+        weight.max(self.teacher_floor.min(self.teacher_coef))
+    }
+
+    /// Whether a fading teacher has faded by `progress` (0 to 1) of training: its weight is
+    /// down to `teacher_floor`.
+    pub fn teacher_faded(&self, progress: f64) -> bool {
+        self.teacher_coef > 0.0
+            && self.teacher_fraction > 0.0
+            && progress >= self.teacher_fade_start + self.teacher_fraction
     }
 
     /// Samples per update: `num_envs * rollout_steps`.

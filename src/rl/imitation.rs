@@ -284,6 +284,7 @@ pub fn fit_teacher<E: Env>(
         clip_vloss: false,
         ent_coef: 0.0,
         vf_coef: 0.0,
+        policy_coef: 1.0,
         teacher_coef: 1.0,
     };
     let measure = |policy: &GaussianPolicy, epoch: usize| {

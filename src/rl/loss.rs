@@ -20,17 +20,26 @@ pub struct LossCoefs {
     pub clip_vloss: bool,
     pub ent_coef: f32,
     pub vf_coef: f32,
+    /// Weight of the clipped surrogate (1; `ppo.taught_policy_gradient` while the teacher
+    /// is at full weight).
+    pub policy_coef: f32,
     /// This update's teacher weight (see [`Ppo::teacher_coef`]).
     pub teacher_coef: f32,
 }
 
 impl LossCoefs {
     pub fn of(cfg: &PpoConfig, teacher_coef: f64) -> Self {
+        let fully_taught = cfg.teacher_coef > 0.0 && teacher_coef >= cfg.teacher_coef;
         Self {
             clip_coef: cfg.clip_coef as f32,
             clip_vloss: cfg.clip_vloss,
             ent_coef: cfg.ent_coef as f32,
             vf_coef: cfg.vf_coef as f32,
+            policy_coef: if fully_taught {
+                cfg.taught_policy_gradient as f32
+            } else {
+                1.0
+            },
             teacher_coef: teacher_coef as f32,
         }
     }
@@ -233,8 +242,8 @@ pub fn chunk_gradients(
     };
     let value_loss = v_loss.sum() * (0.5 * scale);
 
-    let mut loss =
-        policy_loss.clone() - entropy_term.clone() * c.ent_coef + value_loss.clone() * c.vf_coef;
+    let mut loss = policy_loss.clone() * c.policy_coef - entropy_term.clone() * c.ent_coef
+        + value_loss.clone() * c.vf_coef;
 
     // Teacher term: squared difference between the policy's mean and the teacher's action,
     // averaged over the minibatch and the action's dimensions (states without a teacher

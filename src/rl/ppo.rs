@@ -40,6 +40,8 @@
 //!    the term is the mean over both. With `ppo.teacher_memory` = M > 0 the taught states of
 //!    the last M rollouts are kept ([`TeacherMemory`]); each minibatch draws as many of them
 //!    as it has rows, and the term is the mean of this rollout's part and theirs.
+//!    While the teacher is at full weight, `ppo.taught_policy_gradient` weights the clipped
+//!    surrogate (0: imitation alone, as DAgger, while the value function learns).
 //!
 //! Anything non-finite (observation, reward, loss, gradient) stops training with
 //! [`RlError::NonFinite`]. With the same seed and thread count, runs are bit-identical.
@@ -316,9 +318,8 @@ impl<E: Env> Ppo<E> {
     /// Learning rate of the next update: linear decay from `learning_rate` to 0 if annealed;
     /// `untaught_learning_rate` once a teacher has faded out.
     pub fn learning_rate(&self) -> f64 {
-        let taught = self.cfg.teacher_coef > 0.0;
         if let Some(lr) = self.cfg.untaught_learning_rate {
-            if taught && self.teacher_coef() == 0.0 {
+            if self.cfg.teacher_faded(self.progress()) {
                 return lr;
             }
         }
@@ -332,8 +333,12 @@ impl<E: Env> Ppo<E> {
 
     /// The teacher weight of the next update ([`PpoConfig::teacher_weight`]).
     pub fn teacher_coef(&self) -> f64 {
-        let progress = self.updates as f64 / self.cfg.num_updates().max(1) as f64;
-        self.cfg.teacher_weight(progress)
+        self.cfg.teacher_weight(self.progress())
+    }
+
+    /// The share of training done before the next update.
+    fn progress(&self) -> f64 {
+        self.updates as f64 / self.cfg.num_updates().max(1) as f64
     }
 
     /// Steps 1-3: fills `self.rollout` (scaled rewards, advantages, returns) and returns the

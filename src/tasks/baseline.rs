@@ -60,6 +60,10 @@ pub struct EpisodeSummary {
     /// by smooth paths and paths with corners.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub path: Option<PathSummary>,
+    /// Wall time (µs) the controller took to choose each step's action, on average: what
+    /// a planner costs per control step (a policy: its forward pass).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller_us_per_step: Option<f32>,
 }
 
 /// Below this ground speed (m/s) over a step, the character counts as standing.
@@ -161,6 +165,7 @@ impl EpisodeSummary {
             collisions_walked_into: None,
             mean_collision_speed_m_per_s: None,
             path: None,
+            controller_us_per_step: None,
         }
     }
 }
@@ -220,12 +225,16 @@ pub fn run_episodes_on(
     let root = |env: &TaskEnv| ground(env.goal_env().matcher.root_position);
     let step_seconds = env.goal_env().step_seconds();
     let mut standing = Standing::default();
+    let (mut acting, mut steps) = (std::time::Duration::ZERO, 0u64);
     for i in 0..episodes {
         env.reset(episode_seed(seed, i), &mut obs);
         let slid_before = slid_so_far(&env);
         standing.end_episode();
         loop {
+            let started = std::time::Instant::now();
             act(&mut env, &obs, &mut action);
+            acting += started.elapsed();
+            steps += 1;
             let before = root(&env);
             let step = env.step(&action, &mut obs);
             standing.step(root(&env).distance(before) / step_seconds);
@@ -243,6 +252,8 @@ pub fn run_episodes_on(
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
     summary.standing_share = standing.share();
     summary.longest_stand_s = standing.longest_s(step_seconds);
+    summary.controller_us_per_step =
+        (steps > 0).then(|| (acting.as_secs_f64() * 1e6 / steps as f64) as f32);
     summary.path = env
         .path_task()
         .and_then(|p| p.stats.as_ref())

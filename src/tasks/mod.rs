@@ -68,6 +68,12 @@ pub struct TaskConfig {
     /// with Deep Reinforcement Learning for Target Location Tasks"; see
     /// [`obstacles::ObstacleEnv::query_hits`]). 0 turns it off.
     pub reward_query_hit_scale: f32,
+    /// Obstacle task: minus this on each step the character stands (moves slower than
+    /// [`baseline::STANDING_SPEED_M_PER_S`]) while the way ahead is free (the first
+    /// [`obstacles::FREE_WAY_M`] of the route, or of the straight line to the goal, clear of
+    /// every box now and one second on): waiting is paid for only when there is nothing to
+    /// wait for. 0 turns it off.
+    pub reward_idle_scale: f32,
     pub obstacle_count: usize,
     /// Training only: the number of boxes grows linearly from 0 to `obstacle_count` over this
     /// fraction of training (0: always `obstacle_count`). Evaluation always uses the full count.
@@ -156,6 +162,7 @@ impl Default for TaskConfig {
             reward_success: 0.0,
             collision_penalty_steps: None,
             reward_query_hit_scale: 0.0,
+            reward_idle_scale: 0.0,
             obstacle_count: 200,
             obstacle_curriculum: 0.0,
             goal_curriculum: 0.0,
@@ -197,6 +204,7 @@ pub const RANGES: &[Range] = &[
     Range::closed("reward_success", 0.0, 1000.0),
     Range::closed("collision_penalty_steps", 1.0, 100_000.0),
     Range::closed("reward_query_hit_scale", 0.0, 100.0),
+    Range::closed("reward_idle_scale", 0.0, 100.0),
     Range::closed("obstacle_count", 0.0, 1000.0),
     Range::closed("obstacle_curriculum", 0.0, 1.0),
     Range::closed("goal_curriculum", 0.0, 1.0),

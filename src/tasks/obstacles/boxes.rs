@@ -17,6 +17,34 @@ pub enum BoxMotion {
     Straight,
 }
 
+/// How the task moves its boxes each frame: what the task plays, and what a planner that
+/// foresees them must play too.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxRules {
+    pub motion: BoxMotion,
+    /// The boxes' area ([`BoxMotion::AsTrained`]: they bounce at its edge).
+    pub origin: Vec2,
+    pub half_area: f32,
+    /// Boxes bounce off the character (`task.boxes_yield`; [`BoxMotion::AsTrained`] only).
+    pub yields: bool,
+    /// The character's radius (m), as the task judges a contact.
+    pub radius: f32,
+}
+
+impl BoxRules {
+    /// Moves `b` by one frame of `dt` s, the character's circle at `at`.
+    #[inline]
+    pub fn advance(&self, b: &mut MovingBox, dt: f32, at: Vec2) {
+        match self.motion {
+            BoxMotion::Straight => b.drift(dt),
+            BoxMotion::AsTrained if self.yields => {
+                b.advance_yielding(dt, self.origin, self.half_area, at, self.radius)
+            }
+            BoxMotion::AsTrained => b.advance(dt, self.origin, self.half_area),
+        }
+    }
+}
+
 /// An oriented rectangle moving at constant velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MovingBox {

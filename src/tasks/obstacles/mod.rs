@@ -24,13 +24,14 @@ use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::settings::MotionConfig;
 use crate::profile::{self, Section};
 use crate::rl::env::{Env, ObservationSpec, Step};
+use crate::tasks::baseline::STANDING_SPEED_M_PER_S;
 use crate::tasks::goal::GoalEnv;
-use crate::tasks::obstacles::boxes::{left_of, BoxMotion, MovingBox, SensorGrid};
+use crate::tasks::obstacles::boxes::{left_of, BoxMotion, BoxRules, MovingBox, SensorGrid};
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::seen_map::SeenMap;
 use crate::tasks::obstacles::space_time::SpaceTimeField;
 use crate::tasks::route::{observe_ahead, Polyline};
-use crate::tasks::scripted::{ScriptedConfig, Sight};
+use crate::tasks::scripted::{gather_near, BoxWorld, LookAheadScratch, ScriptedConfig, Sight};
 use crate::tasks::TaskConfig;
 use glam::{Vec2, Vec3};
 pub use layout::{LayoutError, MAX_BOX_DRAWS, MAX_LAYOUT_DRAWS};
@@ -43,6 +44,9 @@ pub const PATH_CELL_M: f32 = 0.5;
 /// The path distances see the boxes as they were up to this many steps ago (boxes move at most
 /// 0.5 m, one cell, in 5 steps of 0.2 s): marking the blocked cells is the costly part.
 const PATH_REFRESH_STEPS: u32 = 5;
+/// How far along the route (m) the look-ahead teacher reads the route's way
+/// (`scripted.follow_route`).
+const ROUTE_AIM_M: f32 = 1.0;
 /// The window (half its side, m), cells (m) and look-ahead (s) of the time to the goal that
 /// the planner seeing every box scores its candidates by: far enough for a second's move and
 /// the seconds after it, fine enough for gaps between boxes (200 episodes, synthetic: 0.835
@@ -145,6 +149,7 @@ pub struct ObstacleEnv {
     /// Scratch space of that planner: the boxes it sees, and those near enough to matter.
     seen_boxes: Vec<MovingBox>,
     near_boxes: Vec<MovingBox>,
+    lookahead: LookAheadScratch,
 }
 
 impl ObstacleEnv {
@@ -199,6 +204,7 @@ impl ObstacleEnv {
             ),
             seen_boxes: Vec::with_capacity(config.obstacle_count),
             near_boxes: Vec::with_capacity(config.obstacle_count),
+            lookahead: LookAheadScratch::default(),
         }
     }
 
@@ -480,8 +486,41 @@ impl ObstacleEnv {
             });
         }
         let planned_at = self.seen_paths_for.map_or(steps, |(at, _)| at);
-        let ends_at = (steps - planned_at) as f32 * self.inner.step_seconds() + scripted.horizon_s;
+        let since = (steps - planned_at) as f32 * self.inner.step_seconds();
+        let ends_at = since + scripted.horizon_s;
         let (paths, times) = (&self.seen_paths, &self.seen_times);
+        if scripted.lookahead_steps > 0 {
+            let c = &self.inner.config;
+            let horizon_s = (scripted.lookahead_steps + 1) as f32 * self.inner.step_seconds();
+            let rules = self.box_rules();
+            let near = &mut self.near_boxes;
+            gather_near(seen, m, desired.length(), horizon_s, radius, near);
+            let world = BoxWorld {
+                boxes: near,
+                rules,
+                margin: scripted.seeing_margin_m,
+                goal,
+                success_radius: c.success_radius_m,
+            };
+            let to_go = |p: Vec2, t: f32| match times.time_to_goal(p, since + t) {
+                Some(t) => t.is_finite().then_some(t * speed),
+                None => Some(paths.distance(p)).filter(|d| d.is_finite()),
+            };
+            // The side the route takes: the way the policy is told (navigate), where it has one.
+            let at = ground(m.root_position);
+            let route_way = (!self.route.is_empty())
+                .then(|| (self.route.point_at(ROUTE_AIM_M) - at).normalize_or_zero())
+                .filter(|d| *d != Vec2::ZERO);
+            let bias = |v: Vec3| {
+                // Standing is as far off the route's way as stepping at right angles to it.
+                let off_route = match route_way {
+                    Some(way) => 0.5 * (1.0 - ground(v).normalize_or_zero().dot(way)),
+                    None => 0.0,
+                };
+                scripted.follow_cost(m, v, policy_query) + scripted.follow_route * off_route
+            };
+            return scripted.plan_ahead(desired, m, &world, to_go, bias, &mut self.lookahead);
+        }
         let to_go = |p: Vec2| match times.time_to_goal(p, ends_at) {
             Some(t) => t.is_finite().then_some(t * speed),
             None => Some(paths.distance(p)).filter(|d| d.is_finite()),
@@ -606,28 +645,20 @@ impl Env for ObstacleEnv {
             self.inner.task_reward -= hit_scale * (1.0 - (-(hits as f32)).exp());
         }
         let dt = 1.0 / self.inner.matcher.db.fps;
-        let half = self.config().area_size / 2.0;
-        let radius = self.config().character_radius_m;
-        let straight = self.box_motion == BoxMotion::Straight;
-        let boxes_yield = self.config().boxes_yield;
-        let origin = self.origin;
+        let rules = self.box_rules();
+        let radius = rules.radius;
         let boxes = &mut self.boxes;
         let stats = &mut self.collisions;
         let mut collision = false;
         let mut last = ground(self.inner.matcher.root_position);
+        let start = last;
 
         // Boxes move and collisions are checked every frame, not only every step.
         self.inner.play_with(action, |event| {
             let p = ground(event.root_position);
             profile::time(Section::Boxes, || {
                 for b in boxes.iter_mut() {
-                    if straight {
-                        b.drift(dt);
-                    } else if boxes_yield {
-                        b.advance_yielding(dt, origin, half, p, radius);
-                    } else {
-                        b.advance(dt, origin, half);
-                    }
+                    rules.advance(b, dt, p);
                     if !collision && b.touches_circle(p, radius) {
                         collision = true;
                         stats.record(p, (p - last) / dt, b);
@@ -644,9 +675,64 @@ impl Env for ObstacleEnv {
             self.trace_route();
             d
         });
+        let idle_scale = self.config().reward_idle_scale;
+        if idle_scale > 0.0 {
+            let speed = (ground(self.inner.matcher.root_position) - start).length()
+                / self.inner.step_seconds();
+            if speed < STANDING_SPEED_M_PER_S && self.way_ahead_is_free() {
+                self.inner.task_reward -= idle_scale;
+            }
+        }
         let step = self.inner.judge(distance, progress_distance, collision);
         self.observe(obs);
         step
+    }
+}
+
+/// How much of the way ahead must be clear for standing to be idle (m)...
+pub const FREE_WAY_M: f32 = 1.0;
+/// ...now and this many seconds on, with the boxes moving straight.
+const FREE_WAY_AHEAD_S: f32 = 1.0;
+/// ...by this much more than the character's radius (m).
+const FREE_WAY_MARGIN_M: f32 = 0.1;
+
+impl ObstacleEnv {
+    /// How this task moves its boxes (see [`BoxRules`]).
+    fn box_rules(&self) -> BoxRules {
+        let c = self.config();
+        BoxRules {
+            motion: self.box_motion,
+            origin: self.origin,
+            half_area: c.area_size / 2.0,
+            yields: c.boxes_yield,
+            radius: c.character_radius_m,
+        }
+    }
+
+    /// Whether the first [`FREE_WAY_M`] of the route (or, without one, of the straight line
+    /// to the goal) is clear of every box, now and [`FREE_WAY_AHEAD_S`] on.
+    fn way_ahead_is_free(&self) -> bool {
+        let at = ground(self.inner.matcher.root_position);
+        let goal = ground(self.inner.goal);
+        let along = |s: f32| {
+            if self.route.is_empty() {
+                at + (goal - at).clamp_length_max(s)
+            } else {
+                self.route.point_at(s)
+            }
+        };
+        let way: [Vec2; 5] = std::array::from_fn(|k| along(FREE_WAY_M * k as f32 / 4.0));
+        let clear = self.config().character_radius_m + FREE_WAY_MARGIN_M;
+        let reach = FREE_WAY_M + clear + self.config().obstacle_max_speed * FREE_WAY_AHEAD_S;
+        self.boxes.iter().all(|b| {
+            if (b.center - at).length() > reach + b.bounding_radius() {
+                return true;
+            }
+            let mut later = *b;
+            later.drift(FREE_WAY_AHEAD_S);
+            way.iter()
+                .all(|&p| !b.touches_circle(p, clear) && !later.touches_circle(p, clear))
+        })
     }
 }
 

@@ -44,6 +44,15 @@ pub struct ScriptedConfig {
     /// synthetic: 0 m 0.595 success with the springs' play-out, 0.05 m 0.655; on the database
     /// (the config) 0.05 m 0.835, 0.1 m 0.84, 0.15 m 0.795.
     pub seeing_margin_m: f32,
+    /// Seeing the boxes: control steps the look-ahead planner carries each candidate on for,
+    /// after playing its first step on the character (see [`super::lookahead`]); 0: the
+    /// sampled planner's one play-out of `horizon_s`.
+    pub lookahead_steps: usize,
+    /// Look-ahead planner with a route (`task.route_points`): metres of cost a candidate pays
+    /// for heading against the route's way (half at right angles, and for standing), so that
+    /// of dodges about as good the teacher takes the side the route takes, which the policy
+    /// is told.
+    pub follow_route: f32,
     /// Path task: which hand-made query follows the path (see [`PathQuery`]); the teacher
     /// and `mmrl baseline`'s first line.
     pub path_query: PathQuery,
@@ -133,6 +142,8 @@ impl Default for ScriptedConfig {
             play_out: PlayOut::Springs,
             follow_policy: 0.0,
             seeing_margin_m: 0.05,
+            lookahead_steps: 0,
+            follow_route: 0.0,
             path_query: PathQuery::Corner,
         }
     }
@@ -150,6 +161,8 @@ pub const RANGES: &[Range] = &[
     Range::closed("directions", 4.0, 256.0),
     Range::closed("follow_policy", 0.0, 1000.0),
     Range::closed("seeing_margin_m", 0.0, 2.0),
+    Range::closed("lookahead_steps", 0.0, 25.0),
+    Range::closed("follow_route", 0.0, 100.0),
 ];
 
 impl ScriptedConfig {

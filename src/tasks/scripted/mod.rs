@@ -11,9 +11,11 @@ use crate::motion::spring::predict_position;
 use crate::profile::{self, Section};
 mod config;
 mod grid_view;
+pub mod lookahead;
 pub mod query;
 
 pub use config::{PathQuery, Planner, PlayOut, ScriptedConfig, Sight, RANGES};
+pub use lookahead::{BoxWorld, LookAheadScratch};
 pub use query::trajectory_towards;
 
 use crate::tasks::obstacles::boxes::{MovingBox, SensorGrid};
@@ -312,32 +314,10 @@ impl ScriptedConfig {
             return desired;
         }
         let at = Vec2::new(character.root_position.x, character.root_position.z);
-        // Nothing farther than this can touch the character within the horizon.
-        let box_speed = boxes
-            .iter()
-            .map(|b| b.velocity.length())
-            .fold(0.0, f32::max);
-        let fastest = speed
-            .max(character.root_velocity().length())
-            .max(character.db.max_root_speed);
-        let reach = self.horizon_s * (fastest + box_speed) + radius;
-        near.clear();
-        near.extend(boxes.iter().filter(|b| b.distance(at) < reach));
+        gather_near(boxes, character, speed, self.horizon_s, radius, near);
         let to_go =
             |p: Vec2| to_go(at + p).unwrap_or_else(|| UNREACHABLE_COST + (at + p).distance(goal));
-        let follow = |v: Vec2| match policy_query {
-            Some(policy) if self.follow_policy > 0.0 => {
-                let mut query = [0f32; TRAJECTORY_DIM];
-                trajectory_towards(character, Vec3::new(v.x, 0.0, v.y), self, &mut query);
-                let d2: f32 = query
-                    .iter()
-                    .zip(policy)
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum();
-                self.follow_policy * d2.sqrt()
-            }
-            _ => 0.0,
-        };
+        let follow = |v: Vec2| self.follow_cost(character, Vec3::new(v.x, 0.0, v.y), policy_query);
         let play_out = self.play_out_in(character, Quat::IDENTITY);
         let v = self.pick(speed, play_out, to_go, follow, |p, t| {
             let hit = near.iter().any(|b| {
@@ -356,6 +336,25 @@ impl ScriptedConfig {
         Vec3::new(v.x, 0.0, v.y)
     }
 
+    /// What following the taught policy's query `policy_query` (normalized) adds to the cost
+    /// of candidate velocity `v` (world): `follow_policy` metres per unit of distance between
+    /// the candidate's query and the policy's.
+    pub fn follow_cost(&self, character: &Matcher, v: Vec3, policy_query: Option<&[f32]>) -> f32 {
+        match policy_query {
+            Some(policy) if self.follow_policy > 0.0 => {
+                let mut query = [0f32; TRAJECTORY_DIM];
+                trajectory_towards(character, v, self, &mut query);
+                let d2: f32 = query
+                    .iter()
+                    .zip(policy)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum();
+                self.follow_policy * d2.sqrt()
+            }
+            _ => 0.0,
+        }
+    }
+
     /// The velocity wanted at world position `at` on the way to `goal` (horizontal).
     pub fn desired_velocity(&self, at: Vec3, goal: Vec3) -> Vec3 {
         let to_goal = Vec3::new(goal.x - at.x, 0.0, goal.z - at.z);
@@ -371,6 +370,29 @@ impl ScriptedConfig {
         let speed = cruise * (distance / self.slow_distance).min(1.0);
         to_goal / distance * speed
     }
+}
+
+/// Collects into `near` the `boxes` that could touch the character (of `radius`, asked for
+/// `speed`) within `horizon_s`: nothing farther can.
+pub fn gather_near(
+    boxes: &[MovingBox],
+    character: &Matcher,
+    speed: f32,
+    horizon_s: f32,
+    radius: f32,
+    near: &mut Vec<MovingBox>,
+) {
+    let at = Vec2::new(character.root_position.x, character.root_position.z);
+    let box_speed = boxes
+        .iter()
+        .map(|b| b.velocity.length())
+        .fold(0.0, f32::max);
+    let fastest = speed
+        .max(character.root_velocity().length())
+        .max(character.db.max_root_speed);
+    let reach = horizon_s * (fastest + box_speed) + radius;
+    near.clear();
+    near.extend(boxes.iter().filter(|b| b.distance(at) < reach));
 }
 
 /// What a candidate's predicted position meets.

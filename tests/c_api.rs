@@ -1,6 +1,7 @@
 //! The C library (`capi/`, `capi/include/mmrl.h`): a C program built against it plays the
 //! exported goal policy to its goals and the obstacle policy past a wall, and walks every
-//! error path (`capi/tests/play.c`); under valgrind too. The library links no trainer.
+//! error path (`capi/tests/play.c`); under valgrind too. A C# program does the same through
+//! the binding (`capi/bindings/csharp/`). The library links no trainer.
 
 mod common;
 
@@ -240,6 +241,66 @@ fn an_engine_running_policy_onnx_itself_walks_where_the_library_does() {
     assert_eq!(v["reached"], serde_json::json!([4, 4]), "{report}");
     // ONNX Runtime's actions differ from the library's by ~1e-6, which can tip a search.
     assert!(v["max_apart_m"].as_f64().unwrap() < 0.1, "{report}");
+}
+
+/// `capi/bindings/csharp/`: Mmrl.cs and its test program compiled with mono's `mcs`, run
+/// with `mono` against the shared library (copied beside the program, where a Unity
+/// project's plugin would sit).
+#[test]
+fn a_csharp_program_walks_to_a_goal_through_the_binding_and_its_errors_are_exceptions() {
+    for tool in ["mcs", "mono"] {
+        if Command::new(tool).arg("--version").output().is_err() {
+            println!("{tool} is not installed (apt-get install mono-mcs): the C# check is skipped");
+            return;
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(runtime_library("so"), dir.path().join("libmmrl_runtime.so")).unwrap();
+    let exe = dir.path().join("WalkToGoal.exe");
+    let out = Command::new("mcs")
+        .args(["-warn:4", "-warnaserror"])
+        .arg(format!("-out:{}", exe.display()))
+        .arg(repo("capi/bindings/csharp/Mmrl.cs"))
+        .arg(repo("capi/bindings/csharp/WalkToGoal.cs"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "mcs: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = Command::new("mono")
+        .arg(&exe)
+        .arg(exported("goal"))
+        .arg("20")
+        .output()
+        .unwrap();
+    let line = String::from_utf8_lossy(&out.stdout);
+    println!("C#: {line}");
+    assert!(
+        out.status.success(),
+        "{line}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap();
+    assert_eq!(v["reached"], true, "{line}");
+    assert!(v["distance_m"].as_f64().unwrap() < 0.5, "{line}");
+    assert!(v["time_s"].as_f64().unwrap() < 20.0, "{line}");
+    assert!(v["joints"].as_u64().unwrap() > 0, "{line}");
+    assert!(v["pose_reads"].as_u64().unwrap() > 0, "{line}");
+    assert_eq!(v["joints_finite"], true, "{line}");
+    assert_eq!(v["quaternions_unit"], true, "{line}");
+    assert_eq!(v["struct_layout_ok"], true, "{line}");
+    assert_eq!(v["rest_of_api_ok"], true, "{line}");
+    for error in ["error_bad_bundle", "error_nan_goal", "error_negative_dt"] {
+        assert!(!v[error].as_str().unwrap().is_empty(), "{error}: {line}");
+    }
+    assert!(
+        v["error_nan_goal"].as_str().unwrap().contains("finite"),
+        "{line}"
+    );
+    assert_eq!(v["errors_ok"], true, "{line}");
 }
 
 #[test]

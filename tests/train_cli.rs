@@ -188,7 +188,16 @@ fn eval_plays_the_component_it_is_told() {
     ];
     let (code, _, err) = train(&goal_config(), &run, &set);
     assert_eq!(code, 0, "{err}");
-    let eval = |extra: &[&str]| eval_json(&run, 2, extra);
+    // What the episodes did (the controller's time per step is a measurement, not played).
+    let eval = |extra: &[&str]| {
+        let mut summary = eval_json(&run, 2, extra);
+        let timed = summary
+            .as_object_mut()
+            .unwrap()
+            .remove("controller_us_per_step");
+        assert!(timed.is_some_and(|t| t.as_f64().is_some_and(|us| us > 0.0)));
+        summary
+    };
     // The default is the deterministic policy; a draw is reproducible from the seed.
     assert_eq!(eval(&[]), eval(&["--component", "likeliest"]));
     assert_eq!(
@@ -363,4 +372,59 @@ fn a_checkpoint_file_cut_short_or_edited_is_refused_naming_it() {
         std::fs::write(&path, &bytes).unwrap();
     }
     assert_eq!(eval().0, 0, "restored, it evaluates again");
+}
+
+/// A goal policy trained on the three CMU clips (CMU's unit, 120 fps, read at its true size)
+/// walks to its goal and then stands there.
+#[test]
+fn a_goal_policy_on_cmu_clips_walks_to_its_goal_and_stands_there() {
+    let Some(cmu) = common::cmu_dir() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("goal");
+    let data = format!("motion.bvh_dir={}", cmu.display());
+    let (code, _, err) = train(&goal_config(), &run, &["--set", &data]);
+    assert_eq!(code, 0, "{err}");
+    let record = dir.path().join("walk.json");
+    let (code, out, err) = mmrl(&[
+        "play",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--goals",
+        "1,3",
+        "--seconds",
+        "20",
+        "--out",
+        record.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let said = format!("{out}{err}");
+    assert!(said.contains("1 of 1 goals reached"), "{said}");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&record).unwrap()).unwrap();
+    let fps = rec["fps"].as_f64().unwrap();
+    let roots: Vec<[f64; 2]> = rec["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let p = &f["root_position"];
+            [p[0].as_f64().unwrap(), p[2].as_f64().unwrap()]
+        })
+        .collect();
+    // From 8 s on (it arrives in about 4 s): near the goal, and all but still.
+    let after = (8.0 * fps) as usize;
+    let from_goal = roots[after..]
+        .iter()
+        .map(|p| (p[0] - 1.0).hypot(p[1] - 3.0))
+        .fold(0.0, f64::max);
+    let walked: f64 = roots[after..]
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum();
+    let speed = walked * fps / (roots.len() - 1 - after) as f64;
+    println!("after 8 s: at most {from_goal:.2} m from the goal, {speed:.3} m/s on average");
+    assert!(from_goal < 0.6, "{from_goal}");
+    assert!(speed < 0.15, "{speed}");
 }

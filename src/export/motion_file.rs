@@ -254,6 +254,7 @@ pub fn read_database(bytes: &[u8], path: &Path) -> Result<Database, String> {
     let planted = vec3("frames.planted_steps", 2 * f)?;
     Ok(Database {
         metres_per_unit: 1.0,
+        envelope: Default::default(),
         source: Source::Bundle(path.to_path_buf()),
         fps: number("fps")?,
         clips: clips

@@ -8,12 +8,14 @@
 //! ```
 
 use crate::motion::bvh::Bvh;
-use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
+use crate::motion::envelope::Envelope;
+use crate::motion::features::{Feature, Normalization, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::settings::{FootHold, Forward, MotionConfig};
 use crate::motion::skeleton::Skeleton;
 use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 pub use crate::motion::source::{Source, SourceClip};
 
@@ -76,6 +78,9 @@ pub struct Database {
     /// Metres per unit of the source files (`motion.units`, or what `"auto"` chose; 1 for
     /// the synthetic database and bundles, which are in metres).
     pub metres_per_unit: f32,
+    /// The fastest joints and highest feet of the clips, measured on first use
+    /// ([`Database::envelope`]).
+    pub envelope: OnceLock<Envelope>,
 }
 
 /// Summary numbers (`mmrl db`).
@@ -299,6 +304,7 @@ impl Database {
             normalization,
             searchable: features.searchable,
             future_frames: features.future_frames,
+            envelope: OnceLock::new(),
         })
     }
 
@@ -341,6 +347,27 @@ impl Database {
         let later = (frame + ahead).min(self.clip(frame).end - 1);
         self.root_rotations[frame].inverse()
             * (self.root_positions[later] - self.root_positions[frame])
+    }
+
+    /// How fast each joint moves and how high each foot rises anywhere in the clips.
+    pub fn envelope(&self) -> &Envelope {
+        self.envelope.get_or_init(|| Envelope::of(self))
+    }
+
+    /// The smallest and largest value of each trajectory number (normalized) over the
+    /// searchable frames: the range of queries that mean something, as a policy's action
+    /// bounds. A query beyond it matches the same frames as one on its edge.
+    pub fn trajectory_bounds(&self) -> ([f32; TRAJECTORY_DIM], [f32; TRAJECTORY_DIM]) {
+        let mut low = [f32::INFINITY; TRAJECTORY_DIM];
+        let mut high = [f32::NEG_INFINITY; TRAJECTORY_DIM];
+        for &frame in &self.searchable {
+            let trajectory = &self.features[frame as usize][POSE_DIM..];
+            for k in 0..TRAJECTORY_DIM {
+                low[k] = low[k].min(trajectory[k]);
+                high[k] = high[k].max(trajectory[k]);
+            }
+        }
+        (low, high)
     }
 
     pub fn stats(&self) -> DatabaseStats {

@@ -3,6 +3,7 @@
 pub mod block_search;
 pub mod bvh;
 pub mod database;
+pub mod envelope;
 pub mod features;
 pub mod ik;
 pub mod matching;

@@ -2,6 +2,7 @@
 
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
+use crate::motion::envelope::BeyondFrame;
 use crate::motion::settings::MotionConfig;
 use crate::rl::env::{Done, Env, EpisodeInfo};
 use crate::tasks::obstacles::ground;
@@ -64,6 +65,14 @@ pub struct EpisodeSummary {
     /// a planner costs per control step (a policy: its forward pass).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub controller_us_per_step: Option<f32>,
+    /// Shown frames per minute of motion beyond the database's envelope: a joint faster than
+    /// [`SPEED_MARGIN`](crate::motion::envelope::SPEED_MARGIN) times its fastest in the clips, or a foot above its highest (None when
+    /// poses were not tracked).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames_beyond_envelope_per_min: Option<f32>,
+    /// The worst of those frames, worst first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub worst_envelope_frames: Vec<BeyondFrame>,
 }
 
 /// Below this ground speed (m/s) over a step, the character counts as standing.
@@ -166,6 +175,8 @@ impl EpisodeSummary {
             mean_collision_speed_m_per_s: None,
             path: None,
             controller_us_per_step: None,
+            frames_beyond_envelope_per_min: None,
+            worst_envelope_frames: Vec::new(),
         }
     }
 }
@@ -252,6 +263,11 @@ pub fn run_episodes_on(
     summary.most_sliding_episodes = most_sliding(&sliding_cm);
     summary.standing_share = standing.share();
     summary.longest_stand_s = standing.longest_s(step_seconds);
+    if let Some(out) = output {
+        let fps = env.goal_env().matcher.db.fps;
+        summary.frames_beyond_envelope_per_min = Some(out.envelope.per_minute(fps));
+        summary.worst_envelope_frames = out.envelope.worst.clone();
+    }
     summary.controller_us_per_step =
         (steps > 0).then(|| (acting.as_secs_f64() * 1e6 / steps as f64) as f32);
     summary.path = env

@@ -11,6 +11,7 @@
 
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
+use crate::motion::envelope::EnvelopeMeter;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::{FrameEvent, Matcher};
 use crate::motion::pose::PoseTracker;
@@ -33,6 +34,8 @@ pub type FrameHook = Box<dyn FnMut(&FrameEvent, &PoseTracker) + Send>;
 pub struct PoseOutput {
     pub pose: PoseTracker,
     pub sliding: SlidingMeter,
+    /// Shown frames beyond the database's own envelope of motion.
+    pub envelope: EnvelopeMeter,
     /// Sum of the body lowering (m) over the frames shown, and the frames.
     pub lowering_sum_m: f64,
     pub frames: u64,
@@ -118,6 +121,7 @@ impl GoalEnv {
         let db = self.matcher.db.clone();
         self.output = Some(PoseOutput {
             sliding: SlidingMeter::new(db.foot_ground),
+            envelope: EnvelopeMeter::new(&db),
             lowering_sum_m: 0.0,
             frames: 0,
             unplayed_start: false,
@@ -261,10 +265,14 @@ impl GoalEnv {
                         out.unplayed_start = false;
                         out.pose.reset(event);
                         out.sliding.cut();
+                        out.envelope.cut();
                     } else {
                         out.pose.update(event, dt);
                     }
                     out.sliding.add(out.pose.feet(), dt);
+                    let jumped = event.jumped_from.is_some();
+                    let shown = &out.pose.world_positions;
+                    out.envelope.add(shown, event.frame, jumped, dt);
                     out.lowering_sum_m += out.pose.body_lowering_m() as f64;
                     out.frames += 1;
                     if let Some(hook) = &mut out.on_frame {

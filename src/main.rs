@@ -41,8 +41,9 @@ fn run(cli: Cli) -> CliResult {
             BenchCommand::Env {
                 config,
                 seconds,
+                random_actions,
                 json,
-            } => cli::bench::env(&config, seconds, json),
+            } => cli::bench::env(&config, seconds, random_actions, json),
             BenchCommand::Reach {
                 config,
                 episodes,

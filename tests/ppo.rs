@@ -233,10 +233,12 @@ fn teacher_term_pulls_the_policy_mean_to_the_teacher() {
     let dir = tempfile::tempdir().unwrap();
     let mut with_teacher = run.train(dir.path(), false, &taught).unwrap();
     let rows = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let header: Vec<&str> = rows.lines().next().unwrap().split(',').collect();
+    let column = header.iter().position(|c| *c == "teacher_loss").unwrap();
     let teacher_losses: Vec<f64> = rows
         .lines()
         .skip(1)
-        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .map(|l| l.split(',').nth(column).unwrap().parse().unwrap())
         .collect();
 
     run.ppo.teacher_coef = 0.0;

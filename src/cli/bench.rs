@@ -157,19 +157,27 @@ struct EnvBench {
     frames_per_step: usize,
 }
 
-pub fn env(config: &ConfigArgs, seconds: f32, json: bool) -> CliResult {
+pub fn env(config: &ConfigArgs, seconds: f32, random_actions: bool, json: bool) -> CliResult {
     let exp = load_experiment(config)?;
     needs_motion_task(&exp)?;
     let (db, search) = load_database(&exp)?;
+    let (low, high) = db.trajectory_bounds();
     let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
     let mut obs = vec![0f32; env.observation_spec().size()];
     let mut traj = [0f32; TRAJECTORY_DIM];
+    let mut rng = ChaCha8Rng::seed_from_u64(exp.experiment.seed);
     let (mut steps, mut episodes) = (0u64, 0u64);
     env.reset(episode_seed(exp.experiment.seed, 0), &mut obs);
     let start = Instant::now();
     while start.elapsed().as_secs_f32() < seconds {
         for _ in 0..256 {
-            env.scripted_query(&exp.scripted, Sight::Sensor, &mut traj);
+            if random_actions {
+                for k in 0..TRAJECTORY_DIM {
+                    traj[k] = rng.random_range(low[k]..=high[k]);
+                }
+            } else {
+                env.scripted_query(&exp.scripted, Sight::Sensor, &mut traj);
+            }
             steps += 1;
             if env.step(&traj, &mut obs).done != Done::No {
                 episodes += 1;

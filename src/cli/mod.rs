@@ -296,6 +296,10 @@ pub enum BenchCommand {
         config: ConfigArgs,
         #[arg(long, default_value_t = 3.0)]
         seconds: f32,
+        /// Uniformly random actions within the database's trajectory bounds (the action
+        /// space of the Python env) instead of the scripted controller's.
+        #[arg(long)]
+        random_actions: bool,
         #[arg(long)]
         json: bool,
     },

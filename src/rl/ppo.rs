@@ -113,6 +113,10 @@ pub struct Metrics {
     /// checkpoints and metrics written before the teacher term).
     #[serde(default)]
     pub teacher_loss: f64,
+    /// Episodes that ended during the update's rollout: what the episode statistics are
+    /// over (absent, so 0, from metrics written before this column).
+    #[serde(default)]
+    pub episodes: u64,
 }
 
 /// Everything a checkpoint must hold to continue a run, besides weights and optimizer state.
@@ -538,6 +542,7 @@ impl<E: Env> Ppo<E> {
             explained_variance: explained_variance(&self.rollout.values, &self.rollout.returns),
             learning_rate: lr,
             steps_per_s: self.rollout.values.len() as f64 / seconds,
+            episodes: episodes.len() as u64,
         })
     }
 }

@@ -276,3 +276,62 @@ fn the_previous_query_is_observed_after_the_goal_and_mirrors_as_a_query() {
     env.reset(6, &mut obs);
     assert!(obs[goal..].iter().all(|&x| x == 0.0));
 }
+
+/// Shown frames beyond the database's envelope over constructed jumps between frames of
+/// different clips of the synthetic database (each played 10 frames, then 20 after the jump).
+fn frames_beyond_after_far_jumps(config: &MotionConfig) -> (u64, u64) {
+    let db = Arc::new(Database::load(config).unwrap());
+    let mut pose = PoseTracker::new(db.clone(), config);
+    let mut meter = mmrl::motion::envelope::EnvelopeMeter::new(&db);
+    let dt = 1.0 / db.fps;
+    let event = |frame: usize, jumped_from: Option<usize>| FrameEvent {
+        frame,
+        jumped_from,
+        root_position: Vec3::ZERO,
+        root_rotation: Quat::IDENTITY,
+    };
+    let frames = db.searchable.len();
+    for k in 0..200 {
+        let from = db.searchable[(k * 7919) % frames] as usize;
+        let to = db.searchable[(k * 104_729 + frames / 2) % frames] as usize;
+        if db.clip_of[from] == db.clip_of[to] {
+            continue;
+        }
+        meter.cut();
+        pose.reset(&event(from, None));
+        meter.add(&pose.world_positions, from, false, dt);
+        for f in from + 1..from + 10 {
+            pose.update(&event(f, None), dt);
+            meter.add(&pose.world_positions, f, false, dt);
+        }
+        pose.update(&event(to, Some(from + 9)), dt);
+        meter.add(&pose.world_positions, to, true, dt);
+        for f in to + 1..to + 20 {
+            pose.update(&event(f, None), dt);
+            meter.add(&pose.world_positions, f, false, dt);
+        }
+    }
+    (meter.beyond, meter.frames)
+}
+
+/// The default blend drops the velocity that would grow the offset; on far jumps it leaves
+/// the clips' envelope less often than carrying the velocity does, though not never (the
+/// joints of a leg blended one by one can still raise the foot above both poses).
+#[test]
+fn shrinking_the_blend_offset_leaves_the_clips_envelope_less_often() {
+    use mmrl::motion::settings::BlendVelocity;
+    let carried = MotionConfig {
+        blend_velocity: BlendVelocity::Carry,
+        ..MotionConfig::default()
+    };
+    let (carry_beyond, frames) = frames_beyond_after_far_jumps(&carried);
+    let (beyond, _) = frames_beyond_after_far_jumps(&MotionConfig::default());
+    println!("frames beyond the envelope of {frames}: velocity carried {carry_beyond}, shrinking only {beyond}");
+    // The constructed jumps are ones a carried velocity overshoots on...
+    assert!(carry_beyond > 0);
+    // ...and the default blend on at most 60% as many frames (measured: 19 and 10).
+    assert!(
+        beyond as f64 <= 0.6 * carry_beyond as f64,
+        "{beyond} of {frames} frames beyond the clips' envelope, {carry_beyond} carried"
+    );
+}

@@ -17,8 +17,8 @@
 use crate::motion::database::{forward_kinematics, Database};
 use crate::motion::ik::two_bone;
 use crate::motion::matching::FrameEvent;
-use crate::motion::settings::{FootHold, MotionConfig};
-use crate::motion::spring::{decay_spring, decay_spring_rotation, shortest};
+use crate::motion::settings::{BlendVelocity, FootHold, MotionConfig};
+use crate::motion::spring::{decay_spring, decay_spring_rotation, shortest, shrinking_velocity};
 use glam::{Quat, Vec3};
 use std::sync::Arc;
 
@@ -39,6 +39,7 @@ struct FootLock {
 pub struct PoseTracker {
     db: Arc<Database>,
     halflife: f32,
+    blend_velocity: BlendVelocity,
     foot_lock: bool,
     /// `motion.foot_hold` resolved for the database: hold feet whose database foot moves on the
     /// ground too (`Down`), or not (`Planted`).
@@ -109,6 +110,7 @@ impl PoseTracker {
         });
         Self {
             halflife: config.blend_halflife_s,
+            blend_velocity: config.blend_velocity,
             foot_lock: config.foot_lock,
             hold,
             max_lowering: hold.max_body_lowering_m(),
@@ -185,6 +187,11 @@ impl PoseTracker {
                 self.offset_v[j] = self.velocities[j] - self.in_v[j];
                 self.offset_r[j] = shortest(self.local_rotations[j] * self.in_r[j].inverse());
                 self.offset_w[j] = self.angular_velocities[j] - self.in_w[j];
+                if self.blend_velocity == BlendVelocity::Shrink {
+                    let (t, r) = (self.offset_t[j], self.offset_r[j].to_scaled_axis());
+                    self.offset_v[j] = shrinking_velocity(t, self.offset_v[j], self.halflife);
+                    self.offset_w[j] = shrinking_velocity(r, self.offset_w[j], self.halflife);
+                }
             }
         }
         for j in 0..self.in_t.len() {

@@ -116,6 +116,19 @@ pub enum Forward {
     NegZ,
 }
 
+/// What the blend after a jump does with the difference of the two poses' velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BlendVelocity {
+    /// Carried in the offset (inertialization as Bollo and Holden write it): the shown motion
+    /// keeps the velocity it had, but an offset moving away from zero first grows, so a foot
+    /// that was rising goes on rising past anything the clips do.
+    Carry,
+    /// Only the part that shrinks the offset, at most at the rate that brings it to zero
+    /// without crossing: the offset never grows, so the shown pose stays between the two.
+    Shrink,
+}
+
 /// Which shown feet are held in place (see [`crate::motion::pose`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -188,6 +201,8 @@ pub struct MotionConfig {
     pub step_seconds: f32,
     /// Half-life (s) of the inertialization offset decay.
     pub blend_halflife_s: f32,
+    /// The velocity difference at a jump: `shrink` or `carry` (see [`BlendVelocity`]).
+    pub blend_velocity: BlendVelocity,
     /// A best match within this many frames of the current frame (same clip) is no jump.
     pub same_frame_window: usize,
     /// A jump must lower the matching cost by at least this much (squared normalized
@@ -220,6 +235,7 @@ impl Default for MotionConfig {
             root_smoothing_s: 0.1,
             step_seconds: 0.2,
             blend_halflife_s: 0.1,
+            blend_velocity: BlendVelocity::Shrink,
             same_frame_window: 3,
             jump_cost_bias: 0.0,
             foot_lock: true,

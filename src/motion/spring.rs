@@ -19,6 +19,21 @@ pub fn decay_spring(x: &mut Vec3, v: &mut Vec3, halflife: f32, dt: f32) {
     *v = eydt * (*v - j1 * y * dt);
 }
 
+/// The part of an offset's velocity `v` that only shrinks the offset `x`, at most as fast
+/// as a spring of `halflife` brings it to zero without crossing: with it, [`decay_spring`]
+/// never lets the offset grow nor overshoot (the velocity across the offset, or away from
+/// zero, is dropped).
+#[inline]
+pub fn shrinking_velocity(x: Vec3, v: Vec3, halflife: f32) -> Vec3 {
+    let length = x.length();
+    if length < 1e-6 {
+        return Vec3::ZERO;
+    }
+    let y = halflife_to_damping(halflife) / 2.0;
+    let towards = x / length;
+    towards * v.dot(towards).clamp(-y * length, 0.0)
+}
+
 /// Like [`decay_spring`] for a rotation offset (decayed as a scaled axis).
 #[inline]
 pub fn decay_spring_rotation(q: &mut Quat, w: &mut Vec3, halflife: f32, dt: f32) {
@@ -77,6 +92,33 @@ pub fn predict_rotation(q: Quat, w: Vec3, target: Quat, halflife: f32, t: f32) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_offset_with_its_shrinking_velocity_never_grows_nor_crosses_zero() {
+        let halflife = 0.1;
+        for v in [
+            Vec3::X * 30.0,
+            Vec3::X * -30.0,
+            Vec3::Y * 30.0,
+            Vec3::new(-2.0, 5.0, 0.0),
+        ] {
+            let mut x = Vec3::X * 0.2;
+            let mut v = shrinking_velocity(x, v, halflife);
+            let mut last = x.length();
+            for _ in 0..60 {
+                decay_spring(&mut x, &mut v, halflife, 1.0 / 60.0);
+                assert!(
+                    x.length() <= last + 1e-6 && x.x >= -1e-6,
+                    "{x} after {last}"
+                );
+                last = x.length();
+            }
+        }
+        assert_eq!(
+            shrinking_velocity(Vec3::ZERO, Vec3::X, halflife),
+            Vec3::ZERO
+        );
+    }
 
     #[test]
     fn an_offset_halves_in_one_halflife_from_rest_roughly_and_vanishes_later() {

@@ -141,7 +141,7 @@ def run_sb3(args):
 
         def _on_step(self):
             window.add(i["success"] for i, d in zip(self.locals["infos"], self.locals["dones"]) if d)
-            return True
+            return not (args.stop_at_target and window.reached_s is not None)
 
         def _on_rollout_end(self):
             # Judged before the update that follows, one update late as mmrl's rows are not:
@@ -210,10 +210,14 @@ def run_rllib(args):
         result = algo.train()
         runners = result.get("env_runners", {})
         steps = int(runners.get("num_env_steps_sampled_lifetime", steps + 1))
-        episodes = int(runners.get("goal_episodes", 0))
-        wins = int(round(runners.get("goal_successes", 0)))
+        # A sum over no episode (none ended in the iteration) comes back as NaN.
+        episodes = int(np.nan_to_num(runners.get("goal_episodes", 0.0)))
+        wins = int(round(np.nan_to_num(runners.get("goal_successes", 0.0))))
         window.add([True] * wins + [False] * (episodes - wins))
         window.after_update(steps)
+        print(f"rllib: {steps} steps, {time.perf_counter() - window.start:.0f} s, success {window.rate}", file=sys.stderr, flush=True)
+        if args.stop_at_target and window.reached_s is not None:
+            break
     total_s = time.perf_counter() - window.start
     module = algo.get_module()
     space = mmrl.make("goal", teacher=False).action_space
@@ -246,6 +250,9 @@ def main():
     parser.add_argument("--threads", type=int, default=os.cpu_count())
     parser.add_argument("--address", default=None, help="a Ray cluster's address (default: a local one)")
     parser.add_argument("--env-runners", type=int, default=2, help="RLlib env runners")
+    parser.add_argument(
+        "--stop-at-target", action="store_true", help="end each peer's training when it reaches 0.95 (then evaluate)"
+    )
     args = parser.parse_args()
     runs = {
         "mmrl": run_mmrl,

@@ -394,8 +394,11 @@ fn the_live_page_draws_the_lit_body_and_the_boxes() {
                 near * 100.0,
                 all * 100.0
             );
+            // The pelvis fills about half the square; on a loaded machine the screenshot
+            // is a frame or two later than the hips it is checked around (0.39 measured
+            // with a second build running), so 0.3: an undrawn body leaves none lit.
             assert!(
-                near > 0.4,
+                near > 0.3,
                 "only {near} of the pixels at the hips are the body"
             );
             assert!(all < 0.1, "{all} of the picture is lit");

@@ -1,6 +1,7 @@
 //! `mmrl._native.Character`: the runtime (`mmrl::runtime::Character`) a game drives, from an
 //! exported bundle.
 
+use crate::lock;
 use glam::Vec2;
 use mmrl::runtime::{BoxMotion, Character as RuntimeCharacter, PoseFrame};
 use mmrl::tasks::obstacles::boxes::MovingBox;
@@ -27,8 +28,7 @@ fn runtime_error(message: String) -> PyErr {
 
 impl Character {
     fn with<T>(&self, f: impl FnOnce(&mut RuntimeCharacter) -> T) -> T {
-        let mut guard = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-        f(&mut guard)
+        f(&mut lock(&self.inner))
     }
 }
 
@@ -110,11 +110,7 @@ impl Character {
     /// Advances the clock by `dt` seconds (0 to 1), asking the policy every control step.
     fn step(&self, py: Python<'_>, dt: f32) -> PyResult<()> {
         let inner = &self.inner;
-        py.detach(|| {
-            let mut c = inner.lock().unwrap_or_else(|p| p.into_inner());
-            c.step(dt)
-        })
-        .map_err(runtime_error)
+        py.detach(|| lock(inner).step(dt)).map_err(runtime_error)
     }
 
     /// The observation the policy would see now.

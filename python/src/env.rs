@@ -1,6 +1,7 @@
 //! `mmrl._native.Env`: one task environment, stepped from Python.
 
 use crate::episode::{Episodes, Outcome};
+use crate::lock;
 use crate::render;
 use crate::world::{experiment, World};
 use mmrl::rl::env::{Env as _, EpisodeInfo};
@@ -28,7 +29,8 @@ pub struct Layout {
 }
 
 impl Layout {
-    pub fn of(world: &World, episodes: &Episodes) -> Layout {
+    /// `teacher`: report the teacher's action (None: when the config trains with it).
+    pub fn of(world: &World, episodes: &Episodes, teacher: Option<bool>) -> Layout {
         let env = &episodes.env;
         let spec = env.observation_spec();
         let (observation_low, observation_high) = world.observation_bounds(env);
@@ -43,7 +45,7 @@ impl Layout {
             observation_high,
             action_low,
             action_high,
-            taught: world.taught(),
+            taught: teacher.unwrap_or(world.exp.ppo.teacher_coef > 0.0),
             step_seconds: world.exp.motion.step_seconds,
             max_steps: world.exp.task.max_steps,
             config_toml: world.exp.to_toml(),
@@ -119,10 +121,6 @@ pub struct Env {
     inner: Mutex<Inner>,
 }
 
-fn lock(m: &Mutex<Inner>) -> std::sync::MutexGuard<'_, Inner> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
 #[pymethods]
 impl Env {
     /// `task`: goal, obstacles, navigate or path; `config`: a TOML file instead of the
@@ -143,8 +141,7 @@ impl Env {
         if render {
             episodes.env.env.goal_env_mut().track_poses();
         }
-        let mut layout = Layout::of(&world, &episodes);
-        layout.taught = teacher.unwrap_or(layout.taught);
+        let layout = Layout::of(&world, &episodes, teacher);
         let inner = Inner {
             obs: vec![0.0; layout.observation_size],
             teacher: layout.taught.then(|| vec![0.0; layout.action_size]),

@@ -10,6 +10,13 @@ mod vector;
 mod world;
 
 use pyo3::prelude::*;
+use std::sync::{Mutex, MutexGuard};
+
+/// The state behind a Python object. A panic cannot cross into Python (PyO3 turns it into
+/// an exception), so a poisoned lock still holds a usable value.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {

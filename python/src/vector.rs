@@ -3,6 +3,7 @@
 
 use crate::env::Layout;
 use crate::episode::Episodes;
+use crate::lock;
 use crate::world::{experiment, World};
 use numpy::{PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -36,7 +37,7 @@ struct Rows<'a> {
 
 impl Slot {
     /// Resets (when its last step ended an episode) or plays `action`, filling `rows`.
-    fn advance(&mut self, action: &[f32], rows: Rows<'_>) -> Result<(), String> {
+    fn advance(&mut self, action: &[f32], rows: &mut Rows<'_>) -> Result<(), String> {
         *rows.terminated = false;
         *rows.truncated = false;
         *rows.reward = 0.0;
@@ -63,7 +64,7 @@ impl Slot {
                 self.reset_next = true;
             }
         }
-        if let Some(teacher) = rows.teacher {
+        if let Some(teacher) = rows.teacher.as_deref_mut() {
             self.episodes.teacher_action(teacher);
         }
         Ok(())
@@ -80,10 +81,6 @@ struct Inner {
 #[pyclass(module = "mmrl._native")]
 pub struct VectorEnv {
     inner: Mutex<Inner>,
-}
-
-fn lock(m: &Mutex<Inner>) -> std::sync::MutexGuard<'_, Inner> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// Splits `data` into one row of `width` numbers per env.
@@ -115,8 +112,7 @@ impl VectorEnv {
                 reset_next: false,
             })
             .collect();
-        let mut layout = Layout::of(&world, &slots[0].episodes);
-        layout.taught = teacher.unwrap_or(layout.taught);
+        let layout = Layout::of(&world, &slots[0].episodes, teacher);
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = if threads == 0 { cores } else { threads }.min(num_envs);
         let pool = rayon::ThreadPoolBuilder::new()
@@ -277,17 +273,8 @@ fn step_all(
     jobs: &mut [(&mut Slot, &[f32], Rows<'_>)],
     pool: &rayon::ThreadPool,
 ) -> Result<(), String> {
-    let advance = |(slot, action, rows): &mut (&mut Slot, &[f32], Rows<'_>)| {
-        let rows = Rows {
-            obs: &mut *rows.obs,
-            reward: &mut *rows.reward,
-            terminated: &mut *rows.terminated,
-            truncated: &mut *rows.truncated,
-            episode: &mut *rows.episode,
-            teacher: rows.teacher.as_deref_mut(),
-        };
-        slot.advance(action, rows)
-    };
+    let advance =
+        |(slot, action, rows): &mut (&mut Slot, &[f32], Rows<'_>)| slot.advance(action, rows);
     if pool.current_num_threads() <= 1 {
         return jobs.iter_mut().try_for_each(advance);
     }

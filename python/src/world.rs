@@ -3,9 +3,9 @@
 use mmrl::config::Experiment;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
+use mmrl::motion::envelope::trajectory_bounds;
 use mmrl::rl::env::Env;
-use mmrl::tasks::obstacles::ObstacleEnv;
-use mmrl::tasks::task_env::TaughtEnv;
+use mmrl::tasks::task_env::{load_motion, TaughtEnv};
 use mmrl::tasks::TaskKind;
 use pyo3::exceptions::PyValueError;
 use pyo3::PyResult;
@@ -70,15 +70,8 @@ impl World {
     /// Loads the database; for the obstacle task also checks that its boxes leave a way
     /// through (as the command line does before any run).
     pub fn new(exp: Experiment) -> PyResult<World> {
-        let db = Arc::new(
-            Database::load(&exp.motion).map_err(|e| PyValueError::new_err(e.to_string()))?,
-        );
-        let search = Arc::new(BlockSearch::new(&db));
-        if exp.task.kind == TaskKind::Obstacles {
-            ObstacleEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
-                .check_layouts(exp.experiment.seed)
-                .map_err(|e| PyValueError::new_err(format!("task: {e}")))?;
-        }
+        let (db, search) = load_motion(&exp.motion, &exp.task, exp.experiment.seed)
+            .map_err(PyValueError::new_err)?;
         Ok(World { exp, db, search })
     }
 
@@ -93,29 +86,22 @@ impl World {
         )
     }
 
-    /// Whether the config trains with the teacher's term, so its answer belongs in `info`.
-    pub fn taught(&self) -> bool {
-        self.exp.ppo.teacher_coef > 0.0
-    }
-
     /// The range of each action number: the database's normalized trajectory features
-    /// ([`Database::trajectory_bounds`]).
+    /// ([`trajectory_bounds`]).
     pub fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
-        let (low, high) = self.db.trajectory_bounds();
+        let (low, high) = trajectory_bounds(&self.db);
         (low.to_vec(), high.to_vec())
     }
 
-    /// The range of each observation number: the occupancy and memory channels of a sensor
-    /// grid lie in 0..1; box velocities and the state vector are unbounded.
+    /// The range of each observation number: the sensor grid's occupancy and memory
+    /// channels lie in 0..1; box velocities and the state vector are unbounded.
     pub fn observation_bounds(&self, env: &TaughtEnv) -> (Vec<f32>, Vec<f32>) {
         let spec = env.observation_spec();
         let mut low = vec![f32::NEG_INFINITY; spec.size()];
         let mut high = vec![f32::INFINITY; spec.size()];
-        if let Some([channels, h, w]) = spec.grid {
-            let task = &self.exp.task;
+        if let (Some([channels, h, w]), Some(obstacles)) = (spec.grid, env.env.obstacles()) {
             let cells = h * w;
-            let velocity =
-                task.sensor_channels..task.sensor_channels + 2 * task.sensor_velocity as usize;
+            let velocity = obstacles.velocity_channels();
             for c in (0..channels).filter(|c| !velocity.contains(c)) {
                 low[c * cells..(c + 1) * cells].fill(0.0);
                 high[c * cells..(c + 1) * cells].fill(1.0);

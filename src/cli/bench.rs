@@ -4,6 +4,7 @@ use crate::cli::commands::{
     load_database, load_experiment, needs_motion_task, print_report, report_scripted, taught_env,
 };
 use crate::cli::{CliError, CliResult, ConfigArgs};
+use mmrl::motion::envelope::trajectory_bounds;
 use mmrl::motion::features::{Feature, TRAJECTORY_DIM};
 use mmrl::motion::search::{agree, squared_distance, BruteForce, KdSearch, Match};
 use mmrl::rl::env::{Done, Env};
@@ -161,7 +162,7 @@ pub fn env(config: &ConfigArgs, seconds: f32, random_actions: bool, json: bool) 
     let exp = load_experiment(config)?;
     needs_motion_task(&exp)?;
     let (db, search) = load_database(&exp)?;
-    let (low, high) = db.trajectory_bounds();
+    let (low, high) = trajectory_bounds(&db);
     let mut env = TaskEnv::new(db, search, &exp.motion, &exp.task);
     let mut obs = vec![0f32; env.observation_spec().size()];
     let mut traj = [0f32; TRAJECTORY_DIM];

@@ -5,12 +5,11 @@ use mmrl::config::Experiment;
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::Database;
 use mmrl::tasks::baseline::{run_baseline, run_baseline_on};
-use mmrl::tasks::obstacles::ObstacleEnv;
 use mmrl::tasks::path::shapes::{parse_paths, GivenPath};
 use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::scripted::{PathQuery, ScriptedConfig};
-use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::task_env::TaughtEnv;
+use mmrl::tasks::task_env::{load_motion, TaskEnv};
 use mmrl::tasks::TaskKind;
 use serde::Serialize;
 use std::io::Write;
@@ -62,18 +61,10 @@ pub fn needs_motion_task(exp: &Experiment) -> Result<(), CliError> {
     }
 }
 
-/// The motion database and its search structure. For the obstacle task, also checks that
-/// its boxes can be laid out with a way through (an error that says what to change, before
-/// any run starts).
+/// The motion database and its search structure, the obstacle task's layouts checked
+/// ([`load_motion`]).
 pub fn load_database(exp: &Experiment) -> Result<(Arc<Database>, Arc<BlockSearch>), CliError> {
-    let db = Arc::new(Database::load(&exp.motion)?);
-    let search = Arc::new(BlockSearch::new(&db));
-    if exp.task.kind == TaskKind::Obstacles {
-        ObstacleEnv::new(db.clone(), search.clone(), &exp.motion, &exp.task)
-            .check_layouts(exp.experiment.seed)
-            .map_err(|e| CliError::input(format!("task: {e}")))?;
-    }
-    Ok((db, search))
+    Ok(load_motion(&exp.motion, &exp.task, exp.experiment.seed)?)
 }
 
 /// The config's task, taught by its scripted controller (`[scripted]`).

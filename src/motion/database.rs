@@ -9,7 +9,7 @@
 
 use crate::motion::bvh::Bvh;
 use crate::motion::envelope::Envelope;
-use crate::motion::features::{Feature, Normalization, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
 use crate::motion::settings::{FootHold, Forward, MotionConfig};
 use crate::motion::skeleton::Skeleton;
 use crate::motion::sliding::{ground_level, SlidingMeter};
@@ -352,22 +352,6 @@ impl Database {
     /// How fast each joint moves and how high each foot rises anywhere in the clips.
     pub fn envelope(&self) -> &Envelope {
         self.envelope.get_or_init(|| Envelope::of(self))
-    }
-
-    /// The smallest and largest value of each trajectory number (normalized) over the
-    /// searchable frames: the range of queries that mean something, as a policy's action
-    /// bounds. A query beyond it matches the same frames as one on its edge.
-    pub fn trajectory_bounds(&self) -> ([f32; TRAJECTORY_DIM], [f32; TRAJECTORY_DIM]) {
-        let mut low = [f32::INFINITY; TRAJECTORY_DIM];
-        let mut high = [f32::NEG_INFINITY; TRAJECTORY_DIM];
-        for &frame in &self.searchable {
-            let trajectory = &self.features[frame as usize][POSE_DIM..];
-            for k in 0..TRAJECTORY_DIM {
-                low[k] = low[k].min(trajectory[k]);
-                high[k] = high[k].max(trajectory[k]);
-            }
-        }
-        (low, high)
     }
 
     pub fn stats(&self) -> DatabaseStats {

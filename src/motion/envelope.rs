@@ -1,5 +1,6 @@
-//! The database's envelope of motion — how fast each joint moves and how high each foot
-//! rises anywhere in its clips — and a meter of the shown frames that leave it.
+//! What a database spans: its envelope of motion — how fast each joint moves and how high
+//! each foot rises anywhere in its clips — with a meter of the shown frames that leave it,
+//! and the range of its trajectory features (the queries that mean something).
 //!
 //! Playback shows database frames blended after each jump; a blend that overshoots (a
 //! velocity offset carried on for a few frames) shows motion no clip has: a foot kicked up,
@@ -7,7 +8,24 @@
 //! blend can be judged by the motion it shows, not only by the task it serves.
 
 use crate::motion::database::{forward_kinematics, Database};
+use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use glam::{Quat, Vec3};
+
+/// The smallest and largest value of each trajectory number (normalized) over the
+/// searchable frames: the range of queries that mean something, as a policy's action
+/// bounds. A query beyond it matches the same frames as one on its edge.
+pub fn trajectory_bounds(db: &Database) -> ([f32; TRAJECTORY_DIM], [f32; TRAJECTORY_DIM]) {
+    let mut low = [f32::INFINITY; TRAJECTORY_DIM];
+    let mut high = [f32::NEG_INFINITY; TRAJECTORY_DIM];
+    for &frame in &db.searchable {
+        let trajectory = &db.features[frame as usize][POSE_DIM..];
+        for k in 0..TRAJECTORY_DIM {
+            low[k] = low[k].min(trajectory[k]);
+            high[k] = high[k].max(trajectory[k]);
+        }
+    }
+    (low, high)
+}
 
 /// A joint faster than this multiple of its fastest in the clips counts as beyond them.
 pub const SPEED_MARGIN: f32 = 1.1;

@@ -209,6 +209,24 @@ impl MotionTask for PathEnv {
     }
 }
 
+/// The motion database `motion` names and its search structure; for the obstacle task,
+/// also checks that its boxes can be laid out with a way through (an error that says what
+/// to change, before any run starts).
+pub fn load_motion(
+    motion: &MotionConfig,
+    task: &TaskConfig,
+    seed: u64,
+) -> Result<(Arc<Database>, Arc<BlockSearch>), String> {
+    let db = Arc::new(Database::load(motion)?);
+    let search = Arc::new(BlockSearch::new(&db));
+    if task.kind == TaskKind::Obstacles {
+        ObstacleEnv::new(db.clone(), search.clone(), motion, task)
+            .check_layouts(seed)
+            .map_err(|e| format!("task: {e}"))?;
+    }
+    Ok((db, search))
+}
+
 /// The task the config names, behind one type.
 pub struct TaskEnv {
     task: Box<dyn MotionTask>,

@@ -247,6 +247,13 @@ impl ObstacleEnv {
             + if c.memory_size_m > 0.0 { 1 } else { 0 }
     }
 
+    /// The grid's velocity channels (box velocities, signed); the others hold occupancy or
+    /// memory, in 0..1.
+    pub fn velocity_channels(&self) -> std::ops::Range<usize> {
+        let c = self.config();
+        c.sensor_channels..c.sensor_channels + if c.sensor_velocity { 2 } else { 0 }
+    }
+
     /// The current occupancy grid (row-major, rows forward).
     pub fn sensor(&self) -> &[f32] {
         &self.current

@@ -33,10 +33,31 @@ fn run(cli: Cli) -> CliResult {
             } => cli::bench::imitation(&config, states, epochs, noise, mirror, json),
             BenchCommand::Runtime {
                 bundle,
+                seed,
+                level: true,
+                characters,
+                goals,
+                still_boxes,
+                moving_boxes,
+                json,
+                ..
+            } => {
+                let options = cli::bench_level::LevelOptions {
+                    characters,
+                    goals,
+                    still_boxes,
+                    moving_boxes,
+                    seed,
+                };
+                cli::bench_runtime::level(&bundle, &options, json)
+            }
+            BenchCommand::Runtime {
+                bundle,
                 episodes,
                 seed,
                 crowd,
                 json,
+                ..
             } => cli::bench_runtime::runtime(&bundle, episodes, seed, crowd, json),
             BenchCommand::Env {
                 config,

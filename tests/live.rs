@@ -56,8 +56,8 @@ fn the_scripted_controller_walks_to_each_goal_it_is_given_without_a_reset() {
 fn bad_goals_and_a_missing_policy_are_refused_with_the_reason() {
     let mut sim = sim("obstacles.toml");
     assert!(sim.set_goal(f32::NAN, 1.0).unwrap_err().contains("finite"));
-    let e = sim.set_goal(500.0, 0.0).unwrap_err();
-    assert!(e.contains("outside the task's area"), "{e}");
+    let e = sim.set_goal(5e5, 0.0).unwrap_err();
+    assert!(e.contains("within 100000 m"), "{e}");
     assert!(sim.set_goal(3.0, 3.0).is_ok());
     assert!(sim.set_controller(Controller::Policy).is_err());
     assert!(sim.set_controller(Controller::Scripted).is_ok());

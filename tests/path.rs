@@ -234,8 +234,8 @@ fn bad_paths_files_are_refused_with_a_line_that_names_them() {
         ),
         (
             "far.json",
-            r#"{"points": [[0, 0], [0, 99]], "speed": 1}"#,
-            "outside the area",
+            r#"{"points": [[0, 0], [0, 2e5]], "speed": 1}"#,
+            "beyond the coordinates' limit (|x|, |z| <= 100000 m)",
         ),
         (
             "broken.json",

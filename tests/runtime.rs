@@ -227,3 +227,160 @@ fn a_games_boxes_move_in_straight_lines_unless_told_to_move_as_in_training() {
     );
     assert_eq!(trained, 0, "the trained boxes yield to the character");
 }
+
+/// The root path (relative to the start) of 20 s walking to `goals` (relative to the start)
+/// among `boxes` (relative too), from a reset at `start`.
+fn relative_walk(bundle: &str, start: Vec2, goals: &[Vec2], boxes: &[Vec2]) -> Vec<Vec2> {
+    use mmrl::tasks::obstacles::boxes::MovingBox;
+    let mut character = Character::load(&exported(bundle)).unwrap();
+    character.reset(start.x, start.y, 0.3, None).unwrap();
+    if !boxes.is_empty() {
+        let boxes: Vec<MovingBox> = boxes
+            .iter()
+            .map(|&c| MovingBox {
+                center: start + c,
+                axis: Vec2::X,
+                half_extents: Vec2::new(1.5, 0.2),
+                velocity: Vec2::new(0.1, 0.0),
+            })
+            .collect();
+        character.set_boxes(&boxes).unwrap();
+    }
+    let mut next = goals.iter();
+    let mut path = Vec::new();
+    for _ in 0..20 * 30 {
+        if character.state().goal.is_none() {
+            if let Some(g) = next.next() {
+                character.set_goal(start.x + g.x, start.y + g.y).unwrap();
+            }
+        }
+        character.step(1.0 / 30.0).unwrap();
+        path.push(Vec2::from(character.state().root) - start);
+    }
+    path
+}
+
+#[test]
+fn a_character_reset_anywhere_walks_as_at_the_origin() {
+    let goals = [Vec2::new(3.0, 5.0), Vec2::new(-4.0, 9.0)];
+    let boxes = [Vec2::new(2.0, 2.5), Vec2::new(-3.0, 6.0)];
+    for bundle in ["goal", "obstacles", "navigate"] {
+        let boxes: &[Vec2] = if bundle == "goal" { &[] } else { &boxes };
+        let home = relative_walk(bundle, Vec2::ZERO, &goals, boxes);
+        let reached = home.last().unwrap().distance(goals[1]);
+        assert!(
+            reached < 1.0,
+            "{bundle}: at the origin it ends {reached} m from its goal"
+        );
+        for (start, tolerance) in [
+            (Vec2::new(1000.0, -1000.0), 1e-3),
+            (Vec2::new(-1000.0, 1000.0), 1e-3),
+            (Vec2::new(18.0, 0.0), 1e-3),
+            (Vec2::new(10_000.0, -10_000.0), 4e-3),
+        ] {
+            let away = relative_walk(bundle, start, &goals, boxes);
+            let worst = home
+                .iter()
+                .zip(&away)
+                .map(|(a, b)| a.distance(*b))
+                .fold(0.0, f32::max);
+            println!("{bundle} reset at {start}: {worst:e} m from the walk at the origin");
+            assert!(worst <= tolerance, "{bundle} at {start}: {worst} m off");
+        }
+    }
+}
+
+#[test]
+fn a_goal_far_beyond_training_is_reached_along_the_way() {
+    for bundle in ["goal", "obstacles", "navigate"] {
+        let mut character = Character::load(&exported(bundle)).unwrap();
+        character.reset(18.0, 0.0, 0.0, None).unwrap();
+        character.set_goal(18.0 + 60.0, 80.0).unwrap();
+        let mut seconds = 0;
+        while character.state().goals_reached == 0 && seconds < 150 {
+            for _ in 0..30 {
+                character.step(1.0 / 30.0).unwrap();
+            }
+            seconds += 1;
+        }
+        let root = Vec2::from(character.state().root);
+        println!("{bundle}: a goal 100 m away reached in {seconds} s, root at {root}");
+        assert_eq!(
+            character.state().goals_reached,
+            1,
+            "{bundle} stands at {root}"
+        );
+    }
+}
+
+#[test]
+fn the_level_is_handed_over_once_and_walked_round() {
+    use mmrl::tasks::obstacles::boxes::MovingBox;
+    let still = |center: Vec2, half_length: f32| MovingBox {
+        center,
+        axis: Vec2::X,
+        half_extents: Vec2::new(half_length, 0.3),
+        velocity: Vec2::ZERO,
+    };
+    // A level 300 m from the origin: a 12 m wall across the way to a goal 12 m ahead, and
+    // crates all over the level far from it.
+    let at = Vec2::new(300.0, -200.0);
+    let mut level = vec![still(at + Vec2::new(0.0, 6.0), 6.0)];
+    for k in 0..4000 {
+        let (x, z) = ((k % 63) as f32 * 3.1 - 98.0, (k / 63) as f32 * 3.1 - 98.0);
+        let p = at + Vec2::new(x, z);
+        if p.distance(at) > 30.0 {
+            level.push(still(p, 0.5));
+        }
+    }
+    let mut character = Character::load(&exported("navigate")).unwrap();
+    character.set_static_boxes(&level).unwrap();
+    character.reset(at.x, at.y, 0.0, None).unwrap();
+    character.set_goal(at.x, at.y + 12.0).unwrap();
+    for _ in 0..40 * 30 {
+        character.step(1.0 / 30.0).unwrap();
+    }
+    let state = character.state();
+    println!(
+        "round a still wall: {} goal(s), {} collision(s)",
+        state.goals_reached, state.collisions
+    );
+    assert_eq!((state.goals_reached, state.collisions), (1, 0));
+
+    let moving = MovingBox {
+        velocity: Vec2::new(0.5, 0.0),
+        ..still(at, 1.0)
+    };
+    let why = character.set_static_boxes(&[moving]).unwrap_err();
+    assert!(
+        why.contains("box 0 moves") && why.contains("set_boxes"),
+        "{why}"
+    );
+}
+
+#[test]
+fn coordinates_past_the_limit_are_refused_with_their_name() {
+    let mut character = Character::load(&exported("goal")).unwrap();
+    let why = character.reset(2e5, 0.0, 0.0, None).unwrap_err();
+    assert!(why.starts_with("reset:") && why.contains("100000"), "{why}");
+    let why = character.set_goal(0.0, f32::NAN).unwrap_err();
+    assert!(
+        why.starts_with("set_goal:") && why.contains("100000"),
+        "{why}"
+    );
+    let mut navigate = Character::load(&exported("navigate")).unwrap();
+    let far = mmrl::tasks::obstacles::boxes::MovingBox {
+        center: Vec2::new(0.0, -3e5),
+        axis: Vec2::X,
+        half_extents: Vec2::ONE,
+        velocity: Vec2::ZERO,
+    };
+    let why = navigate.set_boxes(&[far]).unwrap_err();
+    assert!(why.starts_with("set_boxes: box 0"), "{why}");
+    // Nothing changed: it still walks to a goal.
+    navigate.set_goal(0.0, 4.0).unwrap();
+    for _ in 0..15 * 30 {
+        navigate.step(1.0 / 30.0).unwrap();
+    }
+    assert_eq!(navigate.state().goals_reached, 1);
+}

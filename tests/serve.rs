@@ -173,9 +173,9 @@ fn bad_requests_get_json_errors_and_the_server_carries_on() {
         (
             "POST",
             "/api/goal",
-            "{\"x\": 500, \"z\": 0}",
+            "{\"x\": 5e5, \"z\": 0}",
             400,
-            "outside the task's area",
+            "within 100000 m",
         ),
         (
             "POST",
@@ -294,8 +294,8 @@ fn paths_set_through_the_api_are_checked_and_followed() {
             "number out of range",
         ),
         (
-            r#"{"points": [[0, 1], [0, 30]], "speed": 1.3}"#,
-            "outside the area",
+            r#"{"points": [[0, 1], [0, 2e5]], "speed": 1.3}"#,
+            "beyond the coordinates' limit",
         ),
         (r#"{"points": [[0, 1], [0, 5]], "speed": 0}"#, "speed"),
         (r#"{"points": [[0, 1], [0, 5]]}"#, "speed"),

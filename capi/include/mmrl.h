@@ -62,8 +62,16 @@ void mmrl_free_bundle(MmrlBundle *bundle);
 /* The last error's text, owned by the handle ("" if none). */
 const char *mmrl_last_error(const MmrlCharacter *character);
 
+/* Coordinates: the character is played anywhere; resets, goals, path points and box
+ * centres must be finite with |x|, |z| <= 100,000 m (MMRL_ERROR beyond: an f32 position
+ * there is coarser than 8 mm). A character walks the same relative to where it was reset
+ * wherever that is. A goal farther than the policy's training goals (~14 m) is walked
+ * towards as to the farthest of them; the way round boxes is planned in a 40 m window
+ * that moves with the character, and on beyond it in a straight line. */
+#define MMRL_MAX_COORDINATE_M 100000.0f
+
 /* Places the character at (x, z) facing `heading` in motion frame `frame` (negative: the
- * calmest frame), with no goal and no boxes. */
+ * calmest frame), with no goal and no moving boxes (the level's still boxes stay). */
 int mmrl_reset(MmrlCharacter *character, float x, float z, float heading, int64_t frame);
 int mmrl_set_goal(MmrlCharacter *character, float x, float z);
 int mmrl_clear_goal(MmrlCharacter *character);
@@ -76,6 +84,12 @@ int mmrl_set_path(MmrlCharacter *character, const float *points, size_t count, f
  * their velocities until the next call (through the character: a touch counts in
  * MmrlState.collisions). */
 int mmrl_set_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
+/* Obstacle task: the level's still boxes (velocity 0; at most 1,048,576), handed over once:
+ * walls, crates, buildings. Replaces the previous level, kept across resets. The character
+ * sees and collides with those near it beside the moving boxes of mmrl_set_boxes, so a step
+ * costs what the boxes near it cost however large the level; hand only moving boxes to
+ * mmrl_set_boxes each frame. */
+int mmrl_set_static_boxes(MmrlCharacter *character, const MmrlBox *boxes, size_t count);
 /* Advances the clock by dt seconds (0 to 1). The policy is queried every control step
  * (0.2 s); the pose shown changes at the motion's frame rate (30 fps): for a game that
  * renders faster, read mmrl_get_interpolated_pose. */

@@ -25,6 +25,9 @@ pub const MMRL_NULL_HANDLE: i32 = -2;
 /// mistake, refused before the memory it names is read.
 pub const MAX_BOXES: usize = 1 << 16;
 
+/// The most still boxes [`mmrl_set_static_boxes`] may hand in (a level).
+pub const MAX_STATIC_BOXES: usize = 1 << 20;
+
 /// A character and the text of its last error.
 pub struct MmrlCharacter {
     character: Character,
@@ -360,25 +363,64 @@ pub unsafe extern "C" fn mmrl_set_boxes(
     count: usize,
 ) -> i32 {
     with(handle, |h| {
-        if count > MAX_BOXES {
-            return Err(format!(
-                "set_boxes: {count} boxes, more than the {MAX_BOXES} a call may hand in"
-            ));
-        }
-        let given: &[MmrlBox] = match (boxes.is_null(), count) {
-            (_, 0) => &[],
-            (true, _) => return Err("set_boxes: boxes is NULL".into()),
-            (false, n) => std::slice::from_raw_parts(boxes, n),
-        };
-        h.boxes.clear();
-        h.boxes.extend(given.iter().map(|b| MovingBox {
-            center: Vec2::new(b.center_x, b.center_z),
-            axis: Vec2::new(b.heading.sin(), b.heading.cos()),
-            half_extents: Vec2::new(b.half_length, b.half_width),
-            velocity: Vec2::new(b.velocity_x, b.velocity_z),
-        }));
+        read_boxes("set_boxes", boxes, count, MAX_BOXES, &mut h.boxes)?;
         h.character.set_boxes(&h.boxes)
     })
+}
+
+/// The obstacle task: the level's still boxes (velocity 0), handed over once; replaces the
+/// previous level and is kept across resets. The character sees and collides with those near
+/// it beside the moving boxes of [`mmrl_set_boxes`].
+///
+/// # Safety
+/// `handle` is NULL or from [`mmrl_create`]; `boxes` holds `count` boxes.
+#[no_mangle]
+pub unsafe extern "C" fn mmrl_set_static_boxes(
+    handle: *mut MmrlCharacter,
+    boxes: *const MmrlBox,
+    count: usize,
+) -> i32 {
+    with(handle, |h| {
+        read_boxes(
+            "set_static_boxes",
+            boxes,
+            count,
+            MAX_STATIC_BOXES,
+            &mut h.boxes,
+        )?;
+        h.character.set_static_boxes(&h.boxes)
+    })
+}
+
+/// Reads `count` boxes at `boxes` (at most `most`; NULL only with 0) into `out`.
+///
+/// # Safety
+/// `boxes` holds `count` boxes.
+unsafe fn read_boxes(
+    what: &str,
+    boxes: *const MmrlBox,
+    count: usize,
+    most: usize,
+    out: &mut Vec<MovingBox>,
+) -> Result<(), String> {
+    if count > most {
+        return Err(format!(
+            "{what}: {count} boxes, more than the {most} a call may hand in"
+        ));
+    }
+    let given: &[MmrlBox] = match (boxes.is_null(), count) {
+        (_, 0) => &[],
+        (true, _) => return Err(format!("{what}: boxes is NULL")),
+        (false, n) => std::slice::from_raw_parts(boxes, n),
+    };
+    out.clear();
+    out.extend(given.iter().map(|b| MovingBox {
+        center: Vec2::new(b.center_x, b.center_z),
+        axis: Vec2::new(b.heading.sin(), b.heading.cos()),
+        half_extents: Vec2::new(b.half_length, b.half_width),
+        velocity: Vec2::new(b.velocity_x, b.velocity_z),
+    }));
+    Ok(())
 }
 
 /// Advances the clock by `dt` seconds (0 to 1), playing the frames that fall in it.

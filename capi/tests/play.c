@@ -231,7 +231,8 @@ static void misuse(MmrlCharacter *c) {
     printf("misuse: every bad argument refused, the handle still plays\n");
 }
 
-/* The obstacle policy between a wall and its goal, boxes handed in every control step. */
+/* The obstacle policy between a wall and its goal, far from the origin: the wall is the
+ * level (handed over once), a drifting box is handed in every control step. */
 static void obstacles(const char *bundle) {
     char error[512];
     MmrlCharacter *c = mmrl_create(bundle, error, sizeof error);
@@ -241,23 +242,33 @@ static void obstacles(const char *bundle) {
     }
     CHECK(mmrl_observation_size(c) == 2 * 16 * 16 + 17, "obstacle observation %zu",
           mmrl_observation_size(c));
-    CHECK(mmrl_set_goal(c, 100.0f, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "area"),
-          "goal outside the area");
-    MmrlBox boxes[2] = {
-        {0.0f, 3.0f, 2.5f, 0.25f, 1.5707964f, 0.0f, 0.0f}, /* a 5 m wall across the way */
-        {4.0f, 8.0f, 1.0f, 0.3f, 0.0f, -0.3f, 0.0f},      /* a box drifting by */
+    CHECK(mmrl_set_goal(c, 2e5f, 0.0f) == MMRL_ERROR && strstr(mmrl_last_error(c), "100000"),
+          "a goal past the coordinates' limit");
+    CHECK(mmrl_set_goal(c, 100.0f, 0.0f) == MMRL_OK, "a goal 100 m away: %s", mmrl_last_error(c));
+    const float x0 = 5000.0f, z0 = -3000.0f;
+    CHECK(mmrl_reset(c, x0, z0, 0, -1) == MMRL_OK, "reset far away: %s", mmrl_last_error(c));
+    MmrlBox wall = {x0, z0 + 3.0f, 2.5f, 0.25f, 1.5707964f, 0.0f, 0.0f}; /* 5 m across the way */
+    MmrlBox boxes[1] = {
+        {x0 + 4.0f, z0 + 8.0f, 1.0f, 0.3f, 0.0f, -0.3f, 0.0f}, /* a box drifting by */
     };
+    MmrlBox moving_wall = wall;
+    moving_wall.velocity_x = 0.1f;
+    CHECK(mmrl_set_static_boxes(c, &moving_wall, 1) == MMRL_ERROR &&
+              strstr(mmrl_last_error(c), "moves"),
+          "a moving box in the level");
+    CHECK(mmrl_set_static_boxes(c, &wall, 1) == MMRL_OK, "set_static_boxes: %s",
+          mmrl_last_error(c));
     CHECK(mmrl_set_boxes(c, NULL, 1) == MMRL_ERROR, "NULL boxes");
     CHECK(mmrl_set_boxes(c, boxes, (size_t)-1) == MMRL_ERROR && strstr(mmrl_last_error(c), "more than"),
           "a count no buffer holds");
     MmrlBox bad = boxes[0];
     bad.half_width = NAN;
     CHECK(mmrl_set_boxes(c, &bad, 1) == MMRL_ERROR, "NaN box");
-    CHECK(mmrl_set_goal(c, 0.0f, 7.0f) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
+    CHECK(mmrl_set_goal(c, x0, z0 + 7.0f) == MMRL_OK, "set_goal: %s", mmrl_last_error(c));
     MmrlState s;
     for (int step = 0; step < 150; step++) {
-        boxes[1].center_x += boxes[1].velocity_x * 0.2f;
-        CHECK(mmrl_set_boxes(c, boxes, 2) == MMRL_OK, "set_boxes: %s", mmrl_last_error(c));
+        boxes[0].center_x += boxes[0].velocity_x * 0.2f;
+        CHECK(mmrl_set_boxes(c, boxes, 1) == MMRL_OK, "set_boxes: %s", mmrl_last_error(c));
         CHECK(mmrl_step(c, 0.2f) == MMRL_OK, "step: %s", mmrl_last_error(c));
         mmrl_get_state(c, &s);
         if (!s.has_goal) {

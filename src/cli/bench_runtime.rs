@@ -1,6 +1,7 @@
 //! `mmrl bench runtime`: a bundle played through the runtime the C library wraps, on the
 //! episodes `mmrl eval` plays (same starts, goals and boxes), timed step by step.
 
+use crate::cli::bench_level::LevelOptions;
 use crate::cli::{CliError, CliResult};
 use glam::Vec3;
 use mmrl::export::bundle::Bundle;
@@ -226,6 +227,22 @@ pub fn runtime(
                 c.characters
             );
         }
+    }
+    Ok(())
+}
+
+/// `mmrl bench runtime --level` (see [`crate::cli::bench_level`]).
+pub fn level(bundle: &Path, options: &LevelOptions, json: bool) -> CliResult {
+    if options.characters == 0 || options.goals == 0 {
+        return Err(CliError::input(
+            "--characters and --goals must be at least 1",
+        ));
+    }
+    let report = crate::cli::bench_level::level(bundle, options)?;
+    if json {
+        println!("{}", serde_json::to_string(&report).expect("JSON"));
+    } else {
+        report.print();
     }
     Ok(())
 }

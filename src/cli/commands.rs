@@ -149,8 +149,8 @@ pub fn given_paths(
     }
     let text = std::fs::read_to_string(file)
         .map_err(|e| CliError::input(format!("{}: cannot read: {e}", file.display())))?;
-    let half_area = 0.5 * exp.task.area_size;
-    let paths = parse_paths(&text, &file.display().to_string(), half_area)?;
+    let origin = file.display().to_string();
+    let paths = parse_paths(&text, &origin, mmrl::tasks::MAX_COORDINATE_M)?;
     Ok(Some(paths))
 }
 

@@ -1,6 +1,7 @@
 //! Command-line interface: parses arguments and wires motion, tasks and RL together.
 
 pub mod bench;
+pub mod bench_level;
 pub mod bench_runtime;
 pub mod commands;
 pub mod export;
@@ -287,6 +288,19 @@ pub enum BenchCommand {
         /// Characters of one shared load, each walking to its own goal for 10 s (0: none).
         #[arg(long, default_value_t = 50)]
         crowd: usize,
+        /// Instead: a game's level, 200 x 200 m far from the origin, 5,000 still boxes handed
+        /// over once and 200 moving ones every control step, `--characters` characters of one
+        /// load walking to `--goals` goals 20-60 m away each (60 s each).
+        #[arg(long)]
+        level: bool,
+        #[arg(long, default_value_t = 100)]
+        characters: usize,
+        #[arg(long, default_value_t = 2)]
+        goals: usize,
+        #[arg(long, default_value_t = 5000)]
+        still_boxes: usize,
+        #[arg(long, default_value_t = 200)]
+        moving_boxes: usize,
         #[arg(long)]
         json: bool,
     },

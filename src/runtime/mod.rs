@@ -38,12 +38,18 @@ use crate::tasks::path::shapes::given_path;
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::task_env::TaskEnv;
 use frames::FrameBuffer;
-use glam::{Quat, Vec2, Vec3};
+use glam::{DVec2, Quat, Vec2, Vec3};
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 /// The longest step one call may ask for (s): a game paused for longer resets.
 pub const MAX_DT_S: f32 = 1.0;
+
+use crate::tasks::check_coordinates;
+/// The largest ground coordinate (m, either axis) of a reset, goal, path point or box. The
+/// character is played in a frame centred where it was last reset, so its motion is the same
+/// anywhere within it.
+pub use crate::tasks::MAX_COORDINATE_M;
 
 /// The path task: a goal set before any path is a straight path walked at this speed (m/s).
 pub const DEFAULT_PATH_SPEED: f32 = crate::tasks::live::DEFAULT_PATH_SPEED;
@@ -68,7 +74,14 @@ pub struct CharacterState {
 
 /// A character played from a bundle.
 pub struct Character {
+    /// The task, played in a frame whose origin is `anchor`: where the character was reset.
     env: TaskEnv,
+    anchor: DVec2,
+    /// The boxes last handed over, in the task's frame.
+    local_boxes: Vec<MovingBox>,
+    /// The level's still boxes (task frame), and which of them the task sees: those near
+    /// where the character stood when they were last gathered.
+    level: Level,
     bundle_policy: crate::export::policy::PolicyNet,
     manifest: Manifest,
     obs: Vec<f32>,
@@ -187,6 +200,7 @@ impl Character {
         if let Some(obstacles) = env.obstacles_mut() {
             obstacles.box_motion = BoxMotion::Straight;
         }
+        env.play_anywhere();
         let sink = played.clone();
         let g = env.goal_env_mut();
         g.track_poses();
@@ -203,6 +217,9 @@ impl Character {
             previous_pose: PoseFrame::new(db.joint_count()),
             interpolated: PoseFrame::new(db.joint_count()),
             env,
+            anchor: DVec2::ZERO,
+            local_boxes: Vec::new(),
+            level: Level::default(),
             bundle_policy: policy,
             manifest: bundle.manifest.clone(),
             obs: vec![0.0; size],
@@ -250,11 +267,10 @@ impl Character {
         heading: f32,
         frame: Option<usize>,
     ) -> Result<(), String> {
-        if ![x, z, heading].iter().all(|v| v.is_finite()) {
-            return Err(format!(
-                "reset: x, z and heading must be finite, got ({x}, {z}, {heading})"
-            ));
+        if !heading.is_finite() {
+            return Err(format!("reset: heading must be finite, got {heading}"));
         }
+        check_coordinates("reset", x, z)?;
         let frames = self.env.goal_env().matcher.db.frame_count();
         let frame = match frame {
             Some(f) if f >= frames => {
@@ -266,19 +282,18 @@ impl Character {
             None => self.calmest_frame(),
         };
         self.env.reset(0, &mut self.obs);
-        let position = Vec3::new(x, 0.0, z);
+        self.anchor = DVec2::new(x as f64, z as f64);
+        self.level.move_anchor(self.anchor);
         let rotation = Quat::from_rotation_y(heading);
-        self.env.goal_env_mut().place(frame, position, rotation);
+        self.env.goal_env_mut().place(frame, Vec3::ZERO, rotation);
         if let Some(obstacles) = self.env.obstacles_mut() {
-            obstacles.origin = Vec2::new(x, z);
-            obstacles.set_boxes(&[], &mut self.obs);
+            obstacles.origin = Vec2::ZERO;
         }
-        self.counts = LiveCounts {
-            resting: Vec2::new(x, z),
-            ..LiveCounts::default()
-        };
+        self.local_boxes.clear();
+        self.hand_over_boxes(true);
+        self.counts = LiveCounts::default();
         self.shown_counts = self.counts;
-        self.env.aim_at(position, &mut self.obs);
+        self.env.aim_at(Vec3::ZERO, &mut self.obs);
         self.time_s = 0.0;
         self.next_frame_s = self.frame_s;
         self.played
@@ -287,39 +302,44 @@ impl Character {
             .clear();
         self.shown = 0;
         let db = self.env.goal_env().matcher.db.clone();
+        let position = Vec3::new(x, 0.0, z);
         self.pose.set_from_database(&db, frame, position, rotation);
         self.previous_pose.copy_from(&self.pose);
         Ok(())
     }
 
-    /// Walks to ground `(x, z)` from wherever the character is (m); for the obstacle task it
-    /// must lie in the boxes' area (`task.area_size` around where the character was reset),
-    /// for the path task it is a straight path at the last path's speed.
+    /// Walks to ground `(x, z)` from wherever the character is (m, anywhere within
+    /// [`MAX_COORDINATE_M`]); for the path task it is a straight path at the last path's
+    /// speed. A goal farther than any of training is walked towards as to the farthest of
+    /// them (and, where the policy sees a route, along the way around the boxes).
     pub fn set_goal(&mut self, x: f32, z: f32) -> Result<(), String> {
-        if !(x.is_finite() && z.is_finite()) {
-            return Err(format!("set_goal: x and z must be finite, got ({x}, {z})"));
-        }
+        check_coordinates("set_goal", x, z)?;
+        let goal = self.local(x, z);
         if self.env.path_task().is_some() {
             let root = ground(self.env.goal_env().matcher.root_position);
-            let points = [[root.x as f64, root.y as f64], [x as f64, z as f64]];
+            let points = [
+                [root.x as f64, root.y as f64],
+                [goal.x as f64, goal.y as f64],
+            ];
             return self
                 .follow_path(&points, self.path_speed)
                 .map_err(|why| format!("set_goal: the straight path to it {why}"));
         }
-        if let Some(o) = self.env.obstacles() {
-            let half = o.inner.config.area_size / 2.0;
-            let offset = (Vec2::new(x, z) - o.origin).abs();
-            if offset.x > half || offset.y > half {
-                return Err(format!(
-                    "set_goal: ({x}, {z}) is outside the boxes' area, {half} m around ({}, {})",
-                    o.origin.x, o.origin.y
-                ));
-            }
-        }
-        self.counts.goal = Some(Vec2::new(x, z));
+        self.counts.goal = Some(goal);
         self.shown_counts.goal = self.counts.goal;
-        self.env.aim_at(Vec3::new(x, 0.0, z), &mut self.obs);
+        self.env
+            .aim_at(Vec3::new(goal.x, 0.0, goal.y), &mut self.obs);
         Ok(())
+    }
+
+    /// A world ground point in the frame the task is played in.
+    fn local(&self, x: f32, z: f32) -> Vec2 {
+        (DVec2::new(x as f64, z as f64) - self.anchor).as_vec2()
+    }
+
+    /// A ground point of the task's frame in the world.
+    fn world(&self, p: Vec2) -> Vec2 {
+        (p.as_dvec2() + self.anchor).as_vec2()
     }
 
     /// The path task: follows the path through `points` (ground `[x, z]`, m) at `speed` m/s
@@ -332,7 +352,14 @@ impl Character {
                 self.manifest.task
             ));
         }
-        let points: Vec<[f64; 2]> = points.iter().map(|p| p.map(f64::from)).collect();
+        for (k, p) in points.iter().enumerate() {
+            check_coordinates(&format!("set_path: point {k}"), p[0], p[1])?;
+        }
+        let (ax, az) = (self.anchor.x, self.anchor.y);
+        let points: Vec<[f64; 2]> = points
+            .iter()
+            .map(|p| [p[0] as f64 - ax, p[1] as f64 - az])
+            .collect();
         self.follow_path(&points, speed)
             .map_err(|why| format!("set_path: the path {why}"))
     }
@@ -374,22 +401,99 @@ impl Character {
     /// frame). They move on in straight lines at their velocities until the next call (see
     /// [`Self::set_box_motion`]).
     pub fn set_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
-        let Some(obstacles) = self.env.obstacles_mut() else {
+        if self.env.obstacles().is_none() {
             return Err(format!(
                 "set_boxes: this bundle's task ({}) has no obstacles",
                 self.manifest.task
             ));
-        };
+        }
+        let mut local = std::mem::take(&mut self.local_boxes);
+        let filled = self.to_local("set_boxes", boxes, &mut local);
+        self.local_boxes = local;
+        filled?;
+        // The first boxes since a reset plan the route at once; later ones move within it.
+        let first = !std::mem::replace(&mut self.level.handed_since_reset, true);
+        self.hand_over_boxes(first);
+        Ok(())
+    }
+
+    /// The obstacle task: the level's still boxes (walls, crates, buildings; world frame,
+    /// velocity 0), handed over once. The character sees and collides with those near it
+    /// beside the moving ones of [`Self::set_boxes`], so a step costs what the boxes near it
+    /// cost, however large the level. Replaces the previous level; kept across resets.
+    pub fn set_static_boxes(&mut self, boxes: &[MovingBox]) -> Result<(), String> {
+        if self.env.obstacles().is_none() {
+            return Err(format!(
+                "set_static_boxes: this bundle's task ({}) has no obstacles",
+                self.manifest.task
+            ));
+        }
+        if let Some(i) = boxes.iter().position(|b| b.velocity != Vec2::ZERO) {
+            return Err(format!(
+                "set_static_boxes: box {i} moves (velocity {}, {}): moving boxes go to set_boxes",
+                boxes[i].velocity.x, boxes[i].velocity.y
+            ));
+        }
+        let mut still = std::mem::take(&mut self.level.boxes);
+        let filled = self.to_local("set_static_boxes", boxes, &mut still);
+        self.level.boxes = still;
+        filled?;
+        self.level.world.clear();
+        self.level.world.extend_from_slice(boxes);
+        self.level.stale = true;
+        self.hand_over_boxes(true);
+        Ok(())
+    }
+
+    /// Checks `boxes` (world frame) and writes them into `out` in the task's frame.
+    fn to_local(
+        &self,
+        what: &str,
+        boxes: &[MovingBox],
+        out: &mut Vec<MovingBox>,
+    ) -> Result<(), String> {
+        out.clear();
         for (i, b) in boxes.iter().enumerate() {
             let numbers = [b.center, b.axis, b.half_extents, b.velocity];
             if !numbers.iter().all(|v| v.is_finite()) || b.half_extents.min_element() < 0.0 {
+                out.clear();
                 return Err(format!(
-                    "set_boxes: box {i} has a number that is not finite, or a negative size"
+                    "{what}: box {i} has a number that is not finite, or a negative size"
                 ));
             }
+            if let Err(why) = check_coordinates(&format!("{what}: box {i}"), b.center.x, b.center.y)
+            {
+                out.clear();
+                return Err(why);
+            }
+            let center = (b.center.as_dvec2() - self.anchor).as_vec2();
+            out.push(MovingBox { center, ..*b });
         }
-        obstacles.set_boxes(boxes, &mut self.obs);
         Ok(())
+    }
+
+    /// Gives the task the moving boxes and the level's near the character, and observes them;
+    /// the route takes them in now if `replan` (or the level is new), else when it is next
+    /// planned.
+    fn hand_over_boxes(&mut self, replan: bool) {
+        let at = ground(self.env.goal_env().matcher.root_position);
+        let Some(obstacles) = self.env.obstacles_mut() else {
+            return;
+        };
+        let level = &mut self.level;
+        let replan = replan || level.stale;
+        if level.stale || level.near_at.distance(at) >= LEVEL_REFRESH_M {
+            level.gather_near(at, Level::reach(&obstacles.inner.config));
+        }
+        level.handed.clear();
+        level.handed.extend_from_slice(&self.local_boxes);
+        level.handed.extend_from_slice(&level.near);
+        level.moving = self.local_boxes.len();
+        if replan {
+            obstacles.set_boxes(&level.handed, &mut self.obs);
+        } else {
+            obstacles.move_boxes(&level.handed, &mut self.obs);
+        }
     }
 
     /// Advances the game's clock by `dt` seconds (0 to [`MAX_DT_S`]): the frames that fall
@@ -471,11 +575,28 @@ impl Character {
             time_s: self.time_s,
             root: ground(self.pose.root_position).to_array(),
             heading: facing.x.atan2(facing.z),
-            goal: self.shown_counts.goal.map(|g| g.to_array()),
+            goal: self.shown_counts.goal.map(|g| self.world(g).to_array()),
             goals_reached: self.shown_counts.goals_reached,
             collisions: self.shown_counts.collisions,
             database_frame: self.pose.database_frame,
         }
+    }
+
+    /// The level's boxes near the character again, once it has walked
+    /// [`LEVEL_REFRESH_M`] from where they were gathered (the moving ones stay as the task
+    /// moved them).
+    fn refresh_level(&mut self) {
+        let at = ground(self.env.goal_env().matcher.root_position);
+        let level = &mut self.level;
+        if level.boxes.is_empty() || level.near_at.distance(at) < LEVEL_REFRESH_M {
+            return;
+        }
+        let Some(obstacles) = self.env.obstacles_mut() else {
+            return;
+        };
+        level.gather_near(at, Level::reach(&obstacles.inner.config));
+        obstacles.boxes.truncate(level.moving);
+        obstacles.boxes.extend_from_slice(&level.near);
     }
 
     fn played_len(&self) -> usize {
@@ -486,6 +607,9 @@ impl Character {
         if let Ok(frames) = self.played.lock() {
             std::mem::swap(&mut self.previous_pose, &mut self.pose);
             self.pose.copy_from(frames.get(self.shown));
+            let root = self.world(ground(self.pose.root_position));
+            self.pose.root_position.x = root.x;
+            self.pose.root_position.z = root.y;
         }
         self.shown += 1;
         self.next_frame_s += self.frame_s;
@@ -501,6 +625,7 @@ impl Character {
             frames.clear();
         }
         self.shown = 0;
+        self.refresh_level();
         let step = self.env.step(&self.action, &mut self.obs);
         let Some(info) = step.episode else {
             self.counts.touching = false;
@@ -512,5 +637,57 @@ impl Character {
         }
         let aim = self.counts.episode_ended(&info);
         self.env.aim_at(Vec3::new(aim.x, 0.0, aim.y), &mut self.obs);
+    }
+}
+
+/// How far (m) the character walks before the level's boxes near it are gathered again.
+const LEVEL_REFRESH_M: f32 = 2.0;
+
+/// A level's still boxes, and which of them were last handed to the task.
+#[derive(Default)]
+struct Level {
+    /// As given (world frame), and in the task's frame.
+    world: Vec<MovingBox>,
+    boxes: Vec<MovingBox>,
+    /// The level's boxes near `near_at` (task frame), where they were last gathered, unless
+    /// `stale` (a new level, or a reset).
+    near: Vec<MovingBox>,
+    near_at: Vec2,
+    stale: bool,
+    /// The boxes handed to the task: the `moving` ones first, then `near`.
+    handed: Vec<MovingBox>,
+    moving: usize,
+    handed_since_reset: bool,
+}
+
+impl Level {
+    /// How near (m) a still box must be to matter: within the route's window (which moves
+    /// with the character) where the policy sees a route, else the sensor's square, and the
+    /// walk until the next gathering.
+    fn reach(config: &crate::tasks::TaskConfig) -> f32 {
+        let half = if config.route_points > 0 {
+            config.area_size / 2.0
+        } else {
+            config.sensor_size_m / 2.0
+        };
+        half * std::f32::consts::SQRT_2 + LEVEL_REFRESH_M + config.character_radius_m
+    }
+
+    /// The level's boxes within `reach` of `at`, into `near`.
+    fn gather_near(&mut self, at: Vec2, reach: f32) {
+        self.near_at = at;
+        self.stale = false;
+        self.near.clear();
+        let near = self.boxes.iter().filter(|b| b.distance(at) < reach);
+        self.near.extend(near);
+    }
+
+    /// The task's frame is now centred on `anchor` (a reset).
+    fn move_anchor(&mut self, anchor: DVec2) {
+        self.stale = true;
+        self.handed_since_reset = false;
+        for (local, b) in self.boxes.iter_mut().zip(&self.world) {
+            local.center = (b.center.as_dvec2() - anchor).as_vec2();
+        }
     }
 }

@@ -20,7 +20,7 @@ use crate::motion::sliding::SlidingMeter;
 use crate::profile::{self, Section};
 use crate::rl::env::{Done, Env, EpisodeInfo, ObservationSpec, Step};
 use crate::tasks::TaskConfig;
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -90,6 +90,10 @@ pub struct GoalEnv {
     symmetric: bool,
     /// The trajectory the last step played (observed with `task.observe_previous_query`).
     previous_query: [f32; TRAJECTORY_DIM],
+    /// The goal is observed at most this far (m), in its direction: a game's goal 100 m away
+    /// looks like the farthest goal of training, which the policy walks towards. Unbounded
+    /// in training.
+    pub goal_seen_within_m: f32,
 }
 
 impl GoalEnv {
@@ -111,6 +115,7 @@ impl GoalEnv {
             last_pose_jump: 0.0,
             task_reward: 0.0,
             previous_query: [0.0; TRAJECTORY_DIM],
+            goal_seen_within_m: f32::INFINITY,
             output: None,
             motion: motion.clone(),
         }
@@ -143,7 +148,8 @@ impl GoalEnv {
     /// The goal in the root frame (x, z).
     pub fn goal_in_root_frame(&self) -> [f32; 2] {
         let d = self.matcher.root_rotation.inverse() * (self.goal - self.matcher.root_position);
-        [d.x, d.z]
+        let d = Vec2::new(d.x, d.z).clamp_length_max(self.goal_seen_within_m);
+        [d.x, d.y]
     }
 
     /// Length of the state observation: 17, or 29 with the previous query.

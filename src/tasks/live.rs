@@ -30,6 +30,7 @@ use crate::tasks::path::shapes::given_path;
 use crate::tasks::path::PathEnv;
 use crate::tasks::scripted::{ScriptedConfig, Sight};
 use crate::tasks::task_env::TaskEnv;
+use crate::tasks::{check_coordinates, MAX_COORDINATE_M};
 use glam::{Quat, Vec2, Vec3};
 use serde::Serialize;
 use std::sync::mpsc;
@@ -228,6 +229,7 @@ impl LiveSim {
     ) -> Self {
         let (sender, frames) = mpsc::channel();
         let fps = env.goal_env().matcher.db.fps as f64;
+        env.play_anywhere();
         let mut shown = 0u64;
         {
             let g = env.goal_env_mut();
@@ -301,23 +303,11 @@ impl LiveSim {
         self.policy.is_some()
     }
 
-    /// Sets the goal (ground `x`, `z`, m); for the obstacle task it must lie in the boxes'
-    /// area.
+    /// Sets the goal (ground `x`, `z`, m, anywhere within [`MAX_COORDINATE_M`]); for the
+    /// obstacle task not on a box nor walled off by them.
     pub fn set_goal(&mut self, x: f32, z: f32) -> Result<(), String> {
-        if !x.is_finite() || !z.is_finite() {
-            return Err(format!(
-                "the goal must be two finite numbers, got ({x}, {z})"
-            ));
-        }
+        check_coordinates("the goal", x, z)?;
         let goal = Vec2::new(x, z);
-        let (center, half) = self.area();
-        let offset = (goal - center).abs();
-        if offset.x > half || offset.y > half {
-            return Err(format!(
-                "the goal ({x}, {z}) is outside the task's area: {half} m around ({}, {})",
-                center.x, center.y
-            ));
-        }
         // The path task: a goal is a straight path to it, at the speed of the last path set.
         if self.env.path_task().is_some() {
             let root = self.root();
@@ -336,9 +326,9 @@ impl LiveSim {
                     c.character_radius_m
                 ));
             }
-            let (center, half) = self.area();
-            let mut paths = PathField::new(center, half, PATH_CELL_M);
             let root = self.root();
+            let mut paths = PathField::new(root, c.area_size / 2.0, PATH_CELL_M);
+            paths.follow(root);
             paths.mark_blocked(&e.boxes, c.character_radius_m);
             paths.unblock_around(root, CHARACTER_FREE_M);
             paths.solve(goal, Some(root));
@@ -355,11 +345,10 @@ impl LiveSim {
         Ok(())
     }
 
-    /// The path task: follows the path through `points` (ground `[x, z]`, m, inside the
-    /// task's area) at `speed` m/s from where the character stands (joined to it by a
-    /// straight line when it starts elsewhere). The error says what is wrong with them.
+    /// The path task: follows the path through `points` (ground `[x, z]`, m, within
+    /// [`MAX_COORDINATE_M`]) at `speed` m/s from where the character stands (joined to it by
+    /// a straight line when it starts elsewhere). The error says what is wrong with them.
     pub fn set_path(&mut self, points: &[[f64; 2]], speed: f64) -> Result<(), String> {
-        let (_, half) = self.area();
         let Some(env) = self.env.path_task_mut() else {
             return Err(
                 "this task follows no path: serve a path-task checkpoint (e.g. \
@@ -367,7 +356,7 @@ impl LiveSim {
                     .into(),
             );
         };
-        env.follow(given_path(points, speed, half)?, &mut self.obs);
+        env.follow(given_path(points, speed, MAX_COORDINATE_M)?, &mut self.obs);
         self.path_speed = speed as f32;
         let end = env.path.way.point_at(env.path.way.length());
         self.counts.goal = Some(end);

@@ -11,6 +11,22 @@ pub mod route;
 pub mod scripted;
 pub mod task_env;
 
+/// The largest ground coordinate (m, either axis) a character is played at, or a goal, path
+/// point or box is given at: past it an `f32` position is coarser than 8 mm.
+pub const MAX_COORDINATE_M: f32 = 100_000.0;
+
+/// A ground point within [`MAX_COORDINATE_M`], or the error `what` reports.
+pub fn check_coordinates(what: &str, x: f32, z: f32) -> Result<(), String> {
+    let limit = MAX_COORDINATE_M;
+    if x.is_finite() && z.is_finite() && x.abs() <= limit && z.abs() <= limit {
+        return Ok(());
+    }
+    Err(format!(
+        "{what}: ({x}, {z}) is not a ground point within {limit} m of the origin (finite, \
+         |x| and |z| at most that)"
+    ))
+}
+
 use crate::validate::{check_ranges, require, ConfigError, Range};
 use serde::{Deserialize, Serialize};
 

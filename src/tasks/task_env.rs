@@ -272,6 +272,18 @@ impl TaskEnv {
         self.task.aim_at(goal, obs)
     }
 
+    /// Plays the task where a game plays it, not where it trained: the way round the boxes is
+    /// planned in a window that follows the character, and a goal farther than training's
+    /// farthest (a corner of `task.goal_range_m`'s square) is seen as that far in its
+    /// direction. Training's episodes never reach either, so a policy sees nothing new.
+    pub fn play_anywhere(&mut self) {
+        if let Some(obstacles) = self.obstacles_mut() {
+            obstacles.route_window_follows = true;
+        }
+        let g = self.goal_env_mut();
+        g.goal_seen_within_m = g.config.goal_range_m * std::f32::consts::SQRT_2;
+    }
+
     /// The moving boxes, for a task that has them.
     pub fn obstacles(&self) -> Option<&ObstacleEnv> {
         self.task.obstacles()

@@ -278,7 +278,7 @@ pub fn exported(name: &str) -> PathBuf {
     static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
     let dir = DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        for name in ["goal", "obstacles", "path"] {
+        for name in ["goal", "obstacles", "navigate", "path"] {
             let checkpoint = format!(
                 "{}/checkpoints/pretrained/{name}",
                 env!("CARGO_MANIFEST_DIR")

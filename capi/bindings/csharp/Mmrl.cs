@@ -97,6 +97,8 @@ namespace Mmrl
         [DllImport(Library, CallingConvention = CallingConvention.Cdecl)]
         public static extern int mmrl_set_boxes(CharacterHandle character, MmrlBox[] boxes, UIntPtr count);
         [DllImport(Library, CallingConvention = CallingConvention.Cdecl)]
+        public static extern int mmrl_set_static_boxes(CharacterHandle character, MmrlBox[] boxes, UIntPtr count);
+        [DllImport(Library, CallingConvention = CallingConvention.Cdecl)]
         public static extern int mmrl_step(CharacterHandle character, float dt);
 
         [DllImport(Library, CallingConvention = CallingConvention.Cdecl)]
@@ -321,6 +323,14 @@ namespace Mmrl
         {
             int count = boxes == null ? 0 : boxes.Length;
             Check(Native.mmrl_set_boxes(Handle, boxes, (UIntPtr)count));
+        }
+
+        /// <summary>Obstacle task: the level's still boxes (velocity 0), handed over once and kept
+        /// across resets; the character sees those near it beside the moving ones of SetBoxes.</summary>
+        public void SetStaticBoxes(MmrlBox[] boxes)
+        {
+            int count = boxes == null ? 0 : boxes.Length;
+            Check(Native.mmrl_set_static_boxes(Handle, boxes, (UIntPtr)count));
         }
 
         /// <summary>Advances the clock by <paramref name="dt"/> seconds (0 to 1). The policy is

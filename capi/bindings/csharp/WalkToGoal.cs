@@ -95,12 +95,14 @@ static class WalkToGoal
             string negativeDt = Refused(() => c.Step(-0.1f));
             string wrongPose = Refused(() => c.GetPose(new Pose(pose.JointCount + 1)));
             string boxes = Refused(() => c.SetBoxes(new MmrlBox[] { new MmrlBox { HalfLength = 1f, HalfWidth = 1f } }));
+            string level = Refused(() => c.SetStaticBoxes(new MmrlBox[] { new MmrlBox { HalfLength = 1f, HalfWidth = 1f } }));
             string path = Refused(() => c.SetPath(new float[] { 0f, 1f, 2f, 3f }, 1.3f));
             bool goesOn = Refused(() => c.Step(dt)) == null;
             bool errors = !string.IsNullOrEmpty(badBundle) && badBundle == badCreate && !string.IsNullOrEmpty(nanGoal)
                 && negativeDt != null && negativeDt.Contains("dt")
                 && wrongPose != null && wrongPose.Contains("joints")
                 && boxes != null && boxes.Contains("no obstacles")
+                && level != null && level.Contains("no obstacles")
                 && path != null && path.Contains("follows no path") && goesOn;
 
             // The rest of the API: the structs' sizes as in C, an engine's own policy loop

@@ -107,6 +107,9 @@ pub struct ObstacleEnv {
     /// The start of the episode: the centre of the boxes' area.
     pub origin: Vec2,
     pub box_motion: BoxMotion,
+    /// The way to the goal is solved in a window of `task.area_size` that moves with the
+    /// character (a game's level) instead of the boxes' area around `origin` (training).
+    pub route_window_follows: bool,
     pub grid: SensorGrid,
     current: Vec<f32>,
     /// The second channel: the boxes `sensor_second_channel_s` from now.
@@ -164,6 +167,7 @@ impl ObstacleEnv {
             inner: GoalEnv::new(db, search, motion, config),
             boxes: Vec::with_capacity(config.obstacle_count),
             origin: Vec2::ZERO,
+            route_window_follows: false,
             box_motion: BoxMotion::AsTrained,
             grid: SensorGrid {
                 cells,
@@ -285,15 +289,24 @@ impl ObstacleEnv {
         }
     }
 
+    /// Marks the boxes as they stand in the route's field, first moving its window to the
+    /// character where it follows it.
+    fn mark_route_field(&mut self) {
+        if self.route_window_follows {
+            self.paths.follow(ground(self.inner.matcher.root_position));
+        }
+        let radius = self.config().character_radius_m;
+        self.paths.mark_blocked(&self.boxes, radius);
+    }
+
     /// Points the character at a new `goal` mid-episode (a walk through several goals): the
     /// path distances solved and the route traced for it, the progress measured from here,
     /// and the whole observation written again into `obs`.
     pub fn aim_at(&mut self, goal: Vec3, obs: &mut [f32]) {
         self.inner.set_goal(goal);
         let at = ground(self.inner.matcher.root_position);
-        let radius = self.config().character_radius_m;
-        self.paths
-            .compute(&self.boxes, radius, ground(goal), Some(at));
+        self.mark_route_field();
+        self.paths.solve(ground(goal), self.solve_until(at));
         let d = self.paths.distance(at);
         self.inner.restart_progress(if d.is_finite() {
             d
@@ -314,13 +327,30 @@ impl ObstacleEnv {
         self.sense();
         if self.config().route_points > 0 {
             let at = ground(self.inner.matcher.root_position);
-            let radius = self.config().character_radius_m;
+            self.mark_route_field();
             self.paths
-                .compute(&self.boxes, radius, ground(self.inner.goal), Some(at));
+                .solve(ground(self.inner.goal), self.solve_until(at));
             self.route.clear();
             self.trace_route();
         }
         self.observe(obs);
+    }
+
+    /// [`Self::set_boxes`] for a game that hands its moving boxes over every frame: the
+    /// sensor sees them at once, the route takes them in when it is next planned (within
+    /// [`PATH_REFRESH_STEPS`] steps, as in training).
+    pub fn move_boxes(&mut self, boxes: &[MovingBox], obs: &mut [f32]) {
+        self.boxes.clear();
+        self.boxes.extend_from_slice(boxes);
+        self.sense();
+        self.observe(obs);
+    }
+
+    /// How far a solve of the route's field must go: to the character in training (the
+    /// progress reward needs no more), the whole window where it follows the character, so
+    /// that one solve serves every step until the boxes are marked again.
+    fn solve_until(&self, at: Vec2) -> Option<Vec2> {
+        (!self.route_window_follows).then_some(at)
     }
 
     fn observe(&self, obs: &mut [f32]) {
@@ -413,13 +443,16 @@ impl ObstacleEnv {
         if !self.config().path_progress {
             return distance;
         }
-        let radius = self.config().character_radius_m;
         let goal = ground(self.inner.goal);
         let at = ground(self.inner.matcher.root_position);
-        if self.inner.steps.is_multiple_of(PATH_REFRESH_STEPS) {
-            self.paths.mark_blocked(&self.boxes, radius);
+        let refresh = self.inner.steps.is_multiple_of(PATH_REFRESH_STEPS);
+        if refresh {
+            self.mark_route_field();
         }
-        self.paths.solve(goal, Some(at));
+        // Solved whole, the field serves every step until the boxes are marked again.
+        if refresh || !self.route_window_follows {
+            self.paths.solve(goal, self.solve_until(at));
+        }
         let d = self.paths.distance(at);
         if d.is_finite() {
             d

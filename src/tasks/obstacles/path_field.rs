@@ -86,6 +86,19 @@ impl PathField {
         self.corner = origin - Vec2::splat(0.5 * self.n as f32 * self.cell);
     }
 
+    /// Moves the grid to be centred near `p`, its corner on the lattice of whole cells from
+    /// the coordinates' origin: a window that follows a character keeps every cell where it
+    /// was, so the distances it solves do not change with the move but at its edges.
+    pub fn follow(&mut self, p: Vec2) {
+        let half = Vec2::splat(0.5 * self.n as f32 * self.cell);
+        self.corner = ((p - half) / self.cell).round() * self.cell;
+    }
+
+    /// The centre of the grid (m).
+    pub fn window_center(&self) -> Vec2 {
+        self.corner + Vec2::splat(0.5 * self.n as f32 * self.cell)
+    }
+
     /// The cell holding `p`, if inside the grid.
     pub fn index(&self, p: Vec2) -> Option<usize> {
         let q = (p - self.corner) / self.cell;
@@ -189,12 +202,16 @@ impl PathField {
     }
 
     /// The second half of [`PathField::compute`]: distances to `goal` over the marked cells.
+    /// A goal outside the grid is reached through its border: each free border cell starts
+    /// at its straight line to the goal, so the way leaves the grid where that is shortest.
     pub fn solve(&mut self, goal: Vec2, until: Option<Vec2>) {
         let n = self.n;
         self.distance.fill(f32::INFINITY);
         self.heap.clear();
         self.goal = goal;
         let Some(g) = self.index(goal) else {
+            self.seed_border(goal);
+            self.expand(until);
             return;
         };
         // The free cells around the goal start at their straight-line distance to it.
@@ -213,6 +230,27 @@ impl PathField {
                 }
             }
         }
+        self.expand(until);
+    }
+
+    /// A goal beyond the grid: its free border cells start at their straight-line distance
+    /// to it, as if the ground past the grid were open (it is not seen).
+    fn seed_border(&mut self, goal: Vec2) {
+        let n = self.n;
+        for k in 0..n {
+            for i in [k, (n - 1) * n + k, k * n, k * n + n - 1] {
+                if !self.blocked[i] && self.distance[i].is_infinite() {
+                    let d0 = goal.distance(self.center(i));
+                    self.distance[i] = d0;
+                    self.heap.push(Reverse((d0.to_bits(), i)));
+                }
+            }
+        }
+    }
+
+    /// Dijkstra from the cells seeded in the heap (see [`PathField::solve`]).
+    fn expand(&mut self, until: Option<Vec2>) {
+        let n = self.n;
         let straight = self.cell;
         let diagonal = self.cell * std::f32::consts::SQRT_2;
         // The 2 x 2 cells `distance(until)` looks at, and the best way through them so far.
@@ -619,5 +657,33 @@ mod tests {
         field.compute(&[], 0.3, goal, Some(start));
         field.trace_route(start, 100.0, &mut route);
         assert_eq!(route.points(), &[start, goal]);
+    }
+
+    #[test]
+    fn a_goal_beyond_the_grid_is_reached_round_a_wall_through_the_border() {
+        // The goal 100 m ahead, a 6 m wall across the way 2 m ahead: the route goes round an
+        // end of the wall and on to the goal.
+        let walls = [wall(Vec2::new(0.0, 2.0), true, 6.0)];
+        let goal = Vec2::new(0.0, 100.0);
+        let mut field = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        field.compute(&walls, 0.3, goal, Some(Vec2::ZERO));
+        // Round an end: at least 3.9 m to it and 98.1 m on (grid paths run a little long).
+        let d = field.distance(Vec2::ZERO);
+        assert!(d > 101.0 && d < 104.0, "{d}");
+        let mut route = Polyline::default();
+        field.trace_route(Vec2::ZERO, 8.0, &mut route);
+        let p = route.points();
+        assert!(p.iter().any(|q| q.x.abs() > 3.0), "round the wall: {p:?}");
+        // A window that follows keeps its cells on the lattice: moved by whole cells, the
+        // distances it solves are those of the grid it left.
+        let mut moved = PathField::new(Vec2::ZERO, 10.0, 0.5);
+        moved.follow(Vec2::new(0.26, -0.74));
+        assert_eq!(moved.window_center(), Vec2::new(0.5, -0.5));
+        moved.compute(&walls, 0.3, Vec2::new(0.0, 5.0), None);
+        field.compute(&walls, 0.3, Vec2::new(0.0, 5.0), None);
+        assert_eq!(
+            moved.distance(Vec2::new(1.0, -2.0)),
+            field.distance(Vec2::new(1.0, -2.0))
+        );
     }
 }

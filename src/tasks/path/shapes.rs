@@ -106,7 +106,7 @@ pub fn given_path(points: &[[f64; 2]], speed: f64, half_area: f32) -> Result<Giv
         let limit = half_area as f64;
         if x.abs() > limit || z.abs() > limit {
             return Err(format!(
-                "point {k} ({x}, {z}) is outside the area (|x|, |z| <= {limit} m)"
+                "point {k} ({x}, {z}) is beyond the coordinates' limit (|x|, |z| <= {limit} m)"
             ));
         }
         way.push(Vec2::new(x as f32, z as f32));
@@ -346,7 +346,7 @@ mod tests {
         let why = |points: &[[f64; 2]], speed: f64| given_path(points, speed, 20.0).unwrap_err();
         assert!(why(&[[0.0, 0.0]], 1.0).contains("at least 2 points"));
         assert!(why(&[[0.0, 0.0], [f64::NAN, 1.0]], 1.0).contains("point 1 is not finite"));
-        assert!(why(&[[0.0, 0.0], [30.0, 1.0]], 1.0).contains("outside the area"));
+        assert!(why(&[[0.0, 0.0], [30.0, 1.0]], 1.0).contains("beyond the coordinates' limit"));
         assert!(why(&[[0.0, 0.0], [0.0, 5.0]], 0.0).contains("speed"));
         assert!(why(&[[0.0, 0.0], [0.0, 0.01]], 1.0).contains("too short"));
         let many = vec![[0.0, 0.0]; MAX_GIVEN_POINTS + 1];

@@ -18,6 +18,7 @@ pub mod config;
 pub mod export;
 pub mod motion;
 pub mod output;
+pub mod policy;
 pub mod profile;
 pub mod rl;
 pub mod runtime;

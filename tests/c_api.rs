@@ -86,8 +86,8 @@ fn bad_bundles(goal: &Path, bad: &Path) {
     let cut = &onnx[..onnx.len() / 2];
     std::fs::write(dir.join("policy.onnx"), cut).unwrap();
     let text = std::fs::read_to_string(dir.join("manifest.json")).unwrap();
-    let old = mmrl::export::bundle::sha256_hex(&onnx);
-    let new = mmrl::export::bundle::sha256_hex(cut);
+    let old = mmrl::policy::digest::sha256_hex(&onnx);
+    let new = mmrl::policy::digest::sha256_hex(cut);
     std::fs::write(dir.join("manifest.json"), text.replace(&old, &new)).unwrap();
 }
 
@@ -356,4 +356,25 @@ fn the_shipped_library_exports_every_function_of_the_header_and_no_other() {
         size as f64 / 1e6
     );
     assert!(size < 4_000_000, "the stripped library is {size} bytes");
+}
+
+/// The layers import downward: the bundle (`export`), the exported policy's types (`policy`)
+/// and the configuration (`config`) use nothing of the trainer (`rl`), which builds on them.
+#[test]
+fn the_bundle_and_its_types_import_nothing_of_the_trainer() {
+    for dir in ["src/export", "src/policy", "src/config"] {
+        for entry in std::fs::read_dir(repo(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            for (k, line) in text.lines().enumerate() {
+                let code = line.split("//").next().unwrap();
+                assert!(
+                    !code.contains("crate::rl") && !code.contains("mmrl::rl"),
+                    "{}:{}: {line}",
+                    path.display(),
+                    k + 1
+                );
+            }
+        }
+    }
 }

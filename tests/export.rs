@@ -102,7 +102,7 @@ fn the_manifest_describes_the_bundle_and_its_files() {
         let bytes = std::fs::read(dir.join(name)).unwrap();
         assert_eq!(
             manifest["files"][name],
-            mmrl::export::bundle::sha256_hex(&bytes),
+            mmrl::policy::digest::sha256_hex(&bytes),
             "{name}"
         );
     }

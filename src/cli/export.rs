@@ -4,11 +4,12 @@ use crate::cli::commands::{load_database, needs_motion_task, task_env};
 use crate::cli::{CliError, CliResult};
 use mmrl::config::Experiment;
 use mmrl::export::bundle::{
-    observation_parts, sha256_hex, ActionLayout, Manifest, ObservationLayout, ACTION_MEANING,
-    CONFIG_FILE, FORMAT, GOLDEN_FILE, MANIFEST_FILE, POLICY_FILE, VERSION,
+    observation_parts, ActionLayout, Manifest, ObservationLayout, ACTION_MEANING, CONFIG_FILE,
+    FORMAT, GOLDEN_FILE, MANIFEST_FILE, POLICY_FILE, VERSION,
 };
 use mmrl::export::golden::{write_golden, GoldenPairs};
 use mmrl::export::motion_file::{write_database, MOTION_FILE};
+use mmrl::policy::digest::sha256_hex;
 use mmrl::rl::checkpoint::LoadedPolicy;
 use mmrl::rl::env::Env;
 use mmrl::tasks::baseline::episode_seed;

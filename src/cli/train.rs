@@ -5,9 +5,9 @@ use crate::cli::commands::{
 };
 use crate::cli::{CliError, CliResult, ConfigArgs, TrainArgs};
 use mmrl::config::Experiment;
+use mmrl::policy::mixture::{draw_component, likeliest, nearest_component};
 use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
-use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
 use mmrl::tasks::TaskKind;

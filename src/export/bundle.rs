@@ -11,10 +11,11 @@
 
 use crate::config::Experiment;
 use crate::export::motion_file::{read_database, MOTION_FILE};
-use crate::export::policy::{PolicyLayout, PolicyNet};
 use crate::motion::database::Database;
 use crate::motion::features::POSE_DIM;
-use crate::rl::env::ObservationSpec;
+use crate::policy::digest::sha256_hex;
+use crate::policy::net::{PolicyLayout, PolicyNet};
+use crate::policy::observation::ObservationSpec;
 use crate::tasks::TaskConfig;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -178,15 +179,6 @@ pub struct Bundle {
     pub experiment: Experiment,
     pub database: Database,
     pub policy: PolicyNet,
-}
-
-/// The sha256 of `bytes`, lowercase hex.
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
 }
 
 fn read(dir: &Path, name: &str) -> Result<Vec<u8>, String> {

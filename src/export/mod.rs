@@ -1,10 +1,6 @@
-//! A trained character as files an engine can load (a *bundle*), and what reads them back.
-//!
-//! - [`onnx`]: the ONNX messages a policy graph needs, and a builder.
-//! - [`policy`]: the policy as plain arrays, its forward pass, and its ONNX graph.
+//! A trained character as files an engine can load (a *bundle*), and what reads them back;
+//! the policy's own types are in [`crate::policy`].
 
 pub mod bundle;
 pub mod golden;
 pub mod motion_file;
-pub mod onnx;
-pub mod policy;

@@ -14,7 +14,7 @@
 
 use burn::prelude::*;
 
-pub use super::fast_tanh::fast_tanh;
+pub use crate::policy::fast_tanh::fast_tanh;
 
 /// Element-wise [`fast_tanh`] of a tensor, differentiable when `x` is tracked.
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {

@@ -18,12 +18,12 @@ use rand_distr::StandardNormal;
 use serde::Serialize;
 
 use super::backend;
-use super::config::{PolicyConfig, PpoConfig};
 use super::env::{Done, Env, ObservationSpec, Step};
 use super::gradients::minibatch_step;
 use super::loss::{LossCoefs, Minibatch};
 use super::point_mass::PointMass;
 use super::ppo::Ppo;
+use crate::config::learning::{PolicyConfig, PpoConfig};
 
 /// What to measure.
 #[derive(Debug, Clone, Serialize)]

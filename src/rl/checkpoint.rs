@@ -36,7 +36,7 @@ use super::error::RlError;
 use super::networks::{ActorCritic, Architecture, GaussianPolicy};
 use super::normalizer::{ObsNormalizer, RewardScaler, RunningMeanStd};
 use super::ppo::{Metrics, ResumeState};
-use crate::export::bundle::sha256_hex;
+use crate::policy::digest::sha256_hex;
 
 pub const MODEL_FILE: &str = "model.bpk";
 pub const OPTIMIZER_FILE: &str = "optimizer.bpk";

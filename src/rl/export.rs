@@ -1,9 +1,9 @@
-//! A loaded policy as the plain arrays of [`crate::export::policy`], in ONNX's layouts.
+//! A loaded policy as the plain arrays of [`crate::policy::net`], in ONNX's layouts.
 
 use super::checkpoint::LoadedPolicy;
 use super::networks::ConvEncoder;
 use super::normalizer::CLIP;
-use crate::export::policy::{Conv, Dense, Encoder, PolicyNet, Scaling};
+use crate::policy::net::{Conv, Dense, Encoder, PolicyNet, Scaling};
 use burn::nn::Linear;
 
 fn values(linear: &Linear) -> (Vec<f32>, Vec<f32>) {

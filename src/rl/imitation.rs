@@ -32,7 +32,6 @@ use std::fmt;
 use std::time::Instant;
 
 use super::backend;
-use super::config::PolicyConfig;
 use super::env::{Done, Env};
 use super::gradients::minibatch_step;
 use super::loss::{LossCoefs, Minibatch};
@@ -40,6 +39,7 @@ use super::networks::GaussianPolicy;
 use super::normalizer::{Moments, ObsNormalizer, RunningMeanStd};
 use super::rollout::host;
 use super::seeding::episode_seed;
+use crate::config::learning::PolicyConfig;
 
 /// What to collect and how to fit.
 #[derive(Debug, Clone, Serialize)]

@@ -7,11 +7,11 @@ use std::ops::Range;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 
-use super::config::PpoConfig;
-use super::mixture::LOG_2PI;
 use super::networks::ActorCritic;
 use super::rollout::Rollout;
 use super::teacher_memory::TaughtStates;
+use crate::config::learning::PpoConfig;
+use crate::policy::mixture::LOG_2PI;
 
 /// Coefficients of the PPO loss.
 #[derive(Debug, Clone, Copy)]

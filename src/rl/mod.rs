@@ -1,9 +1,8 @@
 //! Reinforcement learning: environment boundary, networks, PPO, checkpoints.
 //!
 //! - [`env`]: the [`Env`](env::Env) trait tasks implement.
-//! - [`config`]: `[policy]`, `[ppo]`, `[checkpoint]` sections.
+//! - its config sections (`[policy]`, `[ppo]`, `[checkpoint]`) are in [`crate::config::learning`].
 //! - [`networks`]: Gaussian policy, value net, conv encoder ([`init`], [`activation`]).
-//! - [`mixture`]: choosing one component of a mixture policy.
 //! - [`normalizer`]: running observation / reward statistics.
 //! - [`ppo`]: the algorithm, top to bottom.
 //! - [`train`]: the run driver (progress, metrics.csv, checkpoints, resume).
@@ -23,13 +22,11 @@ pub mod backend;
 pub mod bench;
 #[cfg(feature = "train")]
 pub mod checkpoint;
-pub mod config;
 pub mod env;
 #[cfg(feature = "train")]
 pub mod error;
 #[cfg(feature = "train")]
 pub mod export;
-pub mod fast_tanh;
 #[cfg(feature = "train")]
 pub mod gradients;
 #[cfg(feature = "train")]
@@ -38,7 +35,6 @@ pub mod imitation;
 pub mod init;
 #[cfg(feature = "train")]
 pub mod loss;
-pub mod mixture;
 #[cfg(feature = "train")]
 pub mod networks;
 pub mod normalizer;
@@ -56,13 +52,13 @@ pub mod teacher_memory;
 #[cfg(feature = "train")]
 pub mod train;
 
+pub use crate::config::learning::{
+    Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig, TeacherFollows,
+};
 #[cfg(feature = "train")]
 pub use bench::{bench_ppo, BenchPpoOptions, BenchPpoReport};
 #[cfg(feature = "train")]
 pub use checkpoint::{inspect, load_policy, InspectReport, LoadedPolicy};
-pub use config::{
-    Activation, CheckpointConfig, EncoderConfig, PolicyConfig, PpoConfig, TeacherFollows,
-};
 #[cfg(feature = "train")]
 pub use error::RlError;
 pub use point_mass::{PointMass, PointMassConfig};

@@ -24,9 +24,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::activation;
-use super::config::{Activation, EncoderConfig, PolicyConfig};
 use super::env::ObservationSpec;
 use super::init::orthogonal;
+use crate::config::learning::{Activation, EncoderConfig, PolicyConfig};
 
 /// What a checkpoint's weights must match: written to `meta.json`, rebuilt by
 /// [`load_policy`](super::checkpoint::load_policy).

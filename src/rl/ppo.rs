@@ -3,7 +3,7 @@
 //! epochs and minibatches. The parts live beside it: [`rollout`](super::rollout) (the buffer
 //! and the workers that step the envs), [`loss`](super::loss) (ratio, clipped surrogate,
 //! value loss, entropy, teacher term), [`gradients`](super::gradients) (chunks in parallel,
-//! global-norm clipping, the optimizer step), [`mixture`](super::mixture) (the policy's
+//! global-norm clipping, the optimizer step), [`mixture`](crate::policy::mixture) (the policy's
 //! density on the host), [`seeding`](super::seeding).
 //!
 //! 1. **Rollout** ([`Ppo::collect_rollout`]): `num_envs` envs, split into contiguous slices
@@ -53,7 +53,6 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::backend;
-use super::config::{PolicyConfig, PpoConfig};
 use super::env::{Env, EpisodeInfo, ObservationSpec};
 use super::error::RlError;
 use super::gradients::minibatch_step;
@@ -65,6 +64,7 @@ use super::rollout::{
 };
 use super::seeding::{episode_seed, rng_for, RngState};
 use super::teacher_memory::TeacherMemory;
+use crate::config::learning::{PolicyConfig, PpoConfig};
 use crate::profile::{self, Section};
 use crate::validate::ConfigError;
 

@@ -5,12 +5,12 @@ use burn::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::config::TeacherFollows;
 use super::env::{Done, Env, EpisodeInfo};
-use super::mixture::{likeliest, Mixture};
 use super::networks::ActorCritic;
 use super::normalizer::{Moments, ObsNormalizer};
 use super::seeding::{episode_seed, RngState};
+use crate::config::learning::TeacherFollows;
+use crate::policy::mixture::{likeliest, Mixture};
 use crate::profile::{self, Section};
 
 /// One environment and what the trainer keeps for it.

@@ -26,11 +26,11 @@ use burn::module::Module;
 
 use super::backend;
 use super::checkpoint::{self, CheckpointData, CheckpointMeta, LoadedPolicy};
-use super::config::{CheckpointConfig, PolicyConfig, PpoConfig};
 use super::env::Env;
 use super::error::RlError;
 use super::ppo::{Metrics, Ppo};
 use super::run_lock::RunLock;
+use crate::config::learning::{CheckpointConfig, PolicyConfig, PpoConfig};
 
 /// What to train and where.
 pub struct TrainSetup<'a> {

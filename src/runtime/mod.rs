@@ -82,7 +82,7 @@ pub struct Character {
     /// The level's still boxes (task frame), and which of them the task sees: those near
     /// where the character stood when they were last gathered.
     level: Level,
-    bundle_policy: crate::export::policy::PolicyNet,
+    bundle_policy: crate::policy::net::PolicyNet,
     manifest: Manifest,
     obs: Vec<f32>,
     action: Vec<f32>,
@@ -125,7 +125,7 @@ pub struct SharedBundle {
     experiment: crate::config::Experiment,
     database: Arc<crate::motion::database::Database>,
     search: Arc<BlockSearch>,
-    policy: crate::export::policy::PolicyNet,
+    policy: crate::policy::net::PolicyNet,
 }
 
 impl SharedBundle {

@@ -18,7 +18,7 @@ pub enum Activation {
 }
 
 /// The conv encoder used when the observation carries a grid (see
-/// [`ObservationSpec`](super::env::ObservationSpec)): two strided convolutions with ReLU, a
+/// [`ObservationSpec`](crate::policy::observation::ObservationSpec)): two strided convolutions with ReLU, a
 /// ReLU dense layer, then concatenation with the state vector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -288,7 +288,7 @@ impl PpoConfig {
     /// training (constant when that is 0).
     ///
     /// ```
-    /// let ppo = mmrl::rl::config::PpoConfig {
+    /// let ppo = mmrl::config::learning::PpoConfig {
     ///     teacher_coef: 1.0,
     ///     teacher_fraction: 0.25,
     ///     teacher_fade_start: 0.5,

@@ -6,11 +6,11 @@
 //! `[out_channels, in_channels, k, k]`, and the encoder's dense layer reads its input in the
 //! order ONNX flattens `[channels, y, x]`.
 
-use crate::export::onnx::{
+use crate::policy::fast_tanh::fast_tanh;
+use crate::policy::mixture::likeliest;
+use crate::policy::onnx::{
     decode_model, encode_model, int_attribute, ints_attribute, GraphBuilder, FLOAT,
 };
-use crate::rl::fast_tanh::fast_tanh;
-use crate::rl::mixture::likeliest;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 

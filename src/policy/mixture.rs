@@ -2,7 +2,7 @@
 //! (`K * action`), its log weights one per component.
 //!
 //! ```
-//! use mmrl::rl::mixture::{draw_component, likeliest, nearest_component};
+//! use mmrl::policy::mixture::{draw_component, likeliest, nearest_component};
 //! let log_weights = [0.25f32.ln(), 0.75f32.ln()];
 //! assert_eq!(likeliest(&log_weights), 1);
 //! assert_eq!(draw_component(&log_weights, 0.2), 0); // u below the first weight

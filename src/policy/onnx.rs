@@ -2,7 +2,7 @@
 //! `onnx.proto`), and a small builder for graphs of them.
 //!
 //! ```
-//! use mmrl::export::onnx::{GraphBuilder, encode_model};
+//! use mmrl::policy::onnx::{GraphBuilder, encode_model};
 //! let mut g = GraphBuilder::new("double");
 //! g.input("x", &[Some(1), Some(2)]);
 //! let two = g.constant("two", &[1], vec![2.0]);

@@ -8,10 +8,12 @@
 //! ```
 
 use crate::motion::settings::MotionConfig;
-use crate::rl::config::{CheckpointConfig, PolicyConfig, PpoConfig};
+pub mod learning;
+
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::TaskConfig;
 use crate::validate::{require, ConfigError, Range};
+use learning::{CheckpointConfig, PolicyConfig, PpoConfig};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -137,9 +139,9 @@ impl Experiment {
             ("task", crate::tasks::RANGES),
             ("task", crate::tasks::path::RANGES),
             ("scripted", crate::tasks::scripted::RANGES),
-            ("policy", crate::rl::config::POLICY_RANGES),
-            ("ppo", crate::rl::config::PPO_RANGES),
-            ("checkpoint", crate::rl::config::CHECKPOINT_RANGES),
+            ("policy", crate::config::learning::POLICY_RANGES),
+            ("ppo", crate::config::learning::PPO_RANGES),
+            ("checkpoint", crate::config::learning::CHECKPOINT_RANGES),
         ]
     }
 

@@ -1,5 +1,5 @@
 //! The tanh every policy forward computes: the trainer's (`rl::activation`) and the
-//! runtime's ([`crate::export::policy`]), so both give the same actions.
+//! runtime's ([`crate::policy::net`]), so both give the same actions.
 
 /// `tanh(x)` to within 4e-7, as Eigen's `generic_fast_tanh_float`: a 13/6 odd rational
 /// polynomial on `[-7.9, 7.9]` (beyond, `tanh` is 1 in f32).

@@ -58,7 +58,9 @@ pub struct PathField {
     corner: Vec2,
     blocked: Vec<bool>,
     distance: Vec<f32>,
-    heap: BinaryHeap<Reverse<(u32, usize)>>,
+    /// Cells to visit, least distance first: the distance's bits (non-negative floats order
+    /// like them) above the cell's index, in one word.
+    heap: BinaryHeap<Reverse<u64>>,
     /// The goal of the last [`PathField::solve`].
     goal: Vec2,
     /// Scratch space of [`PathField::trace_route`]: the cells of the way down the field.
@@ -225,8 +227,7 @@ impl PathField {
                 if i == g || !self.blocked[i] {
                     let d0 = goal.distance(self.center(i));
                     self.distance[i] = d0;
-                    // Non-negative floats order like their bit patterns.
-                    self.heap.push(Reverse((d0.to_bits(), i)));
+                    self.heap.push(Reverse(heap_key(d0, i)));
                 }
             }
         }
@@ -242,7 +243,7 @@ impl PathField {
                 if !self.blocked[i] && self.distance[i].is_infinite() {
                     let d0 = goal.distance(self.center(i));
                     self.distance[i] = d0;
-                    self.heap.push(Reverse((d0.to_bits(), i)));
+                    self.heap.push(Reverse(heap_key(d0, i)));
                 }
             }
         }
@@ -256,8 +257,8 @@ impl PathField {
         // The 2 x 2 cells `distance(until)` looks at, and the best way through them so far.
         let target = until.map(|p| (p, self.near_cells(p)));
         let mut best = f32::INFINITY;
-        while let Some(Reverse((bits, i))) = self.heap.pop() {
-            let d = f32::from_bits(bits);
+        while let Some(Reverse(key)) = self.heap.pop() {
+            let (d, i) = (f32::from_bits((key >> 32) as u32), key as u32 as usize);
             if d > self.distance[i] {
                 continue;
             }
@@ -290,7 +291,7 @@ impl PathField {
                 let nd = d + step;
                 if nd < self.distance[j] {
                     self.distance[j] = nd;
-                    self.heap.push(Reverse((nd.to_bits(), j)));
+                    self.heap.push(Reverse(heap_key(nd, j)));
                 }
             }
         }
@@ -360,6 +361,12 @@ impl PathField {
         }
         best
     }
+}
+
+/// The heap's key of cell `i` at distance `d` (see [`PathField::heap`]).
+#[inline]
+fn heap_key(d: f32, i: usize) -> u64 {
+    ((d.to_bits() as u64) << 32) | i as u64
 }
 
 /// The 8 moves between neighbouring cells: 4 straight, then 4 diagonal.

@@ -320,12 +320,14 @@ fn frames_beyond_after_far_jumps(config: &MotionConfig) -> (u64, u64) {
 #[test]
 fn shrinking_the_blend_offset_leaves_the_clips_envelope_less_often() {
     use mmrl::motion::settings::BlendVelocity;
+    // The blend alone (the default has no foot ceiling; see the next test).
+    let shrinking = MotionConfig::default();
     let carried = MotionConfig {
         blend_velocity: BlendVelocity::Carry,
-        ..MotionConfig::default()
+        ..shrinking.clone()
     };
     let (carry_beyond, frames) = frames_beyond_after_far_jumps(&carried);
-    let (beyond, _) = frames_beyond_after_far_jumps(&MotionConfig::default());
+    let (beyond, _) = frames_beyond_after_far_jumps(&shrinking);
     println!("frames beyond the envelope of {frames}: velocity carried {carry_beyond}, shrinking only {beyond}");
     // The constructed jumps are ones a carried velocity overshoots on...
     assert!(carry_beyond > 0);
@@ -333,5 +335,25 @@ fn shrinking_the_blend_offset_leaves_the_clips_envelope_less_often() {
     assert!(
         beyond as f64 <= 0.6 * carry_beyond as f64,
         "{beyond} of {frames} frames beyond the clips' envelope, {carry_beyond} carried"
+    );
+}
+
+/// While a jump is blended the feet stay below the higher of the two clips'
+/// (`motion.foot_ceiling`): on far jumps, fewer frames leave the envelope than with the
+/// joint-by-joint blend alone.
+#[test]
+fn the_foot_ceiling_keeps_blended_feet_within_the_clips() {
+    let without = MotionConfig::default();
+    let with = MotionConfig {
+        foot_ceiling: true,
+        ..MotionConfig::default()
+    };
+    let (uncapped, frames) = frames_beyond_after_far_jumps(&without);
+    let (capped, _) = frames_beyond_after_far_jumps(&with);
+    println!("frames beyond the envelope of {frames}: blend alone {uncapped}, under the foot ceiling {capped}");
+    // Measured: 10 and 3.
+    assert!(
+        capped as f64 <= 0.5 * uncapped as f64,
+        "{capped} with the ceiling, {uncapped} without"
     );
 }

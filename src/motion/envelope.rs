@@ -39,6 +39,8 @@ pub struct Envelope {
     pub max_joint_speed: Vec<f32>,
     /// Per foot (left, right), the highest its foot or toe joint rises above the ground (m).
     pub max_foot_height: [f32; 2],
+    /// Per database frame, each foot's height (the higher of its foot and toe joints, m).
+    pub frame_foot_heights: Vec<[f32; 2]>,
 }
 
 impl Envelope {
@@ -48,6 +50,7 @@ impl Envelope {
         let mut envelope = Envelope {
             max_joint_speed: vec![0.0; joints],
             max_foot_height: [0.0; 2],
+            frame_foot_heights: vec![[0.0; 2]; db.frame_count()],
         };
         let mut world = WorldPose::new(joints);
         let mut previous = vec![Vec3::ZERO; joints];
@@ -61,6 +64,7 @@ impl Envelope {
                     }
                 }
                 let heights = foot_heights(&feet_of(db), &world.positions);
+                envelope.frame_foot_heights[frame] = heights;
                 for side in 0..2 {
                     envelope.max_foot_height[side] =
                         envelope.max_foot_height[side].max(heights[side]);
@@ -103,9 +107,9 @@ impl WorldPose {
 }
 
 /// The foot and toe joints of each foot (left, right).
-type FeetJoints = [[Option<usize>; 2]; 2];
+pub(crate) type FeetJoints = [[Option<usize>; 2]; 2];
 
-fn feet_of(db: &Database) -> FeetJoints {
+pub(crate) fn feet_of(db: &Database) -> FeetJoints {
     let roles = &db.skeleton.roles;
     [
         [Some(roles.left_foot), roles.left_toe],
@@ -114,7 +118,7 @@ fn feet_of(db: &Database) -> FeetJoints {
 }
 
 /// How high each foot is: the higher of its foot and toe joints.
-fn foot_heights(feet: &FeetJoints, positions: &[Vec3]) -> [f32; 2] {
+pub(crate) fn foot_heights(feet: &FeetJoints, positions: &[Vec3]) -> [f32; 2] {
     feet.map(|pair| {
         pair.iter()
             .flatten()

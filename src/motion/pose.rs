@@ -15,6 +15,7 @@
 //! also move on the ground (mocap heel strikes), since holding those would stretch the legs.
 
 use crate::motion::database::{forward_kinematics, Database};
+use crate::motion::envelope::{feet_of, foot_heights, FeetJoints};
 use crate::motion::ik::two_bone;
 use crate::motion::matching::FrameEvent;
 use crate::motion::settings::{BlendVelocity, FootHold, MotionConfig};
@@ -25,6 +26,10 @@ use std::sync::Arc;
 /// Legs are not stretched straighter than this fraction of their length: a straight knee
 /// snaps in IK.
 const LEG_REACH_FRACTION: f32 = 0.995;
+
+/// How long after a jump (in blend half-lives) the feet are kept below the two clips': by
+/// then the offset is a sixteenth of what it was.
+const CEILING_HALFLIVES: f32 = 4.0;
 
 /// One foot's lock: where it is held while planted, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
@@ -41,6 +46,12 @@ pub struct PoseTracker {
     halflife: f32,
     blend_velocity: BlendVelocity,
     foot_lock: bool,
+    /// `motion.foot_ceiling`, the foot and toe joints of each foot, and while a jump is blended
+    /// the frame the clip jumped from shows now (to its last) and the time since the jump.
+    foot_ceiling: bool,
+    feet: FeetJoints,
+    jump_source: Option<usize>,
+    since_jump_s: f32,
     /// `motion.foot_hold` resolved for the database: hold feet whose database foot moves on the
     /// ground too (`Down`), or not (`Planted`).
     hold: FootHold,
@@ -112,6 +123,10 @@ impl PoseTracker {
             halflife: config.blend_halflife_s,
             blend_velocity: config.blend_velocity,
             foot_lock: config.foot_lock,
+            foot_ceiling: config.foot_ceiling,
+            feet: feet_of(&db),
+            jump_source: None,
+            since_jump_s: 0.0,
             hold,
             max_lowering: hold.max_body_lowering_m(),
             contact_height: config.contact_height_m,
@@ -166,6 +181,7 @@ impl PoseTracker {
         self.offset_r.fill(Quat::IDENTITY);
         self.offset_w.fill(Vec3::ZERO);
         self.locks = [FootLock::default(); 2];
+        self.jump_source = None;
         self.lowering = Vec3::ZERO;
         self.lowering_velocity = Vec3::ZERO;
         self.update(
@@ -180,6 +196,7 @@ impl PoseTracker {
     /// Advances to the frame in `event`, `dt` seconds after the previous one.
     pub fn update(&mut self, event: &FrameEvent, dt: f32) {
         self.load_database_pose(event.frame);
+        self.follow_jump_source(event, dt);
         if event.jumped_from.is_some() {
             // The offset takes the displayed pose onto the destination pose.
             for j in 0..self.in_t.len() {
@@ -224,13 +241,50 @@ impl PoseTracker {
                 event.root_position + event.root_rotation * self.world_positions[j];
             self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
         }
+        let excess = self.feet_above_ceiling(event.frame);
         if self.foot_lock {
-            let targets = [0, 1].map(|side| self.hold_foot(side, event, dt));
+            let mut targets = [0, 1].map(|side| self.hold_foot(side, event, dt));
+            for side in 0..2 {
+                targets[side].y -= excess[side];
+            }
             self.lower_body(&targets, dt);
             for (side, target) in targets.into_iter().enumerate() {
                 self.reach(side, target);
             }
+        } else {
+            for side in (0..2).filter(|&side| excess[side] > 0.0) {
+                let foot = self.world_positions[self.legs[side][2]];
+                self.reach(side, foot - Vec3::Y * excess[side]);
+            }
         }
+    }
+
+    /// Keeps `jump_source` on the frame the clip jumped from would show now, for
+    /// [`CEILING_HALFLIVES`] blend half-lives after a jump.
+    fn follow_jump_source(&mut self, event: &FrameEvent, dt: f32) {
+        let next = |db: &Database, f: usize| (f + 1).min(db.clip(f).end - 1);
+        if let Some(from) = event.jumped_from {
+            self.jump_source = Some(next(&self.db, from));
+            self.since_jump_s = 0.0;
+        } else if let Some(source) = self.jump_source {
+            self.since_jump_s += dt;
+            self.jump_source = (self.since_jump_s < CEILING_HALFLIVES * self.halflife)
+                .then(|| next(&self.db, source));
+        }
+    }
+
+    /// How far (m) each foot of the blended pose is above the higher of the clip jumped from
+    /// and the one jumped to at this frame (0 when it is not, or no jump is being blended).
+    fn feet_above_ceiling(&self, frame: usize) -> [f32; 2] {
+        let Some(source) = self.jump_source.filter(|_| self.foot_ceiling) else {
+            return [0.0; 2];
+        };
+        let heights = &self.db.envelope().frame_foot_heights;
+        let shown = foot_heights(&self.feet, &self.world_positions);
+        [0, 1].map(|side| {
+            let ceiling = heights[frame][side].max(heights[source][side]);
+            (shown[side] - ceiling).max(0.0)
+        })
     }
 
     /// Where foot `side` should be shown: held in place while it is down (within

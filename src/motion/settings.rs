@@ -210,6 +210,11 @@ pub struct MotionConfig {
     pub jump_cost_bias: f32,
     /// Hold planted feet in place with two-bone leg IK (display only; features are untouched).
     pub foot_lock: bool,
+    /// While a jump is blended, no foot is shown higher than it is in the clip jumped from
+    /// (played on) or the one jumped to: the leg is bent down with IK where the joint-by-joint
+    /// blend would lift it (display only). Off by default: it slides the feet more (see
+    /// docs/configuration.md).
+    pub foot_ceiling: bool,
     /// Which feet are held: `auto`, `down` or `planted`.
     pub foot_hold: FootHold,
     /// A foot is down while within this height (m) of its ground level, and planted while
@@ -239,6 +244,7 @@ impl Default for MotionConfig {
             same_frame_window: 3,
             jump_cost_bias: 0.0,
             foot_lock: true,
+            foot_ceiling: false,
             foot_hold: FootHold::Auto,
             contact_height_m: 0.045,
             contact_speed_m_per_s: 1.0,

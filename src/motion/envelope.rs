@@ -159,6 +159,8 @@ pub struct EnvelopeMeter {
     frames_since_jump: Option<u32>,
     /// The worst frames so far, worst first (by speed ratio, then foot height).
     pub worst: Vec<BeyondFrame>,
+    /// The last frame beyond the envelope.
+    pub last: Option<BeyondFrame>,
 }
 
 impl EnvelopeMeter {
@@ -178,6 +180,7 @@ impl EnvelopeMeter {
             beyond: 0,
             frames_since_jump: None,
             worst: Vec::with_capacity(WORST_FRAMES + 1),
+            last: None,
         }
     }
 
@@ -226,7 +229,7 @@ impl EnvelopeMeter {
         } else {
             self.feet[foot][0].expect("every foot has its joint")
         };
-        self.keep_worst(BeyondFrame {
+        let beyond = BeyondFrame {
             episode: self.episodes,
             frame: self.episode_frames - 1,
             database_frame: frame,
@@ -234,7 +237,9 @@ impl EnvelopeMeter {
             joint: self.names[joint].clone(),
             speed_ratio: worst_ratio,
             foot_above_m: foot_above_m.max(0.0),
-        });
+        };
+        self.keep_worst(beyond.clone());
+        self.last = Some(beyond);
     }
 
     fn keep_worst(&mut self, frame: BeyondFrame) {

@@ -15,6 +15,7 @@
 //! # }
 //! ```
 
+use crate::motion::envelope::EnvelopeMeter;
 use crate::motion::matching::FrameEvent;
 use crate::motion::pose::PoseTracker;
 use crate::rl::env::Env;
@@ -136,6 +137,15 @@ pub enum Event {
     Timeout { frame: usize, goal: usize },
     /// The character touched a box; the recording ends here.
     Collision { frame: usize },
+    /// The pose shown leaves the database's envelope here (see
+    /// [`crate::motion::envelope`]): `joint` moves `speed_ratio` times its limit, or a foot is
+    /// `foot_above_m` above its highest.
+    BeyondEnvelope {
+        frame: usize,
+        joint: String,
+        speed_ratio: f32,
+        foot_above_m: f32,
+    },
 }
 
 /// Why the recording ended.
@@ -243,6 +253,7 @@ pub fn record(
         GoalPlan::Listed(goals) => Some(goals.iter()),
     };
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut envelope = EnvelopeMeter::new(&env.goal_env().matcher.db);
     // The path task without listed goals follows its paths, one after another.
     let follows_paths = listed.is_none() && env.path_task().is_some();
     let mut active = if follows_paths {
@@ -279,6 +290,7 @@ pub fn record(
                     clip: db.clip(frame.database_frame).name.clone(),
                 });
             }
+            rec.note_envelope(&mut envelope, &frame, jumped_from.is_some());
             rec.frames.push(frame);
         }
         rec.sample_obstacles(env);
@@ -332,6 +344,22 @@ impl Recording {
     /// The header of a recording of `env` just after its reset. Its frames begin with the
     /// first one played: the start frame only seeds the first search and is never shown (see
     /// [`crate::tasks::goal::GoalEnv::begin_episode`]).
+    /// Measures `frame` (the next one) against the envelope, noting it if it leaves it.
+    fn note_envelope(&mut self, meter: &mut EnvelopeMeter, frame: &RecordedFrame, jumped: bool) {
+        let before = meter.beyond;
+        let dt = 1.0 / self.fps;
+        meter.add(&frame.positions, frame.database_frame, jumped, dt);
+        if meter.beyond > before {
+            let last = meter.last.as_ref().expect("a frame beyond is kept");
+            self.events.push(Event::BeyondEnvelope {
+                frame: self.frames.len(),
+                joint: last.joint.clone(),
+                speed_ratio: last.speed_ratio,
+                foot_above_m: last.foot_above_m,
+            });
+        }
+    }
+
     fn start(env: &TaskEnv) -> Self {
         let g = env.goal_env();
         let db = &g.matcher.db;

@@ -74,27 +74,20 @@ impl Character {
             .map_err(runtime_error)
     }
 
+    /// The level's still boxes, `[n, 7]` as for `set_boxes` (velocities 0), handed over once
+    /// and kept across resets: the character sees those near it beside the moving ones.
+    fn set_static_boxes(&self, boxes: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
+        let boxes = read_boxes("set_static_boxes", &boxes)?;
+        self.with(|c| c.set_static_boxes(&boxes))
+            .map_err(runtime_error)
+    }
+
     /// The obstacles, `[n, 7]`: centre x, z, half length, half width, heading, velocity x, z.
     /// They move straight on until the next call, or as in training (bouncing off the
     /// area's edge) with `as_trained=True`.
     #[pyo3(signature = (boxes, as_trained=false))]
     fn set_boxes(&self, boxes: PyReadonlyArray2<'_, f32>, as_trained: bool) -> PyResult<()> {
-        let shape = boxes.shape();
-        if shape.len() != 2 || shape[1] != BOX_COLUMNS {
-            return Err(PyValueError::new_err(format!(
-                "set_boxes: boxes has shape {shape:?}, expected [n, {BOX_COLUMNS}]"
-            )));
-        }
-        let boxes: Vec<MovingBox> = boxes
-            .as_slice()?
-            .chunks(BOX_COLUMNS)
-            .map(|b| MovingBox {
-                center: Vec2::new(b[0], b[1]),
-                axis: Vec2::new(b[4].sin(), b[4].cos()),
-                half_extents: Vec2::new(b[2], b[3]),
-                velocity: Vec2::new(b[5], b[6]),
-            })
-            .collect();
+        let boxes = read_boxes("set_boxes", &boxes)?;
         let motion = if as_trained {
             BoxMotion::AsTrained
         } else {
@@ -203,4 +196,25 @@ fn pose_dict<'py>(py: Python<'py>, pose: &PoseFrame) -> PyResult<Bound<'py, PyDi
         PyArray2::from_vec2(py, &translations)?,
     )?;
     Ok(d)
+}
+
+/// Boxes `[n, 7]` (centre x, z, half length, half width, heading, velocity x, z), or the
+/// error `what` reports.
+fn read_boxes(what: &str, boxes: &PyReadonlyArray2<'_, f32>) -> PyResult<Vec<MovingBox>> {
+    let shape = boxes.shape();
+    if shape.len() != 2 || shape[1] != BOX_COLUMNS {
+        return Err(PyValueError::new_err(format!(
+            "{what}: boxes has shape {shape:?}, expected [n, {BOX_COLUMNS}]"
+        )));
+    }
+    Ok(boxes
+        .as_slice()?
+        .chunks(BOX_COLUMNS)
+        .map(|b| MovingBox {
+            center: Vec2::new(b[0], b[1]),
+            axis: Vec2::new(b[4].sin(), b[4].cos()),
+            half_extents: Vec2::new(b[2], b[3]),
+            velocity: Vec2::new(b[5], b[6]),
+        })
+        .collect())
 }

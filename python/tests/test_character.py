@@ -71,3 +71,5 @@ def test_character_refuses_bad_input(goal_bundle):
         character.set_boxes(np.zeros((1, 7), np.float32))
     with pytest.raises(ValueError, match=r"expected \[n, 7\]"):
         character.set_boxes(np.zeros((1, 3), np.float32))
+    with pytest.raises(RuntimeError, match="no obstacles"):
+        character.set_static_boxes(np.zeros((1, 7), np.float32))

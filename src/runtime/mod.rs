@@ -390,7 +390,9 @@ impl Character {
     }
 
     /// The obstacle task: how boxes move between calls of [`Self::set_boxes`]
-    /// ([`BoxMotion::Straight`] unless set).
+    /// ([`BoxMotion::Straight`] unless set). [`BoxMotion::AsTrained`] bounces every box the
+    /// task sees off the training square's edge, the level's still boxes too (those outside
+    /// it are moved onto it): it replays training's episodes, not a game's level.
     pub fn set_box_motion(&mut self, motion: BoxMotion) {
         if let Some(obstacles) = self.env.obstacles_mut() {
             obstacles.box_motion = motion;

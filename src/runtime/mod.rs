@@ -484,9 +484,7 @@ impl Character {
         };
         let level = &mut self.level;
         let replan = replan || level.stale;
-        if level.stale || level.near_at.distance(at) >= LEVEL_REFRESH_M {
-            level.gather_near(at, Level::reach(&obstacles.inner.config));
-        }
+        level.gather_if_moved(at, &obstacles.inner.config);
         level.handed.clear();
         level.handed.extend_from_slice(&self.local_boxes);
         level.handed.extend_from_slice(&level.near);
@@ -590,13 +588,12 @@ impl Character {
     fn refresh_level(&mut self) {
         let at = ground(self.env.goal_env().matcher.root_position);
         let level = &mut self.level;
-        if level.boxes.is_empty() || level.near_at.distance(at) < LEVEL_REFRESH_M {
-            return;
-        }
         let Some(obstacles) = self.env.obstacles_mut() else {
             return;
         };
-        level.gather_near(at, Level::reach(&obstacles.inner.config));
+        if level.boxes.is_empty() || !level.gather_if_moved(at, &obstacles.inner.config) {
+            return;
+        }
         obstacles.boxes.truncate(level.moving);
         obstacles.boxes.extend_from_slice(&level.near);
     }
@@ -673,6 +670,16 @@ impl Level {
             config.sensor_size_m / 2.0
         };
         half * std::f32::consts::SQRT_2 + LEVEL_REFRESH_M + config.character_radius_m
+    }
+
+    /// Gathers the boxes near `at` again if the level is new or the character has walked
+    /// [`LEVEL_REFRESH_M`] since they were last gathered; whether it did.
+    fn gather_if_moved(&mut self, at: Vec2, config: &crate::tasks::TaskConfig) -> bool {
+        let moved = self.stale || self.near_at.distance(at) >= LEVEL_REFRESH_M;
+        if moved {
+            self.gather_near(at, Self::reach(config));
+        }
+        moved
     }
 
     /// The level's boxes within `reach` of `at`, into `near`.

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::glider;
+use common::{bandai_dir, glider};
 use glam::{Quat, Vec3};
 use mmrl::motion::block_search::BlockSearch;
 use mmrl::motion::database::{Database, Source, SourceClip};
@@ -355,5 +355,25 @@ fn the_foot_ceiling_keeps_blended_feet_within_the_clips() {
     assert!(
         capped as f64 <= 0.5 * uncapped as f64,
         "{capped} with the ceiling, {uncapped} without"
+    );
+}
+
+/// A blend between a clip and a mirrored one stays within the clips: the mirrored local
+/// rotations are expressed as the originals are (Bandai's right arm runs along -X, its left
+/// along +X), so no joint swings half round between them. Far jumps among all frames of the
+/// Bandai database, half of them to or from a mirrored clip.
+#[test]
+fn far_jumps_on_real_mocap_stay_within_the_clips() {
+    let Some(dir) = bandai_dir() else { return };
+    let config = MotionConfig {
+        bvh_dir: Some(dir),
+        ..MotionConfig::default()
+    };
+    let (beyond, frames) = frames_beyond_after_far_jumps(&config);
+    println!("{beyond} of {frames} frames beyond the envelope");
+    // Measured: 0 of 6,000 (135 with the mirror's frames half a turn from the originals').
+    assert!(
+        beyond as f64 <= 0.002 * frames as f64,
+        "{beyond} of {frames} frames beyond the clips' envelope"
     );
 }

@@ -11,7 +11,7 @@ use crate::motion::bvh::Bvh;
 use crate::motion::envelope::Envelope;
 use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
 use crate::motion::settings::{FootHold, Forward, MotionConfig};
-use crate::motion::skeleton::Skeleton;
+use crate::motion::skeleton::{fit_mirror_reflections, Skeleton};
 use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
 use std::path::{Path, PathBuf};
@@ -246,8 +246,8 @@ impl Database {
         config: &MotionConfig,
     ) -> Result<Database, String> {
         let fps = 1.0 / common_frame_time(&clips)?;
-        let (skeleton, scale) = metric_skeleton(&clips[0].bvh, config)?;
-        let mut poses = local_poses(&clips, &skeleton, scale, config.mirror)?;
+        let (mut skeleton, scale) = metric_skeleton(&clips[0].bvh, config)?;
+        let mut poses = local_poses(&clips, &mut skeleton, scale, config.mirror)?;
         let tracks = joint_tracks(&poses, &skeleton, config.forward);
         let sigma = config.root_smoothing_s * fps;
         let (root_positions, root_rotations) = smoothed_root(&poses.clips, &tracks, sigma);
@@ -457,10 +457,11 @@ struct Poses {
     rotations: Vec<Quat>,
 }
 
-/// Local poses in metres: the original clips, then (with `mirror`) their mirror images.
+/// Local poses in metres: the original clips, then (with `mirror`) their mirror images, whose
+/// reflections (`skeleton.reflections`) are fitted to the clips first.
 fn local_poses(
     clips: &[SourceClip],
-    skeleton: &Skeleton,
+    skeleton: &mut Skeleton,
     scale: f32,
     mirror: bool,
 ) -> Result<Poses, String> {
@@ -489,6 +490,7 @@ fn local_poses(
         });
     }
     if mirror {
+        skeleton.reflections = fit_mirror_reflections(skeleton, &local_r);
         let originals = out_clips.clone();
         let mut mt = vec![Vec3::ZERO; joints];
         let mut mr = vec![Quat::IDENTITY; joints];

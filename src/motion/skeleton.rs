@@ -2,7 +2,7 @@
 //! and the left/right pairing used for mirroring.
 
 use crate::motion::bvh::Bvh;
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Quat, Vec3};
 
 /// Joints the motion-matching features need.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -211,64 +211,141 @@ fn swap_side(name: &str) -> Option<String> {
     None
 }
 
+/// Swaps a one-letter side prefix (`LHipJoint`/`RHipJoint`, `lhand`/`rhand`, as CMU's
+/// skeleton names some joints): a guess, taken only where the swapped name exists.
+fn swap_side_initial(name: &str) -> Option<String> {
+    let rest = name.get(1..)?;
+    let swapped = match name.chars().next()? {
+        'L' => 'R',
+        'R' => 'L',
+        'l' => 'r',
+        'r' => 'l',
+        _ => return None,
+    };
+    Some(format!("{swapped}{rest}"))
+}
+
 /// For each joint, the index of its other-side twin (itself when it has none).
 pub fn mirror_pairs(names: &[String]) -> Vec<usize> {
+    let find = |other: String| names.iter().position(|n| *n == other);
     (0..names.len())
         .map(|j| {
             swap_side(&names[j])
-                .and_then(|other| names.iter().position(|n| *n == other))
+                .and_then(find)
+                .or_else(|| swap_side_initial(&names[j]).and_then(find))
                 .unwrap_or(j)
         })
         .collect()
 }
 
-/// Per joint `j`, the axis reflection `S_j` (one of diag(-1,1,1), diag(1,-1,1), diag(1,1,-1))
-/// with `S_j * offset(child) ~= offset(mirror(child))` for its children and end site.
+/// The reflections a joint's frame can be mirrored with: one axis negated, or all three.
+const REFLECTIONS: [Mat3; 4] = [
+    Mat3::from_cols(Vec3::NEG_X, Vec3::Y, Vec3::Z),
+    Mat3::from_cols(Vec3::X, Vec3::NEG_Y, Vec3::Z),
+    Mat3::from_cols(Vec3::X, Vec3::Y, Vec3::NEG_Z),
+    Mat3::from_cols(Vec3::NEG_X, Vec3::NEG_Y, Vec3::NEG_Z),
+];
+
+/// How far (a share of its children's offsets) a reflection may map a joint's children from
+/// its twin's and still fit.
+const FIT_TOLERANCE: f32 = 0.03;
+
+/// Per joint `j`, the reflections `S` (of [`REFLECTIONS`]) with `S * offset(child) ~=
+/// offset(mirror(child))` for its children and end site: all of them for a leaf, two or more
+/// for a joint whose children lie along one axis.
+fn fitting_reflections(
+    parents: &[Option<usize>],
+    offsets: &[Vec3],
+    end_sites: &[Option<Vec3>],
+    mirror: &[usize],
+    j: usize,
+) -> Vec<Mat3> {
+    let n = offsets.len();
+    // Pairs (own child offset, twin's child offset) that S_j must map onto each other.
+    let mut pairs: Vec<(Vec3, Vec3)> = Vec::new();
+    for c in (0..n).filter(|&c| parents[c] == Some(j)) {
+        pairs.push((offsets[c], offsets[mirror[c]]));
+    }
+    if let (Some(a), Some(b)) = (end_sites[j], end_sites[mirror[j]]) {
+        pairs.push((a, b));
+    }
+    let significant: f32 = pairs.iter().map(|(a, _)| a.length()).sum();
+    let error = |s: &Mat3| -> f32 {
+        pairs
+            .iter()
+            .map(|(a, b)| (*s * *a - *b).length_squared())
+            .sum()
+    };
+    // Mocap skeletons are a little asymmetric (CMU's spine leans 1 mm sideways in 11 cm):
+    // a reflection off by up to 3% of the offsets still fits.
+    let least = REFLECTIONS.iter().map(error).fold(f32::INFINITY, f32::min);
+    let tolerance = (FIT_TOLERANCE * significant).powi(2).max(1e-12);
+    REFLECTIONS
+        .into_iter()
+        .filter(|s| error(s) <= least + tolerance)
+        .collect()
+}
+
+/// Per joint `j`, a reflection `S_j` that maps its children's offsets onto its mirror joint's
+/// (see [`fitting_reflections`]); of several that fit, the parent's, else the first.
 ///
 /// Mirroring a pose across the world YZ plane then is, for local rotations,
 /// `R'_{m(j)} = S_{parent(j)} R_j S_j` (and `M R_root S_root` at the root, `M` = diag(-1,1,1)),
 /// which works for skeletons whose joints have arbitrary local axes (Bandai's chains run
-/// along X, Mixamo's along Y).
+/// along X, Mixamo's along Y). Every fitting choice gives the same world positions; they
+/// differ in a half turn of a joint's frame about its bone ([`fit_mirror_reflections`] picks
+/// among them by the clips).
 pub fn mirror_reflections(
     parents: &[Option<usize>],
     offsets: &[Vec3],
     end_sites: &[Option<Vec3>],
     mirror: &[usize],
 ) -> Vec<Mat3> {
-    let axes = [
-        Mat3::from_diagonal(Vec3::new(-1.0, 1.0, 1.0)),
-        Mat3::from_diagonal(Vec3::new(1.0, -1.0, 1.0)),
-        Mat3::from_diagonal(Vec3::new(1.0, 1.0, -1.0)),
-    ];
-    let n = offsets.len();
-    let mut out = vec![axes[0]; n];
+    let mut out = vec![REFLECTIONS[0]; offsets.len()];
+    for j in 0..offsets.len() {
+        let fitting = fitting_reflections(parents, offsets, end_sites, mirror, j);
+        let inherited = parents[j].map(|p| out[p]).filter(|s| fitting.contains(s));
+        out[j] = inherited.unwrap_or(fitting[0]);
+    }
+    out
+}
+
+/// Like [`mirror_reflections`], but of the reflections that fit a joint, the one whose
+/// mirrored local rotations are nearest its twin's own in the clips (`rotations`, frame-major:
+/// `frame * joints + j`), compared on up to 2,000 frames. A skeleton whose left and right
+/// chains have differently turned frames (Bandai's left arm runs along +X, its right along
+/// -X) otherwise gets mirrored rotations half a turn from the originals': the same world
+/// pose, but a blend between a clip and a mirrored one swings the joint round.
+pub fn fit_mirror_reflections(skeleton: &Skeleton, rotations: &[Quat]) -> Vec<Mat3> {
+    let n = skeleton.len();
+    let frames = rotations.len() / n.max(1);
+    let stride = (frames / 2000).max(1);
+    let mut out = vec![REFLECTIONS[0]; n];
     for j in 0..n {
-        // Pairs (own child offset, twin's child offset) that S_j must map onto each other.
-        let mut pairs: Vec<(Vec3, Vec3)> = Vec::new();
-        for c in (0..n).filter(|&c| parents[c] == Some(j)) {
-            pairs.push((offsets[c], offsets[mirror[c]]));
-        }
-        if let (Some(a), Some(b)) = (end_sites[j], end_sites[mirror[j]]) {
-            pairs.push((a, b));
-        }
-        let significant: f32 = pairs.iter().map(|(a, _)| a.length()).sum();
-        if significant < 1e-6 {
-            // A leaf: keep the parent's reflection so the chain stays consistent.
-            if let Some(p) = parents[j] {
-                out[j] = out[p];
-            }
-            continue;
-        }
-        let error = |s: &Mat3| -> f32 {
-            pairs
-                .iter()
-                .map(|(a, b)| (*s * *a - *b).length_squared())
+        let fitting = fitting_reflections(
+            &skeleton.parents,
+            &skeleton.offsets,
+            &skeleton.end_sites,
+            &skeleton.mirror,
+            j,
+        );
+        let left = skeleton.parents[j].map_or(REFLECTIONS[0], |p| out[p]);
+        let twin = skeleton.mirror[j];
+        let distance = |s: &Mat3| -> f64 {
+            (0..frames)
+                .step_by(stride)
+                .map(|f| {
+                    let r = Mat3::from_quat(rotations[f * n + j]);
+                    let mirrored = Quat::from_mat3(&(left * r * *s)).normalize();
+                    mirrored.angle_between(rotations[f * n + twin]) as f64
+                })
                 .sum()
         };
-        out[j] = *axes
+        out[j] = fitting
             .iter()
-            .min_by(|a, b| error(a).total_cmp(&error(b)))
-            .unwrap();
+            .copied()
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+            .expect("some reflection fits");
     }
     out
 }
@@ -293,6 +370,18 @@ mod tests {
             Some("mixamorig:LeftHand")
         );
         assert_eq!(swap_side("L_Hip").as_deref(), Some("R_Hip"));
+        // CMU's one-letter prefixes pair only where the other name exists.
+        let names: Vec<String> = [
+            "Hips",
+            "LHipJoint",
+            "RHipJoint",
+            "lhand",
+            "rhand",
+            "lowerback",
+        ]
+        .map(String::from)
+        .to_vec();
+        assert_eq!(mirror_pairs(&names), [0, 2, 1, 4, 3, 5]);
         assert_eq!(swap_side("Spine"), None);
         // `_L` inside a name is no side marker.
         assert_eq!(swap_side("Hips_Lower"), None);

@@ -12,7 +12,11 @@ fn angle_between(a: DVec3, b: DVec3) -> f64 {
 /// New local rotations of the first two joints of a chain `a -> b -> c` (world positions
 /// `a`, `b`, `c`, world rotations `a_world`, `b_world`, local rotations `a_local`, `b_local`)
 /// so that `c` reaches `target` (or gets as close as the bone lengths allow), bending in the
-/// plane the chain bends in now.
+/// plane the chain bends in now, towards `bend` (the world direction the middle joint bends
+/// to, e.g. the knee's front; zero: the side it bends to now).
+///
+/// A leg the clip holds straight, or a hair past straight, has no bend of its own to keep:
+/// without `bend` its knee could fold backwards when the foot comes nearer.
 ///
 /// Solved in double precision: `acos` near a straight or folded joint loses most of `f32`'s
 /// digits, and a held foot would jitter by tenths of a millimetre from frame to frame.
@@ -22,6 +26,7 @@ pub fn two_bone(
     b: Vec3,
     c: Vec3,
     target: Vec3,
+    bend: Vec3,
     a_world: Quat,
     b_world: Quat,
     a_local: Quat,
@@ -32,6 +37,7 @@ pub fn two_bone(
         b.as_dvec3(),
         c.as_dvec3(),
         target.as_dvec3(),
+        bend.as_dvec3(),
         a_world.as_dquat(),
         b_world.as_dquat(),
         a_local.as_dquat(),
@@ -46,6 +52,7 @@ fn two_bone_f64(
     b: DVec3,
     c: DVec3,
     target: DVec3,
+    bend: DVec3,
     a_world: DQuat,
     b_world: DQuat,
     a_local: DQuat,
@@ -56,8 +63,8 @@ fn two_bone_f64(
     let lcb = (b - c).length();
     let lat = (target - a).length().clamp(eps, lab + lcb - eps);
 
-    let ac_ab_0 = angle_between(c - a, b - a);
-    let ba_bc_0 = angle_between(a - b, c - b);
+    let mut ac_ab_0 = angle_between(c - a, b - a);
+    let mut ba_bc_0 = angle_between(a - b, c - b);
 
     let ac_ab_1 = ((lcb * lcb - lab * lab - lat * lat) / (-2.0 * lab * lat))
         .clamp(-1.0, 1.0)
@@ -66,8 +73,21 @@ fn two_bone_f64(
         .clamp(-1.0, 1.0)
         .acos();
 
-    // The bending plane's normal; a straight leg has none, so fall back to the hip's side axis.
-    let mut axis0 = (c - a).cross(b - a);
+    // The bending plane's normal, on the side `bend` asks for: a knee now bent the other way
+    // (past straight) has signed angles past zero and past a half turn.
+    let along = (c - a).normalize_or_zero();
+    let across = |v: DVec3| v - along * v.dot(along);
+    let bend = across(bend);
+    let mut axis0 = if bend.length_squared() > 1e-12 {
+        if across(b - a).dot(bend) < 0.0 {
+            ac_ab_0 = -ac_ab_0;
+            ba_bc_0 = std::f64::consts::TAU - ba_bc_0;
+        }
+        (c - a).cross(bend)
+    } else {
+        (c - a).cross(b - a)
+    };
+    // A straight leg with no `bend` has no plane: fall back to the hip's side axis.
     if axis0.length_squared() < 1e-10 {
         axis0 = a_world * DVec3::X;
     }
@@ -98,11 +118,30 @@ mod tests {
         let b = a + la * ta;
         let c = b + la * lb * tb;
         let target = Vec3::new(0.1, -0.7, 0.15);
-        let (na, nb) = two_bone(a, b, c, target, la, la * lb, la, lb);
+        let (na, nb) = two_bone(a, b, c, target, Vec3::ZERO, la, la * lb, la, lb);
         let b1 = a + na * ta;
         let c1 = b1 + na * nb * tb;
         assert!((c1 - target).length() < 1e-3, "{c1} vs {target}");
         assert!(((b1 - a).length() - ta.length()).abs() < 1e-5);
         assert!(((c1 - b1).length() - tb.length()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_leg_a_hair_past_straight_bends_its_knee_the_way_it_is_told() {
+        // Thigh and shin along -Y, the knee 2 mm behind the line (-Z): nearly straight, bent
+        // backwards. Its front is +Z; bring the foot 10 cm nearer the hip.
+        let a = Vec3::ZERO;
+        let (ta, tb) = (Vec3::new(0.0, -0.45, -0.002), Vec3::new(0.0, -0.42, 0.002));
+        let id = Quat::IDENTITY;
+        let (b, c) = (a + ta, a + ta + tb);
+        let target = Vec3::new(0.0, -0.77, 0.0);
+        for (bend, side) in [(Vec3::Z, 1.0), (Vec3::ZERO, -1.0)] {
+            let (na, nb) = two_bone(a, b, c, target, bend, id, id, id, id);
+            let b1 = a + na * ta;
+            let c1 = b1 + na * nb * tb;
+            assert!((c1 - target).length() < 1e-3, "{c1} vs {target}");
+            // Told the front, the knee comes forward; left alone, it folds further backwards.
+            assert!(b1.z * side > 0.05, "bend {bend}: knee at {b1}");
+        }
     }
 }

@@ -66,6 +66,8 @@ pub struct PoseTracker {
     leg_reach: [f32; 2],
     /// Up-leg, knee, foot joints of each leg, and the joints below each foot.
     legs: [[usize; 3]; 2],
+    /// The way each knee bends (its front), in the knee's own frame, from the clips.
+    knee_bends: [Vec3; 2],
     below_feet: [Vec<usize>; 2],
     offset_t: Vec<Vec3>,
     offset_v: Vec<Vec3>,
@@ -84,6 +86,23 @@ pub struct PoseTracker {
     in_r: Vec<Quat>,
     in_v: Vec<Vec3>,
     in_w: Vec<Vec3>,
+}
+
+/// The direction leg `[up_leg, knee, foot]` bends its knee to, in the knee's frame: where the
+/// knee stands off the line from hip to ankle, summed over (up to 2,000 of) the clips' frames,
+/// so bent legs count most. Zero for a leg the clips never bend.
+fn knee_bend(db: &Database, [_, knee, foot]: [usize; 3]) -> Vec3 {
+    let stride = (db.frame_count() / 2000).max(1);
+    let mut sum = Vec3::ZERO;
+    for frame in (0..db.frame_count()).step_by(stride) {
+        let (t, r) = db.pose(frame);
+        // In the up-leg's frame: the knee at its offset, the ankle below it.
+        let ankle = t[knee] + r[knee] * t[foot];
+        let along = ankle.normalize_or_zero();
+        let off_line = t[knee] - along * t[knee].dot(along);
+        sum += r[knee].inverse() * off_line;
+    }
+    sum.normalize_or_zero()
 }
 
 impl PoseTracker {
@@ -119,6 +138,7 @@ impl PoseTracker {
         let leg_reach = legs.map(|[_, knee, foot]| {
             LEG_REACH_FRACTION * (rest[knee].length() + rest[foot].length())
         });
+        let knee_bends = legs.map(|leg| knee_bend(&db, leg));
         Self {
             halflife: config.blend_halflife_s,
             blend_velocity: config.blend_velocity,
@@ -135,6 +155,7 @@ impl PoseTracker {
             lowering_velocity: Vec3::ZERO,
             leg_reach,
             legs,
+            knee_bends,
             below_feet,
             db,
             offset_t: vec![Vec3::ZERO; n],
@@ -375,6 +396,7 @@ impl PoseTracker {
             wp[knee],
             wp[foot],
             target,
+            wr[knee] * self.knee_bends[side],
             wr[hip],
             wr[knee],
             self.local_rotations[hip],

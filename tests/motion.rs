@@ -402,3 +402,25 @@ fn the_jump_penalty_costs_how_far_the_pose_jumped() {
     }
     assert!(jumped > 0, "no step jumped");
 }
+
+#[test]
+fn jumps_are_measured_in_the_embedded_databases_typical_jump() {
+    use mmrl::motion::jump_unit::{pose_jump_unit, EMBEDDED_TYPICAL_POSE_JUMP};
+    // The configs' penalty weights were tuned on the embedded database: there a jump is itself.
+    let db = Database::load(&MotionConfig::default()).unwrap();
+    let typical = db.typical_pose_jump();
+    assert!(
+        close(typical, EMBEDDED_TYPICAL_POSE_JUMP, 1e-5 * typical),
+        "the embedded database's typical jump is {typical:?}: update EMBEDDED_TYPICAL_POSE_JUMP"
+    );
+    assert_eq!(pose_jump_unit(typical), 1.0);
+    // Bandai's poses lie farther apart: each of its jumps counts for less.
+    let Some(dir) = bandai_dir() else { return };
+    let bandai = Database::load(&MotionConfig {
+        bvh_dir: Some(dir),
+        ..MotionConfig::default()
+    })
+    .unwrap();
+    let unit = pose_jump_unit(bandai.typical_pose_jump());
+    assert!(unit > 0.1 && unit < 0.4, "Bandai's jump unit {unit}");
+}

@@ -255,6 +255,7 @@ pub fn read_database(bytes: &[u8], path: &Path) -> Result<Database, String> {
     Ok(Database {
         metres_per_unit: 1.0,
         envelope: Default::default(),
+        typical_pose_jump: Default::default(),
         source: Source::Bundle(path.to_path_buf()),
         fps: number("fps")?,
         clips: clips

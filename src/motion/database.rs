@@ -81,6 +81,9 @@ pub struct Database {
     /// The fastest joints and highest feet of the clips, measured on first use
     /// ([`Database::envelope`]).
     pub envelope: OnceLock<Envelope>,
+    /// How far a jump typically moves the pose here, measured on first use
+    /// ([`Database::typical_pose_jump`]).
+    pub typical_pose_jump: OnceLock<f32>,
 }
 
 /// Summary numbers (`mmrl db`).
@@ -305,6 +308,7 @@ impl Database {
             searchable: features.searchable,
             future_frames: features.future_frames,
             envelope: OnceLock::new(),
+            typical_pose_jump: OnceLock::new(),
         })
     }
 
@@ -352,6 +356,14 @@ impl Database {
     /// How fast each joint moves and how high each foot rises anywhere in the clips.
     pub fn envelope(&self) -> &Envelope {
         self.envelope.get_or_init(|| Envelope::of(self))
+    }
+
+    /// How far a jump typically moves the pose in this database (squared distance of
+    /// normalized pose features; see [`crate::motion::jump_unit`]).
+    pub fn typical_pose_jump(&self) -> f32 {
+        *self
+            .typical_pose_jump
+            .get_or_init(|| crate::motion::jump_unit::typical_pose_jump(self))
     }
 
     pub fn stats(&self) -> DatabaseStats {

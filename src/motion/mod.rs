@@ -6,6 +6,7 @@ pub mod database;
 pub mod envelope;
 pub mod features;
 pub mod ik;
+pub mod jump_unit;
 pub mod matching;
 pub mod pca;
 pub mod pose;

@@ -13,6 +13,7 @@ use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
 use crate::motion::envelope::EnvelopeMeter;
 use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::jump_unit::pose_jump_unit;
 use crate::motion::matching::{FrameEvent, Matcher};
 use crate::motion::pose::PoseTracker;
 use crate::motion::settings::MotionConfig;
@@ -78,8 +79,12 @@ pub struct GoalEnv {
     /// Distance to the goal after the previous step, for the progress reward (see
     /// [`GoalEnv::judge`]).
     last_distance: f32,
-    /// The last step's [`crate::motion::matching::StepReport::pose_jump`], for the jump penalty.
+    /// The last step's [`crate::motion::matching::StepReport::pose_jump`] in the configs' unit
+    /// (times [`GoalEnv::pose_jump_unit`]), for the jump penalty.
     last_pose_jump: f32,
+    /// What a jump on this database counts in the configs' unit
+    /// ([`crate::motion::jump_unit::pose_jump_unit`]); 1 with no jump penalty.
+    pose_jump_unit: f32,
     /// A term of this step's reward that a task built on this one adds (the obstacle task's
     /// query hits), taken by the next [`GoalEnv::judge`].
     pub task_reward: f32,
@@ -104,6 +109,11 @@ impl GoalEnv {
         config: &TaskConfig,
     ) -> Self {
         let symmetric = db.clips.iter().any(|c| c.mirrored);
+        let pose_jump_unit = if config.reward_jump_scale > 0.0 {
+            pose_jump_unit(db.typical_pose_jump())
+        } else {
+            1.0
+        };
         Self {
             symmetric,
             matcher: Matcher::new(db, search, motion),
@@ -113,6 +123,7 @@ impl GoalEnv {
             episode_return: 0.0,
             last_distance: 0.0,
             last_pose_jump: 0.0,
+            pose_jump_unit,
             task_reward: 0.0,
             previous_query: [0.0; TRAJECTORY_DIM],
             goal_seen_within_m: f32::INFINITY,
@@ -227,7 +238,8 @@ impl GoalEnv {
         self.last_distance = distance;
     }
 
-    /// How far the last step's jumps moved the pose (see `task.reward_jump_scale`).
+    /// How far the last step's jumps moved the pose, in the configs' unit (see
+    /// `task.reward_jump_scale`).
     pub fn last_pose_jump(&self) -> f32 {
         self.last_pose_jump
     }
@@ -288,7 +300,7 @@ impl GoalEnv {
                 on_frame(event);
             })
         });
-        self.last_pose_jump = report.pose_jump;
+        self.last_pose_jump = report.pose_jump * self.pose_jump_unit;
         self.previous_query.copy_from_slice(trajectory);
         self.steps += 1;
     }

@@ -61,7 +61,8 @@ pub struct TaskConfig {
     pub reward_progress_scale: f32,
     /// ...minus `reward_jump_scale * pose_jump` (see [`crate::motion::matching::StepReport`]):
     /// a jump to a pose far from the one playing makes a long blend, and blends make planted
-    /// feet slide or the legs stretch. 0 turns it off.
+    /// feet slide or the legs stretch. The jump is measured against the database's typical
+    /// jump ([`crate::motion::jump_unit`]), so one weight fits every database. 0 turns it off.
     pub reward_jump_scale: f32,
     /// ...plus `reward_success` on the step that reaches the goal. 0 (the default): none,
     /// and the distance term alone pulls the character in. With boxes that yield, standing

@@ -148,6 +148,8 @@ impl SharedBundle {
             task.path_progress = false;
             task.critic_inputs = false;
         }
+        // Nor the jump penalty, whose unit costs a pass over the database to measure.
+        task.reward_jump_scale = 0.0;
         let database = Arc::new(database);
         let search = Arc::new(BlockSearch::new(&database));
         SharedBundle {

@@ -8,11 +8,11 @@
 //! ```
 
 use crate::motion::bvh::Bvh;
+use crate::motion::contacts::foot_contacts;
 use crate::motion::envelope::Envelope;
 use crate::motion::features::{Feature, Normalization, FEATURE_DIM};
 use crate::motion::settings::{FootHold, Forward, MotionConfig};
 use crate::motion::skeleton::{fit_mirror_reflections, Skeleton};
-use crate::motion::sliding::{ground_level, SlidingMeter};
 use glam::{Mat3, Quat, Vec3};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -655,7 +655,7 @@ fn make_hips_relative_to_root(
 
 /// The velocity of `values` (one per frame) at frame `i` of `clip`: a central difference,
 /// one-sided at the clip's ends.
-fn velocity(values: &[Vec3], i: usize, clip: &Clip, dt: f32) -> Vec3 {
+pub(super) fn velocity(values: &[Vec3], i: usize, clip: &Clip, dt: f32) -> Vec3 {
     let a = if i > clip.start { i - 1 } else { i };
     let b = if i + 1 < clip.end { i + 1 } else { i };
     (values[b] - values[a]) / ((b - a).max(1) as f32 * dt)
@@ -728,81 +728,4 @@ fn trajectory_features(
         ));
     }
     Ok(out)
-}
-
-/// What the feet do: their ground levels, when they are low and planted, how far a low foot
-/// moves, and the clips' own foot sliding.
-struct FootContacts {
-    ground: [f32; 2],
-    raw_sliding_cm_per_s: f32,
-    low: Vec<[bool; 2]>,
-    contacts: Vec<[bool; 2]>,
-    low_moving_fraction: f32,
-    planted_steps: Vec<[Vec3; 2]>,
-}
-
-fn foot_contacts(
-    clips: &[Clip],
-    feet: &[[Vec3; 2]],
-    clip_of: &[u32],
-    root_rotations: &[Quat],
-    fps: f32,
-    config: &MotionConfig,
-) -> FootContacts {
-    let dt = 1.0 / fps;
-    let frames = feet.len();
-    let foot_ground =
-        [0, 1].map(|s| ground_level(&mut feet.iter().map(|f| f[s].y).collect::<Vec<_>>()));
-    let mut meter = SlidingMeter::new(foot_ground);
-    for clip in clips {
-        meter.cut();
-        for f in &feet[clip.start..clip.end] {
-            meter.add(*f, dt);
-        }
-    }
-    let left_feet: Vec<Vec3> = feet.iter().map(|f| f[0]).collect();
-    let right_feet: Vec<Vec3> = feet.iter().map(|f| f[1]).collect();
-
-    // Low feet: within the contact height of their ground level. Planted: low and slow.
-    let low: Vec<[bool; 2]> = feet
-        .iter()
-        .map(|f| [0, 1].map(|s| f[s].y - foot_ground[s] < config.contact_height_m))
-        .collect();
-    let contacts: Vec<[bool; 2]> = (0..frames)
-        .map(|i| {
-            let clip = &clips[clip_of[i] as usize];
-            [0, 1].map(|s| {
-                let foot: &[Vec3] = if s == 0 { &left_feet } else { &right_feet };
-                let v = velocity(foot, i, clip, dt);
-                low[i][s] && (v.x * v.x + v.z * v.z).sqrt() < config.contact_speed_m_per_s
-            })
-        })
-        .collect();
-
-    // How often the clips' low feet move faster than a planted foot: clean synthetic
-    // contacts almost never, mocap heel strikes and toe-offs often.
-    let low_frames = low.iter().flatten().filter(|&&l| l).count();
-    let low_moving = (0..frames)
-        .flat_map(|i| [0, 1].map(|s| low[i][s] && !contacts[i][s]))
-        .filter(|&m| m)
-        .count();
-    let planted_steps = (0..frames)
-        .map(|i| {
-            let clip = &clips[clip_of[i] as usize];
-            [0, 1].map(|s| {
-                if i == clip.start || !low[i][s] || !low[i - 1][s] {
-                    return Vec3::ZERO;
-                }
-                (root_rotations[i].inverse() * (feet[i][s] - feet[i - 1][s])).with_y(0.0)
-            })
-        })
-        .collect();
-    FootContacts {
-        ground: foot_ground,
-        raw_sliding_cm_per_s: meter.cm_per_s(),
-        low,
-        contacts,
-        low_moving_fraction: low_moving as f32 / low_frames.max(1) as f32,
-        planted_steps,
-    }
 }

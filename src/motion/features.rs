@@ -23,6 +23,16 @@ pub const TRAJECTORY_DIM: usize = 12;
 
 pub type Feature = [f32; FEATURE_DIM];
 
+/// Squared distance between the pose parts (the first [`POSE_DIM`] numbers) of two features:
+/// how far a jump from one frame to the other moves the pose.
+pub fn pose_distance(a: &Feature, b: &Feature) -> f32 {
+    a[..POSE_DIM]
+        .iter()
+        .zip(&b[..POSE_DIM])
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum()
+}
+
 /// Feature blocks as `(start, end)` ranges, in the order of [`FeatureWeights`].
 pub const BLOCKS: [(usize, usize); 5] = [(0, 6), (6, 12), (12, 15), (15, 21), (21, 27)];
 

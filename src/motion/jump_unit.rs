@@ -8,7 +8,7 @@
 //! the database's own typical jump, one penalty weight fits every database.
 
 use crate::motion::database::Database;
-use crate::motion::features::POSE_DIM;
+use crate::motion::features::pose_distance;
 
 /// [`typical_pose_jump`] of the embedded synthetic database (default `[motion]`): the
 /// configs' jump penalties were tuned on it, so there a jump counts as itself.
@@ -33,16 +33,13 @@ pub fn typical_pose_jump(db: &Database) -> f32 {
     let mut count = 0usize;
     for &from in searchable.iter().step_by(stride) {
         let from = from as usize;
-        let pose = &db.features[from][..POSE_DIM];
         let mut nearest = f32::INFINITY;
         for &to in searchable {
             let to = to as usize;
             if db.clip_of[to] == db.clip_of[from] && to.abs_diff(from) <= apart {
                 continue;
             }
-            let other = &db.features[to][..POSE_DIM];
-            let d: f32 = pose.iter().zip(other).map(|(a, b)| (a - b) * (a - b)).sum();
-            nearest = nearest.min(d);
+            nearest = nearest.min(pose_distance(&db.features[from], &db.features[to]));
         }
         if nearest.is_finite() {
             sum += nearest as f64;

@@ -8,7 +8,7 @@
 
 use crate::motion::block_search::BlockSearch;
 use crate::motion::database::Database;
-use crate::motion::features::{Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
+use crate::motion::features::{pose_distance, Feature, FEATURE_DIM, POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::search::squared_distance;
 use crate::motion::settings::MotionConfig;
 use crate::motion::spring::shortest;
@@ -150,12 +150,8 @@ impl Matcher {
             let leaving = match jumped_from {
                 Some(from) => {
                     report.jumps += 1;
-                    let (a, b) = (&self.db.features[from], &self.db.features[self.frame]);
-                    report.pose_jump += a[..POSE_DIM]
-                        .iter()
-                        .zip(&b[..POSE_DIM])
-                        .map(|(x, y)| (x - y) * (x - y))
-                        .sum::<f32>();
+                    report.pose_jump +=
+                        pose_distance(&self.db.features[from], &self.db.features[self.frame]);
                     from
                 }
                 None => {

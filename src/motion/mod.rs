@@ -2,6 +2,7 @@
 
 pub mod block_search;
 pub mod bvh;
+pub mod contacts;
 pub mod database;
 pub mod envelope;
 pub mod features;

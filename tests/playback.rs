@@ -278,17 +278,35 @@ fn the_previous_query_is_observed_after_the_goal_and_mirrors_as_a_query() {
 }
 
 /// Shown frames beyond the database's envelope over constructed jumps between frames of
-/// different clips of the synthetic database (each played 10 frames, then 20 after the jump).
-fn frames_beyond_after_far_jumps(config: &MotionConfig) -> (u64, u64) {
+/// different clips (each played 10 frames, then 20 after the jump).
+struct FarJumps {
+    /// Frames beyond the envelope (a joint too fast or a foot too high)...
+    beyond: u64,
+    /// ...those with a foot above the highest the clips lift it...
+    feet_too_high: u64,
+    /// ...of this many.
+    frames: u64,
+}
+
+fn frames_beyond_after_far_jumps(config: &MotionConfig) -> FarJumps {
     let db = Arc::new(Database::load(config).unwrap());
     let mut pose = PoseTracker::new(db.clone(), config);
     let mut meter = mmrl::motion::envelope::EnvelopeMeter::new(&db);
+    let mut feet_too_high = 0;
     let dt = 1.0 / db.fps;
     let event = |frame: usize, jumped_from: Option<usize>| FrameEvent {
         frame,
         jumped_from,
         root_position: Vec3::ZERO,
         root_rotation: Quat::IDENTITY,
+    };
+    let mut show = |meter: &mut mmrl::motion::envelope::EnvelopeMeter,
+                    pose: &PoseTracker,
+                    frame: usize,
+                    jumped: bool| {
+        meter.last = None;
+        meter.add(&pose.world_positions, frame, jumped, dt);
+        feet_too_high += meter.last.as_ref().is_some_and(|b| b.foot_above_m > 0.0) as u64;
     };
     let frames = db.searchable.len();
     for k in 0..200 {
@@ -299,63 +317,56 @@ fn frames_beyond_after_far_jumps(config: &MotionConfig) -> (u64, u64) {
         }
         meter.cut();
         pose.reset(&event(from, None));
-        meter.add(&pose.world_positions, from, false, dt);
+        show(&mut meter, &pose, from, false);
         for f in from + 1..from + 10 {
             pose.update(&event(f, None), dt);
-            meter.add(&pose.world_positions, f, false, dt);
+            show(&mut meter, &pose, f, false);
         }
         pose.update(&event(to, Some(from + 9)), dt);
-        meter.add(&pose.world_positions, to, true, dt);
+        show(&mut meter, &pose, to, true);
         for f in to + 1..to + 20 {
             pose.update(&event(f, None), dt);
-            meter.add(&pose.world_positions, f, false, dt);
+            show(&mut meter, &pose, f, false);
         }
     }
-    (meter.beyond, meter.frames)
+    FarJumps {
+        beyond: meter.beyond,
+        feet_too_high,
+        frames: meter.frames,
+    }
 }
 
-/// The default blend drops the velocity that would grow the offset; on far jumps it leaves
-/// the clips' envelope less often than carrying the velocity does, though not never (the
-/// joints of a leg blended one by one can still raise the foot above both poses).
+/// Far jumps on the synthetic database stay inside the clips' envelope: a joint-by-joint
+/// blend can lift a foot above the highest any clip lifts it (8 of 5,790 frames here with the
+/// default blend, 17 carrying the velocity), and the pose brings it down under that with the
+/// leg's IK, whichever blend and with the stricter `motion.foot_ceiling` too.
 #[test]
-fn shrinking_the_blend_offset_leaves_the_clips_envelope_less_often() {
+fn far_jumps_keep_the_feet_under_the_highest_the_clips_lift_them() {
     use mmrl::motion::settings::BlendVelocity;
-    // The blend alone (the default has no foot ceiling; see the next test).
     let shrinking = MotionConfig::default();
     let carried = MotionConfig {
         blend_velocity: BlendVelocity::Carry,
         ..shrinking.clone()
     };
-    let (carry_beyond, frames) = frames_beyond_after_far_jumps(&carried);
-    let (beyond, _) = frames_beyond_after_far_jumps(&shrinking);
-    println!("frames beyond the envelope of {frames}: velocity carried {carry_beyond}, shrinking only {beyond}");
-    // The constructed jumps are ones a carried velocity overshoots on...
-    assert!(carry_beyond > 0);
-    // ...and the default blend on at most 60% as many frames (measured: 19 and 10).
-    assert!(
-        beyond as f64 <= 0.6 * carry_beyond as f64,
-        "{beyond} of {frames} frames beyond the clips' envelope, {carry_beyond} carried"
-    );
-}
-
-/// While a jump is blended the feet stay below the higher of the two clips'
-/// (`motion.foot_ceiling`): on far jumps, fewer frames leave the envelope than with the
-/// joint-by-joint blend alone.
-#[test]
-fn the_foot_ceiling_keeps_blended_feet_within_the_clips() {
-    let without = MotionConfig::default();
-    let with = MotionConfig {
+    let ceiling = MotionConfig {
         foot_ceiling: true,
-        ..MotionConfig::default()
+        ..shrinking.clone()
     };
-    let (uncapped, frames) = frames_beyond_after_far_jumps(&without);
-    let (capped, _) = frames_beyond_after_far_jumps(&with);
-    println!("frames beyond the envelope of {frames}: blend alone {uncapped}, under the foot ceiling {capped}");
-    // Measured: 10 and 3.
-    assert!(
-        capped as f64 <= 0.5 * uncapped as f64,
-        "{capped} with the ceiling, {uncapped} without"
-    );
+    for (name, config) in [
+        ("default", &shrinking),
+        ("velocity carried", &carried),
+        ("foot ceiling", &ceiling),
+    ] {
+        let run = frames_beyond_after_far_jumps(config);
+        println!(
+            "{name}: {} of {} frames beyond the envelope, {} with a foot too high",
+            run.beyond, run.frames, run.feet_too_high
+        );
+        assert!(run.frames > 5000);
+        assert_eq!(run.feet_too_high, 0, "{name}");
+        // Measured: 0, 1 (a joint 1.1x its fastest, carried) and 0.
+        assert!(run.beyond <= 2, "{name}: {} frames beyond", run.beyond);
+    }
 }
 
 /// A blend between a clip and a mirrored one stays within the clips: the mirrored local
@@ -369,8 +380,15 @@ fn far_jumps_on_real_mocap_stay_within_the_clips() {
         bvh_dir: Some(dir),
         ..MotionConfig::default()
     };
-    let (beyond, frames) = frames_beyond_after_far_jumps(&config);
-    println!("{beyond} of {frames} frames beyond the envelope");
+    let FarJumps {
+        beyond,
+        feet_too_high,
+        frames,
+    } = frames_beyond_after_far_jumps(&config);
+    println!(
+        "{beyond} of {frames} frames beyond the envelope, {feet_too_high} with a foot too high"
+    );
+    assert_eq!(feet_too_high, 0);
     // Measured: 0 of 6,000 (135 with the mirror's frames half a turn from the originals').
     assert!(
         beyond as f64 <= 0.002 * frames as f64,

@@ -31,6 +31,10 @@ const LEG_REACH_FRACTION: f32 = 0.995;
 /// then the offset is a sixteenth of what it was.
 const CEILING_HALFLIVES: f32 = 4.0;
 
+/// A foot brought down from above the database's highest is brought this far (m) under it,
+/// so that the leg's IK, exact to a fraction of a millimetre, leaves it inside.
+const CEILING_SLACK_M: f32 = 0.001;
+
 /// One foot's lock: where it is held while planted, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
 struct FootLock {
@@ -294,17 +298,27 @@ impl PoseTracker {
         }
     }
 
-    /// How far (m) each foot of the blended pose is above the higher of the clip jumped from
-    /// and the one jumped to at this frame (0 when it is not, or no jump is being blended).
+    /// How far (m) each foot of the blended pose must come down: to just under the highest
+    /// the database ever lifts that foot (a blend that adds two clips' offsets can lift it
+    /// higher), and with `motion.foot_ceiling`, while a jump is blended, to the higher of the
+    /// clip jumped from and the one jumped to at this frame. 0 where it is under both.
     fn feet_above_ceiling(&self, frame: usize) -> [f32; 2] {
-        let Some(source) = self.jump_source.filter(|_| self.foot_ceiling) else {
-            return [0.0; 2];
-        };
-        let heights = &self.db.envelope().frame_foot_heights;
+        let envelope = self.db.envelope();
         let shown = foot_heights(&self.feet, &self.world_positions);
+        let source = self.jump_source.filter(|_| self.foot_ceiling);
         [0, 1].map(|side| {
-            let ceiling = heights[frame][side].max(heights[source][side]);
-            (shown[side] - ceiling).max(0.0)
+            let highest = envelope.max_foot_height[side];
+            let mut above = if shown[side] > highest {
+                shown[side] - highest + CEILING_SLACK_M
+            } else {
+                0.0
+            };
+            if let Some(source) = source {
+                let heights = &envelope.frame_foot_heights;
+                let ceiling = heights[frame][side].max(heights[source][side]);
+                above = above.max(shown[side] - ceiling);
+            }
+            above
         })
     }
 

@@ -150,6 +150,9 @@ impl SharedBundle {
         }
         // Nor the jump penalty, whose unit costs a pass over the database to measure.
         task.reward_jump_scale = 0.0;
+        // The shown pose keeps each foot under the highest the clips lift it: measured here
+        // on load, not on a character's first frame.
+        database.envelope();
         let database = Arc::new(database);
         let search = Arc::new(BlockSearch::new(&database));
         SharedBundle {

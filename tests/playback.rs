@@ -395,3 +395,29 @@ fn far_jumps_on_real_mocap_stay_within_the_clips() {
         "{beyond} of {frames} frames beyond the clips' envelope"
     );
 }
+
+/// CMU's three slow clips (stand, walk, stop) make a tight envelope: far jumps among them
+/// blend joints faster than the clips ever move them unless the blend waits while a clip
+/// moves fast (`PoseTracker`'s blend within the envelope). What is left is the legs' IK.
+#[test]
+fn far_jumps_on_slow_clips_blend_within_their_speeds() {
+    let Some(dir) = common::cmu_dir() else { return };
+    let config = MotionConfig {
+        bvh_dir: Some(dir),
+        ..MotionConfig::default()
+    };
+    let FarJumps {
+        beyond,
+        feet_too_high,
+        frames,
+    } = frames_beyond_after_far_jumps(&config);
+    println!(
+        "{beyond} of {frames} frames beyond the envelope, {feet_too_high} with a foot too high"
+    );
+    assert_eq!(feet_too_high, 0);
+    // Measured: 29 of 5,100 (154 before the blend waited).
+    assert!(
+        beyond as f64 <= 0.01 * frames as f64,
+        "{beyond} of {frames}"
+    );
+}

@@ -15,7 +15,7 @@
 //! also move on the ground (mocap heel strikes), since holding those would stretch the legs.
 
 use crate::motion::database::{forward_kinematics, Database};
-use crate::motion::envelope::{feet_of, foot_heights, FeetJoints};
+use crate::motion::envelope::{feet_of, foot_heights, FeetJoints, SPEED_MARGIN};
 use crate::motion::ik::two_bone;
 use crate::motion::matching::FrameEvent;
 use crate::motion::settings::{BlendVelocity, FootHold, MotionConfig};
@@ -31,6 +31,10 @@ const LEG_REACH_FRACTION: f32 = 0.995;
 /// then the offset is a sixteenth of what it was.
 const CEILING_HALFLIVES: f32 = 4.0;
 
+/// The blend keeps each joint under this share of the speed the envelope allows: the body's
+/// lowering for the feet's IK moves the shown pose a little more.
+const BLEND_SPEED_HEADROOM: f32 = 0.97;
+
 /// A foot brought down from above the database's highest is brought this far (m) under it,
 /// so that the leg's IK, exact to a fraction of a millimetre, leaves it inside.
 const CEILING_SLACK_M: f32 = 0.001;
@@ -42,6 +46,14 @@ struct FootLock {
     position: Vec3,
     offset: Vec3,
     offset_velocity: Vec3,
+}
+
+/// The blend's offsets of every joint: translation, its velocity, rotation, its velocity.
+struct Offsets {
+    t: Vec<Vec3>,
+    v: Vec<Vec3>,
+    r: Vec<Quat>,
+    w: Vec<Vec3>,
 }
 
 /// Tracks the displayed pose frame by frame.
@@ -77,6 +89,11 @@ pub struct PoseTracker {
     offset_v: Vec<Vec3>,
     offset_r: Vec<Quat>,
     offset_w: Vec<Vec3>,
+    /// The offsets before this frame's decay, kept to decay them again by less time
+    /// ([`Self::blend_within_envelope`]), and the blended world pose of the last frame
+    /// (before the feet's IK), which the next one's joint speeds are measured from.
+    offsets_before: Offsets,
+    blended_before: Vec<Vec3>,
     /// The displayed local pose and its velocities.
     pub local_translations: Vec<Vec3>,
     pub local_rotations: Vec<Quat>,
@@ -166,6 +183,13 @@ impl PoseTracker {
             offset_v: vec![Vec3::ZERO; n],
             offset_r: vec![Quat::IDENTITY; n],
             offset_w: vec![Vec3::ZERO; n],
+            offsets_before: Offsets {
+                t: vec![Vec3::ZERO; n],
+                v: vec![Vec3::ZERO; n],
+                r: vec![Quat::IDENTITY; n],
+                w: vec![Vec3::ZERO; n],
+            },
+            blended_before: vec![Vec3::ZERO; n],
             local_translations: vec![Vec3::ZERO; n],
             local_rotations: vec![Quat::IDENTITY; n],
             velocities: vec![Vec3::ZERO; n],
@@ -236,6 +260,54 @@ impl PoseTracker {
                 }
             }
         }
+        self.blend_within_envelope(event, dt);
+        let excess = self.feet_above_ceiling(event.frame);
+        if self.foot_lock {
+            let mut targets = [0, 1].map(|side| self.hold_foot(side, event, dt));
+            for side in 0..2 {
+                targets[side].y -= excess[side];
+            }
+            self.lower_body(&targets, dt);
+            for (side, target) in targets.into_iter().enumerate() {
+                self.reach(side, target);
+            }
+        } else {
+            for side in (0..2).filter(|&side| excess[side] > 0.0) {
+                let foot = self.world_positions[self.legs[side][2]];
+                self.reach(side, foot - Vec3::Y * excess[side]);
+            }
+        }
+    }
+
+    /// Decays the blend's offsets by `dt` and poses the body. Where that would move a joint
+    /// faster than any clip moves it (the envelope's fastest, with the meter's margin), the
+    /// offsets decay by half that time instead, a quarter, or not at all this frame: the
+    /// blend waits while the clip itself moves fast, rather than adding its own speed to it.
+    fn blend_within_envelope(&mut self, event: &FrameEvent, dt: f32) {
+        let checked = dt > 0.0;
+        if checked {
+            self.offsets_before.t.copy_from_slice(&self.offset_t);
+            self.offsets_before.v.copy_from_slice(&self.offset_v);
+            self.offsets_before.r.copy_from_slice(&self.offset_r);
+            self.offsets_before.w.copy_from_slice(&self.offset_w);
+        }
+        for share in [1.0, 0.5, 0.25, 0.0] {
+            if share < 1.0 {
+                self.offset_t.copy_from_slice(&self.offsets_before.t);
+                self.offset_v.copy_from_slice(&self.offsets_before.v);
+                self.offset_r.copy_from_slice(&self.offsets_before.r);
+                self.offset_w.copy_from_slice(&self.offsets_before.w);
+            }
+            self.blend(event, share * dt);
+            if !checked || !self.blend_too_fast(dt) {
+                break;
+            }
+        }
+        self.blended_before.copy_from_slice(&self.world_positions);
+    }
+
+    /// Decays the offsets by `dt` and writes the blended pose, local and world.
+    fn blend(&mut self, event: &FrameEvent, dt: f32) {
         for j in 0..self.in_t.len() {
             decay_spring(
                 &mut self.offset_t[j],
@@ -266,22 +338,19 @@ impl PoseTracker {
                 event.root_position + event.root_rotation * self.world_positions[j];
             self.world_rotations[j] = event.root_rotation * self.world_rotations[j];
         }
-        let excess = self.feet_above_ceiling(event.frame);
-        if self.foot_lock {
-            let mut targets = [0, 1].map(|side| self.hold_foot(side, event, dt));
-            for side in 0..2 {
-                targets[side].y -= excess[side];
-            }
-            self.lower_body(&targets, dt);
-            for (side, target) in targets.into_iter().enumerate() {
-                self.reach(side, target);
-            }
-        } else {
-            for side in (0..2).filter(|&side| excess[side] > 0.0) {
-                let foot = self.world_positions[self.legs[side][2]];
-                self.reach(side, foot - Vec3::Y * excess[side]);
-            }
-        }
+    }
+
+    /// Whether a joint of the blended pose moved faster than the envelope allows since the
+    /// last frame's blended pose, `dt` seconds ago.
+    fn blend_too_fast(&self, dt: f32) -> bool {
+        let fastest = &self.db.envelope().max_joint_speed;
+        self.world_positions
+            .iter()
+            .zip(&self.blended_before)
+            .zip(fastest)
+            .any(|((p, q), &v)| {
+                p.distance_squared(*q) > (BLEND_SPEED_HEADROOM * SPEED_MARGIN * v * dt).powi(2)
+            })
     }
 
     /// Keeps `jump_source` on the frame the clip jumped from would show now, for

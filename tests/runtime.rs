@@ -200,13 +200,13 @@ fn the_runtime_follows_a_path_as_mmrl_play_does() {
 fn a_games_boxes_move_in_straight_lines_unless_told_to_move_as_in_training() {
     use mmrl::runtime::BoxMotion;
     use mmrl::tasks::obstacles::boxes::MovingBox;
-    // A box drifting at a character that stands: in training it would bounce off the
-    // character; a game's box goes on, and touches it.
+    // A wall sweeping at a character with no goal, too long and fast to step out of: in
+    // training it would bounce off the character; a game's box goes on, and touches it.
     let drifting = MovingBox {
         center: Vec2::new(0.0, 3.0),
         axis: Vec2::X,
-        half_extents: Vec2::new(1.5, 0.3),
-        velocity: Vec2::new(0.0, -0.4),
+        half_extents: Vec2::new(5.0, 0.3),
+        velocity: Vec2::new(0.0, -2.0),
     };
     let contacts = |motion: Option<BoxMotion>| {
         let mut character = Character::load(&exported("obstacles")).unwrap();
@@ -220,7 +220,7 @@ fn a_games_boxes_move_in_straight_lines_unless_told_to_move_as_in_training() {
         character.state().collisions
     };
     let (straight, trained) = (contacts(None), contacts(Some(BoxMotion::AsTrained)));
-    println!("a box drifting at a standing character: {straight} contacts straight, {trained} as trained");
+    println!("a wall sweeping at the character: {straight} contacts straight, {trained} as trained");
     assert!(
         straight >= 1,
         "a game's box passed through the character untouched"

@@ -220,7 +220,9 @@ fn a_games_boxes_move_in_straight_lines_unless_told_to_move_as_in_training() {
         character.state().collisions
     };
     let (straight, trained) = (contacts(None), contacts(Some(BoxMotion::AsTrained)));
-    println!("a wall sweeping at the character: {straight} contacts straight, {trained} as trained");
+    println!(
+        "a wall sweeping at the character: {straight} contacts straight, {trained} as trained"
+    );
     assert!(
         straight >= 1,
         "a game's box passed through the character untouched"

@@ -35,6 +35,12 @@ pub struct LevelBench {
     reached_rate: f32,
     median_time_s: f32,
     collisions: u64,
+    /// Of the time spent on goals, the share the character stood (moved under 0.2 m/s in a
+    /// control step); of the goals not reached, the median distance left (m) and the share of
+    /// their 60 s the character stood.
+    standing_share: f32,
+    unreached_left_m_median: f32,
+    unreached_standing_share: f32,
     /// One character's control step: `set_boxes` with the moving boxes, then `step(0.2)`
     /// (us), over every step of every character.
     step_us_mean: f64,
@@ -100,8 +106,19 @@ fn draw_start(rng: &mut ChaCha8Rng, still: &[MovingBox]) -> Vec2 {
 
 struct Walker {
     character: Character,
+    goal: Vec2,
     goals_left: usize,
     since_goal_s: f32,
+    stood_s: f32,
+}
+
+/// Below this speed over a control step (m/s) a character stands, as `mmrl eval` counts it.
+const STANDING_SPEED_M_PER_S: f32 = 0.2;
+
+/// The median of `values` (NaN for none).
+fn median(values: &mut [f32]) -> f32 {
+    values.sort_by(f32::total_cmp);
+    values.get(values.len() / 2).copied().unwrap_or(f32::NAN)
 }
 
 /// What `mmrl bench runtime --level` plays.
@@ -150,39 +167,56 @@ pub fn level(bundle: &Path, options: &LevelOptions) -> Result<LevelBench, String
         character.set_goal(goal.x, goal.y)?;
         walkers.push(Walker {
             character,
+            goal,
             goals_left: goals,
             since_goal_s: 0.0,
+            stood_s: 0.0,
         });
     }
 
     let (mut given, mut times, mut step_us) = (characters * goals, Vec::new(), Vec::new());
+    let (mut goal_s, mut stood_s) = (0.0f64, 0.0f64);
+    let (mut unreached_left, mut unreached_stood_s) = (Vec::new(), 0.0f64);
     while walkers.iter().any(|w| w.goals_left > 0) {
         for b in &mut moving {
             b.advance(STEP_S, LEVEL_CENTER, LEVEL_HALF_M);
         }
         for w in walkers.iter_mut().filter(|w| w.goals_left > 0) {
-            let before = w.character.state().goals_reached;
+            let before = w.character.state();
             let t = Instant::now();
             w.character.set_boxes(&moving)?;
             w.character.step(STEP_S)?;
             step_us.push(t.elapsed().as_secs_f64() * 1e6);
             w.since_goal_s += STEP_S;
             let state = w.character.state();
-            let reached = state.goals_reached > before;
+            let moved = Vec2::from(state.root).distance(Vec2::from(before.root));
+            if moved < STANDING_SPEED_M_PER_S * STEP_S {
+                w.stood_s += STEP_S;
+            }
+            let reached = state.goals_reached > before.goals_reached;
             if !reached && w.since_goal_s < GOAL_LIMIT_S {
                 continue;
             }
             if reached {
                 times.push(w.since_goal_s);
+            } else {
+                unreached_left.push(Vec2::from(state.root).distance(w.goal));
+                unreached_stood_s += w.stood_s as f64;
             }
+            goal_s += w.since_goal_s as f64;
+            stood_s += w.stood_s as f64;
             w.goals_left -= 1;
             w.since_goal_s = 0.0;
+            w.stood_s = 0.0;
             if w.goals_left == 0 {
                 w.character.clear_goal();
                 continue;
             }
             match draw_goal(&mut rng, &mut field, &still, Vec2::from(state.root)) {
-                Some(g) => w.character.set_goal(g.x, g.y)?,
+                Some(g) => {
+                    w.character.set_goal(g.x, g.y)?;
+                    w.goal = g;
+                }
                 None => {
                     // Walled in where it stands: no goal to give it.
                     given -= w.goals_left;
@@ -194,15 +228,20 @@ pub fn level(bundle: &Path, options: &LevelOptions) -> Result<LevelBench, String
     let collisions = walkers.iter().map(|w| w.character.state().collisions).sum();
     let mean = step_us.iter().sum::<f64>() / step_us.len().max(1) as f64;
     step_us.sort_by(f64::total_cmp);
-    times.sort_by(f32::total_cmp);
+    let unreached = unreached_left.len();
     Ok(LevelBench {
         characters,
         still_boxes: options.still_boxes,
         moving_boxes: options.moving_boxes,
         goals: given,
         reached_rate: times.len() as f32 / given.max(1) as f32,
-        median_time_s: times.get(times.len() / 2).copied().unwrap_or(f32::NAN),
+        median_time_s: median(&mut times),
         collisions,
+        standing_share: (stood_s / goal_s.max(1e-9)) as f32,
+        unreached_left_m_median: median(&mut unreached_left),
+        unreached_standing_share: (unreached_stood_s
+            / (unreached as f64 * GOAL_LIMIT_S as f64).max(1e-9))
+            as f32,
         step_us_mean: mean,
         step_us_p99: step_us
             .get(step_us.len() * 99 / 100)
@@ -216,7 +255,8 @@ impl LevelBench {
     pub fn print(&self) {
         println!(
             "a level of {} still and {} moving boxes, {} characters: {:.3} of {} goals \
-             reached within {GOAL_LIMIT_S} s (median {:.1} s), {} collisions; one control \
+             reached within {GOAL_LIMIT_S} s (median {:.1} s), {} collisions, standing {:.1}% \
+             of the time (the goals not reached: {:.1} m left, standing {:.1}%); one control \
              step {:.1} us (p99 {:.1} us); the level handed over in {:.2} ms each",
             self.still_boxes,
             self.moving_boxes,
@@ -225,6 +265,9 @@ impl LevelBench {
             self.goals,
             self.median_time_s,
             self.collisions,
+            100.0 * self.standing_share,
+            self.unreached_left_m_median,
+            100.0 * self.unreached_standing_share,
             self.step_us_mean,
             self.step_us_p99,
             self.static_ms_each

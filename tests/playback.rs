@@ -369,13 +369,9 @@ fn far_jumps_keep_the_feet_under_the_highest_the_clips_lift_them() {
     }
 }
 
-/// A blend between a clip and a mirrored one stays within the clips: the mirrored local
-/// rotations are expressed as the originals are (Bandai's right arm runs along -X, its left
-/// along +X), so no joint swings half round between them. Far jumps among all frames of the
-/// Bandai database, half of them to or from a mirrored clip.
-#[test]
-fn far_jumps_on_real_mocap_stay_within_the_clips() {
-    let Some(dir) = bandai_dir() else { return };
+/// Far jumps among the clips of `dir`: no foot shown above the highest the clips lift it, and
+/// at most `share` of the frames beyond the envelope.
+fn far_jumps_stay_within(dir: std::path::PathBuf, share: f64) {
     let config = MotionConfig {
         bvh_dir: Some(dir),
         ..MotionConfig::default()
@@ -389,11 +385,21 @@ fn far_jumps_on_real_mocap_stay_within_the_clips() {
         "{beyond} of {frames} frames beyond the envelope, {feet_too_high} with a foot too high"
     );
     assert_eq!(feet_too_high, 0);
-    // Measured: 0 of 6,000 (135 with the mirror's frames half a turn from the originals').
     assert!(
-        beyond as f64 <= 0.002 * frames as f64,
+        beyond as f64 <= share * frames as f64,
         "{beyond} of {frames} frames beyond the clips' envelope"
     );
+}
+
+/// A blend between a clip and a mirrored one stays within the clips: the mirrored local
+/// rotations are expressed as the originals are (Bandai's right arm runs along -X, its left
+/// along +X), so no joint swings half round between them. Far jumps among all frames of the
+/// Bandai database, half of them to or from a mirrored clip.
+#[test]
+fn far_jumps_on_real_mocap_stay_within_the_clips() {
+    let Some(dir) = bandai_dir() else { return };
+    // Measured: 0 of 6,000 (135 with the mirror's frames half a turn from the originals').
+    far_jumps_stay_within(dir, 0.002);
 }
 
 /// CMU's three slow clips (stand, walk, stop) make a tight envelope: far jumps among them
@@ -402,22 +408,6 @@ fn far_jumps_on_real_mocap_stay_within_the_clips() {
 #[test]
 fn far_jumps_on_slow_clips_blend_within_their_speeds() {
     let Some(dir) = common::cmu_dir() else { return };
-    let config = MotionConfig {
-        bvh_dir: Some(dir),
-        ..MotionConfig::default()
-    };
-    let FarJumps {
-        beyond,
-        feet_too_high,
-        frames,
-    } = frames_beyond_after_far_jumps(&config);
-    println!(
-        "{beyond} of {frames} frames beyond the envelope, {feet_too_high} with a foot too high"
-    );
-    assert_eq!(feet_too_high, 0);
     // Measured: 29 of 5,100 (154 before the blend waited).
-    assert!(
-        beyond as f64 <= 0.01 * frames as f64,
-        "{beyond} of {frames}"
-    );
+    far_jumps_stay_within(dir, 0.01);
 }

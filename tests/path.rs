@@ -184,6 +184,37 @@ fn random_training_paths_are_reproducible_and_inside_the_area() {
     }
 }
 
+/// Sharp corners make the scripted controllers jump between far poses with a foot held out
+/// of the leg's reach; the shown motion still stays inside the clips: no joint faster than
+/// the clips move it, no foot higher. Measured: 0 on each controller (the corner and hand
+/// queries showed a knee at 1.35x and 1.21x its fastest, one frame each, before the legs'
+/// IK kept to the clips' speeds).
+#[test]
+fn scripted_paths_with_sharp_corners_stay_inside_the_clips() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let (code, out, err) = mmrl(&[
+        "baseline",
+        "--config",
+        &format!("{root}/configs/path.toml"),
+        "--episodes",
+        "1000",
+        "--seed",
+        "7",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for controller in ["corner", "hand", "springs"] {
+        let beyond = &report[controller]["frames_beyond_envelope_per_min"];
+        assert_eq!(
+            beyond.as_f64(),
+            Some(0.0),
+            "{controller}: {}",
+            report[controller]["worst_envelope_frames"]
+        );
+    }
+}
+
 #[test]
 fn the_shipped_shapes_load_and_the_baselines_report_each() {
     let root = env!("CARGO_MANIFEST_DIR");

@@ -339,7 +339,8 @@ fn frames_beyond_after_far_jumps(config: &MotionConfig) -> FarJumps {
 /// Far jumps on the synthetic database stay inside the clips' envelope: a joint-by-joint
 /// blend can lift a foot above the highest any clip lifts it (8 of 5,790 frames here with the
 /// default blend, 17 carrying the velocity), and the pose brings it down under that with the
-/// leg's IK, whichever blend and with the stricter `motion.foot_ceiling` too.
+/// leg's IK, whichever blend and with the stricter `motion.foot_ceiling` too; no joint moves
+/// faster than the clips move it.
 #[test]
 fn far_jumps_keep_the_feet_under_the_highest_the_clips_lift_them() {
     use mmrl::motion::settings::BlendVelocity;
@@ -364,8 +365,9 @@ fn far_jumps_keep_the_feet_under_the_highest_the_clips_lift_them() {
         );
         assert!(run.frames > 5000);
         assert_eq!(run.feet_too_high, 0, "{name}");
-        // Measured: 0, 1 (a joint 1.1x its fastest, carried) and 0.
-        assert!(run.beyond <= 2, "{name}: {} frames beyond", run.beyond);
+        // Measured: 0 each (carried, a knee 1.1x its fastest before the legs' IK kept to
+        // the clips' speeds).
+        assert_eq!(run.beyond, 0, "{name}: {} frames beyond", run.beyond);
     }
 }
 
@@ -404,10 +406,44 @@ fn far_jumps_on_real_mocap_stay_within_the_clips() {
 
 /// CMU's three slow clips (stand, walk, stop) make a tight envelope: far jumps among them
 /// blend joints faster than the clips ever move them unless the blend waits while a clip
-/// moves fast (`PoseTracker`'s blend within the envelope). What is left is the legs' IK.
+/// moves fast (`PoseTracker`'s blend within the envelope) and the legs' IK keeps to the
+/// clips' speeds. What is left is wrists and fingers at 1.12-1.16x, 3-8 frames after a jump:
+/// a blend that waits still turns them with the arm.
 #[test]
 fn far_jumps_on_slow_clips_blend_within_their_speeds() {
     let Some(dir) = common::cmu_dir() else { return };
-    // Measured: 29 of 5,100 (154 before the blend waited).
+    // Measured: 24 of 5,100 (29 before the legs' IK kept to the clips' speeds, 154 before
+    // the blend waited).
     far_jumps_stay_within(dir, 0.01);
+}
+
+/// On CMU's clips at 120 fps the scripted goal controller's motion stays inside them: their
+/// knees are slow, and a knee that the IK straightened to reach a held foot would swing round
+/// faster than any clip moves it when the foot lets go (1.34x before the legs' IK kept to the
+/// clips' speeds, 0.79 frames per minute; measured now 0).
+#[test]
+fn a_goal_walk_on_slow_clips_at_120_fps_stays_inside_them() {
+    let Some(dir) = common::cmu_dir() else { return };
+    let root = env!("CARGO_MANIFEST_DIR");
+    let (code, out, err) = common::mmrl(&[
+        "baseline",
+        "--config",
+        &format!("{root}/configs/goal.toml"),
+        "--episodes",
+        "200",
+        "--seed",
+        "7",
+        "--json",
+        "--set",
+        &format!("motion.bvh_dir={}", dir.display()),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["success_rate"].as_f64(), Some(1.0));
+    assert_eq!(
+        report["frames_beyond_envelope_per_min"].as_f64(),
+        Some(0.0),
+        "{}",
+        report["worst_envelope_frames"]
+    );
 }

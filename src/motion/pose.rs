@@ -31,13 +31,23 @@ const LEG_REACH_FRACTION: f32 = 0.995;
 /// then the offset is a sixteenth of what it was.
 const CEILING_HALFLIVES: f32 = 4.0;
 
-/// The blend keeps each joint under this share of the speed the envelope allows: the body's
-/// lowering for the feet's IK moves the shown pose a little more.
-const BLEND_SPEED_HEADROOM: f32 = 0.97;
+/// The blend, the body's lowering and the legs' IK keep each joint under this share of the
+/// speed the envelope allows (its fastest in the clips, with the meter's margin).
+const SPEED_HEADROOM: f32 = 0.97;
 
 /// A foot brought down from above the database's highest is brought this far (m) under it,
 /// so that the leg's IK, exact to a fraction of a millimetre, leaves it inside.
 const CEILING_SLACK_M: f32 = 0.001;
+
+/// Where leg `side`'s IK would put it: its hip's and knee's world rotations and its knee's and
+/// foot's world positions.
+#[derive(Debug, Clone, Copy)]
+struct LegPose {
+    hip_rotation: Quat,
+    knee_rotation: Quat,
+    knee: Vec3,
+    foot: Vec3,
+}
 
 /// One foot's lock: where it is held while planted, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
@@ -90,10 +100,15 @@ pub struct PoseTracker {
     offset_r: Vec<Quat>,
     offset_w: Vec<Vec3>,
     /// The offsets before this frame's decay, kept to decay them again by less time
-    /// ([`Self::blend_within_envelope`]), and the blended world pose of the last frame
-    /// (before the feet's IK), which the next one's joint speeds are measured from.
+    /// ([`Self::blend_within_envelope`]), and the blended world pose of the last frame and of
+    /// this one (before the body's lowering and the feet's IK), which joint speeds are
+    /// measured from.
     offsets_before: Offsets,
     blended_before: Vec<Vec3>,
+    blended_now: Vec<Vec3>,
+    /// Each leg's knee and foot as last shown (after the IK), which the next frame's IK keeps
+    /// within the envelope's speeds ([`Self::reach`]).
+    legs_shown_before: [[Vec3; 2]; 2],
     /// The displayed local pose and its velocities.
     pub local_translations: Vec<Vec3>,
     pub local_rotations: Vec<Quat>,
@@ -190,6 +205,8 @@ impl PoseTracker {
                 w: vec![Vec3::ZERO; n],
             },
             blended_before: vec![Vec3::ZERO; n],
+            blended_now: vec![Vec3::ZERO; n],
+            legs_shown_before: [[Vec3::ZERO; 2]; 2],
             local_translations: vec![Vec3::ZERO; n],
             local_rotations: vec![Quat::IDENTITY; n],
             velocities: vec![Vec3::ZERO; n],
@@ -269,14 +286,19 @@ impl PoseTracker {
             }
             self.lower_body(&targets, dt);
             for (side, target) in targets.into_iter().enumerate() {
-                self.reach(side, target);
+                self.reach(side, target, dt);
             }
         } else {
             for side in (0..2).filter(|&side| excess[side] > 0.0) {
                 let foot = self.world_positions[self.legs[side][2]];
-                self.reach(side, foot - Vec3::Y * excess[side]);
+                self.reach(side, foot - Vec3::Y * excess[side], dt);
             }
         }
+        for side in 0..2 {
+            let [_, knee, foot] = self.legs[side];
+            self.legs_shown_before[side] = [self.world_positions[knee], self.world_positions[foot]];
+        }
+        std::mem::swap(&mut self.blended_before, &mut self.blended_now);
     }
 
     /// Decays the blend's offsets by `dt` and poses the body. Where that would move a joint
@@ -303,7 +325,7 @@ impl PoseTracker {
                 break;
             }
         }
-        self.blended_before.copy_from_slice(&self.world_positions);
+        self.blended_now.copy_from_slice(&self.world_positions);
     }
 
     /// Decays the offsets by `dt` and writes the blended pose, local and world.
@@ -349,7 +371,7 @@ impl PoseTracker {
             .zip(&self.blended_before)
             .zip(fastest)
             .any(|((p, q), &v)| {
-                p.distance_squared(*q) > (BLEND_SPEED_HEADROOM * SPEED_MARGIN * v * dt).powi(2)
+                p.distance_squared(*q) > (SPEED_HEADROOM * SPEED_MARGIN * v * dt).powi(2)
             })
     }
 
@@ -449,12 +471,18 @@ impl PoseTracker {
             needed = needed.max(drop);
         }
         let needed = needed.min(self.max_lowering);
+        let before = self.lowering.y;
         decay_spring(
             &mut self.lowering,
             &mut self.lowering_velocity,
             self.halflife,
             dt,
         );
+        let needed = if dt > 0.0 {
+            needed.min(before + self.deepest_lowering_step(dt))
+        } else {
+            needed
+        };
         if needed > self.lowering.y {
             self.lowering = Vec3::new(0.0, needed, 0.0);
             self.lowering_velocity = Vec3::ZERO;
@@ -466,14 +494,56 @@ impl PoseTracker {
         }
     }
 
+    /// How much deeper (m) the body can be lowered this frame than last (`dt` seconds ago) with no joint of the blended pose moving faster than the envelope allows: lowering
+    /// by `d` moves joint `j` by `e - d Y`, with `e` its blend's move, so `d` is at most
+    /// `e.y + sqrt(limit^2 - e.x^2 - e.z^2)` for every joint.
+    fn deepest_lowering_step(&self, dt: f32) -> f32 {
+        let fastest = &self.db.envelope().max_joint_speed;
+        let mut deepest = f32::INFINITY;
+        for ((now, then), &v) in self
+            .blended_now
+            .iter()
+            .zip(&self.blended_before)
+            .zip(fastest)
+        {
+            let e = *now - *then;
+            let limit = SPEED_HEADROOM * SPEED_MARGIN * v * dt;
+            let room = (limit * limit - e.x * e.x - e.z * e.z).max(0.0).sqrt();
+            deepest = deepest.min(e.y + room);
+        }
+        deepest
+    }
+
     /// Bends leg `side` (two-bone IK) so its foot reaches `target`, if it is not there. A held
     /// foot the leg cannot reach is dragged: the hold moves to where the foot got.
-    fn reach(&mut self, side: usize, target: Vec3) {
-        let [hip, knee, foot] = self.legs[side];
+    ///
+    /// A leg near straight turns its knee far for a small change in reach, so when a foot held
+    /// out of reach lets go, or a target sweeps past the hip, the knee could swing faster than
+    /// any clip moves it. Then the foot goes half the way from where it was last shown, a
+    /// quarter, or stays (`dt` seconds after the last frame); the target is there to follow
+    /// next frame.
+    fn reach(&mut self, side: usize, target: Vec3, dt: f32) {
+        let foot = self.legs[side][2];
         if (target - self.world_positions[foot]).length_squared() < 1e-10 {
             return;
         }
-        let (wp, wr) = (&mut self.world_positions, &mut self.world_rotations);
+        let mut pose = self.solve_leg(side, target);
+        if dt > 0.0 && self.leg_too_fast(side, &pose, dt) {
+            let from = self.legs_shown_before[side][1];
+            for share in [0.5, 0.25, 0.0] {
+                pose = self.solve_leg(side, from.lerp(target, share));
+                if !self.leg_too_fast(side, &pose, dt) {
+                    break;
+                }
+            }
+        }
+        self.pose_leg(side, &pose);
+    }
+
+    /// Leg `side`'s two-bone IK towards `target`, bending its knee to its front.
+    fn solve_leg(&self, side: usize, target: Vec3) -> LegPose {
+        let [hip, knee, foot] = self.legs[side];
+        let (wp, wr) = (&self.world_positions, &self.world_rotations);
         let (hip_local, knee_local) = two_bone(
             wp[hip],
             wp[knee],
@@ -486,19 +556,45 @@ impl PoseTracker {
             self.local_rotations[knee],
         );
         let parent = self.db.skeleton.parents[hip].map_or(Quat::IDENTITY, |p| wr[p]);
-        wr[hip] = parent * hip_local;
-        wr[knee] = wr[hip] * knee_local;
-        wp[knee] = wp[hip] + wr[hip] * self.local_translations[knee];
-        let reached = wp[knee] + wr[knee] * self.local_translations[foot];
-        // The foot keeps its world orientation; what hangs below it moves with it.
-        let shift = reached - wp[foot];
-        wp[foot] = reached;
+        let hip_rotation = parent * hip_local;
+        let knee_rotation = hip_rotation * knee_local;
+        let knee_position = wp[hip] + hip_rotation * self.local_translations[knee];
+        LegPose {
+            hip_rotation,
+            knee_rotation,
+            knee: knee_position,
+            foot: knee_position + knee_rotation * self.local_translations[foot],
+        }
+    }
+
+    /// Whether `pose` moves leg `side`'s knee or foot faster than the clips ever move them
+    /// (with the blend's headroom) since they were last shown, `dt` seconds ago.
+    fn leg_too_fast(&self, side: usize, pose: &LegPose, dt: f32) -> bool {
+        let [_, knee, foot] = self.legs[side];
+        let fastest = &self.db.envelope().max_joint_speed;
+        let [knee_before, foot_before] = self.legs_shown_before[side];
+        let too_far = |p: Vec3, q: Vec3, j: usize| {
+            p.distance_squared(q) > (SPEED_HEADROOM * SPEED_MARGIN * fastest[j] * dt).powi(2)
+        };
+        too_far(pose.knee, knee_before, knee) || too_far(pose.foot, foot_before, foot)
+    }
+
+    /// Shows leg `side` as `pose`; the foot keeps its world orientation and what hangs below
+    /// it moves with it. A held foot's hold moves to where the foot got.
+    fn pose_leg(&mut self, side: usize, pose: &LegPose) {
+        let [hip, knee, foot] = self.legs[side];
+        let (wp, wr) = (&mut self.world_positions, &mut self.world_rotations);
+        wr[hip] = pose.hip_rotation;
+        wr[knee] = pose.knee_rotation;
+        wp[knee] = pose.knee;
+        let shift = pose.foot - wp[foot];
+        wp[foot] = pose.foot;
         for &j in &self.below_feet[side] {
             wp[j] += shift;
         }
         let lock = &mut self.locks[side];
         if lock.locked {
-            lock.position = Vec3::new(reached.x, lock.position.y, reached.z);
+            lock.position = Vec3::new(pose.foot.x, lock.position.y, pose.foot.z);
         }
     }
 

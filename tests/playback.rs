@@ -447,3 +447,55 @@ fn a_goal_walk_on_slow_clips_at_120_fps_stays_inside_them() {
         report["worst_envelope_frames"]
     );
 }
+
+/// A held foot the legs cannot reach, even with the body lowered, rises (as a heel does when
+/// the body passes over the foot) before it is dragged: constructed jumps to a left stance
+/// 25-40 cm from where the foot is held, relative to the root.
+#[test]
+fn a_held_foot_out_of_reach_rises_before_it_slides() {
+    let config = MotionConfig::default();
+    let db = Arc::new(Database::load(&config).unwrap());
+    let stance = |f: usize, n: usize| {
+        (f..f + n).all(|g| db.contacts[g][0] && db.clip_of[g] == db.clip_of[f])
+    };
+    let local = |f: usize| db.raw_features[f][0..3].to_vec();
+    let starts: Vec<usize> = (0..db.frame_count() - 40)
+        .filter(|&f| stance(f, 12) && db.clip(f).start + 30 < f)
+        .step_by(40)
+        .take(20)
+        .collect();
+    let (mut dragged_low, mut dragged_raised, mut pairs) = (0f32, 0f32, 0);
+    for &a in &starts {
+        let Some(b) = (0..db.frame_count() - 40).find(|&f| {
+            db.clip_of[f] != db.clip_of[a] && stance(f, 10) && {
+                let (p, q) = (local(a + 2), local(f));
+                let d = ((p[0] - q[0]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+                (0.25..0.4).contains(&d)
+            }
+        }) else {
+            continue;
+        };
+        pairs += 1;
+        let frames: Vec<usize> = (a..a + 3).chain(b..b + 30).collect();
+        let (held, _) = play_left_foot(&db, &config, &frames);
+        for w in held[2..].windows(2) {
+            let ((p, down), (q, _)) = (w[0], w[1]);
+            let moved = ((p.x - q.x).powi(2) + (p.z - q.z).powi(2)).sqrt();
+            if down && moved > 1e-3 {
+                if p.y - db.foot_ground[0] < 0.015 {
+                    dragged_low += moved;
+                } else {
+                    dragged_raised += moved;
+                }
+            }
+        }
+    }
+    println!("{pairs} jumps: held feet dragged {dragged_low} m low, {dragged_raised} m raised");
+    assert!(pairs >= 10);
+    // Measured: 0 m low and 0.22 m raised (without the rise 0.18 m low and 0.58 m raised).
+    assert!(
+        dragged_low < 1e-3,
+        "dragged {dragged_low} m along the ground"
+    );
+    assert!(dragged_raised < 0.4, "dragged {dragged_raised} m");
+}

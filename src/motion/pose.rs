@@ -10,7 +10,7 @@
 //! decays with the same spring. A held foot can be farther from the hips than the animated leg
 //! is long (the blend was carrying the foot elsewhere), so the whole body is lowered just
 //! enough for both legs to reach, up to a limit ([`FootHold::max_body_lowering_m`]); beyond
-//! it the foot is dragged. Which feet are held depends on the data (`motion.foot_hold`): every
+//! it the foot rises a little (a heel coming up), and beyond that it is dragged. Which feet are held depends on the data (`motion.foot_hold`): every
 //! foot that is down when the database's contacts are clean, only planted ones when its feet
 //! also move on the ground (mocap heel strikes), since holding those would stretch the legs.
 
@@ -49,11 +49,18 @@ struct LegPose {
     foot: Vec3,
 }
 
-/// One foot's lock: where it is held while planted, and the offset that decays after.
+/// A held foot the leg cannot reach rises up to this far (m) above where the animation has it
+/// before it is dragged, as a heel comes up when the body passes over the foot: a foot
+/// dragged along the floor is the slide an eye catches first.
+const HEEL_RISE_M: f32 = 0.02;
+
+/// One foot's lock: where it is held while planted, how far it is raised to stay within the
+/// leg's reach, and the offset that decays after.
 #[derive(Debug, Clone, Copy, Default)]
 struct FootLock {
     locked: bool,
     position: Vec3,
+    rise: f32,
     offset: Vec3,
     offset_velocity: Vec3,
 }
@@ -285,6 +292,9 @@ impl PoseTracker {
                 targets[side].y -= excess[side];
             }
             self.lower_body(&targets, dt);
+            for (side, target) in targets.iter_mut().enumerate() {
+                self.raise_out_of_reach(side, target);
+            }
             for (side, target) in targets.into_iter().enumerate() {
                 self.reach(side, target, dt);
             }
@@ -432,7 +442,8 @@ impl PoseTracker {
         if lock.locked && !down {
             // Let go without a pop: the lock's offset decays from here.
             lock.locked = false;
-            lock.offset = (lock.position - animated).with_y(0.0);
+            lock.offset = (lock.position - animated).with_y(lock.rise);
+            lock.rise = 0.0;
             lock.offset_velocity = Vec3::ZERO;
         }
         if lock.locked {
@@ -454,6 +465,28 @@ impl PoseTracker {
             );
             animated + lock.offset
         }
+    }
+
+    /// Raises held foot `side`'s `target` (up to [`HEEL_RISE_M`]) where the leg, with the body
+    /// lowered, still cannot reach it, so the foot stays where it is held; the rise is kept
+    /// for the offset the hold lets go with.
+    fn raise_out_of_reach(&mut self, side: usize, target: &mut Vec3) {
+        let lock = &mut self.locks[side];
+        lock.rise = 0.0;
+        if !lock.locked {
+            return;
+        }
+        let hip = self.world_positions[self.legs[side][0]];
+        let reach = self.leg_reach[side];
+        let d = *target - hip;
+        let across = d.x * d.x + d.z * d.z;
+        if d.length_squared() <= reach * reach || across >= reach * reach {
+            return;
+        }
+        // The height at which the target is `reach` from the hip, above it.
+        let reachable = hip.y - (reach * reach - across).sqrt();
+        lock.rise = (reachable - target.y).clamp(0.0, HEEL_RISE_M);
+        target.y += lock.rise;
     }
 
     /// Lowers the whole body just enough that both legs reach their feet' `targets` (a held

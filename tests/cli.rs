@@ -372,14 +372,24 @@ fn config_values_that_would_crash_or_hang_are_one_line_errors_within_5_s() {
             "task.character_radius_m=50",
             "task.character_radius_m must be in (0, 2], got 50",
         ),
-        // In range, but 1,000 boxes of up to 10 m never leave a way through 40 x 40 m.
+        // In range, but 1,000 boxes of up to 10 m leave no way to the first goals of seed 1
+        // (the config's seed 2 draws a goal near enough to pass: the error is the point here,
+        // not the density).
         (
             "task.obstacle_count=1000",
             "no passable layout in 1000 draws: fewer, shorter or thinner boxes",
         ),
     ] {
         let start = std::time::Instant::now();
-        let args = ["baseline", "--config", &obstacles, "--set", set];
+        let args = [
+            "baseline",
+            "--config",
+            &obstacles,
+            "--set",
+            set,
+            "--set",
+            "experiment.seed=1",
+        ];
         let (code, _, err) = mmrl(&[&args[..], &["--episodes", "2"]].concat());
         let took = start.elapsed();
         assert_eq!(code, 2, "{set}: {err}");

@@ -10,9 +10,10 @@
 //! decays with the same spring. A held foot can be farther from the hips than the animated leg
 //! is long (the blend was carrying the foot elsewhere), so the whole body is lowered just
 //! enough for both legs to reach, up to a limit ([`FootHold::max_body_lowering_m`]); beyond
-//! it the foot rises a little (a heel coming up), and beyond that it is dragged. Which feet are held depends on the data (`motion.foot_hold`): every
-//! foot that is down when the database's contacts are clean, only planted ones when its feet
-//! also move on the ground (mocap heel strikes), since holding those would stretch the legs.
+//! it the foot rises a little (a heel coming up), and beyond that it is dragged. Which feet
+//! are held depends on the data (`motion.foot_hold`): every foot that is down when the
+//! database's contacts are clean, only planted ones when its feet also move on the ground
+//! (mocap heel strikes), since holding those would stretch the legs.
 
 use crate::motion::database::{forward_kinematics, Database};
 use crate::motion::envelope::{feet_of, foot_heights, FeetJoints, SPEED_MARGIN};
@@ -527,8 +528,9 @@ impl PoseTracker {
         }
     }
 
-    /// How much deeper (m) the body can be lowered this frame than last (`dt` seconds ago) with no joint of the blended pose moving faster than the envelope allows: lowering
-    /// by `d` moves joint `j` by `e - d Y`, with `e` its blend's move, so `d` is at most
+    /// How much deeper (m) the body can be lowered this frame than last (`dt` seconds ago)
+    /// with no joint of the blended pose moving faster than the envelope allows: lowering by
+    /// `d` moves joint `j` by `e - d Y`, with `e` its blend's move, so `d` is at most
     /// `e.y + sqrt(limit^2 - e.x^2 - e.z^2)` for every joint.
     fn deepest_lowering_step(&self, dt: f32) -> f32 {
         let fastest = &self.db.envelope().max_joint_speed;

@@ -103,6 +103,8 @@ pub struct PoseTracker {
     /// The way each knee bends (its front), in the knee's own frame, from the clips.
     knee_bends: [Vec3; 2],
     below_feet: [Vec<usize>; 2],
+    /// Each foot's toe joint, which stays down while its heel rises.
+    toes: [Option<usize>; 2],
     offset_t: Vec<Vec3>,
     offset_v: Vec<Vec3>,
     offset_r: Vec<Quat>,
@@ -176,6 +178,7 @@ impl PoseTracker {
             leg(r.right_foot, r.right_up_leg),
         ];
         let below_feet = [below(r.left_foot), below(r.right_foot)];
+        let toes = [r.left_toe, r.right_toe];
         let hold = db.foot_hold(config.foot_hold);
         // Bone lengths from the first frame's local offsets (they do not change).
         let (rest, _) = db.pose(0);
@@ -201,6 +204,7 @@ impl PoseTracker {
             legs,
             knee_bends,
             below_feet,
+            toes,
             db,
             offset_t: vec![Vec3::ZERO; n],
             offset_v: vec![Vec3::ZERO; n],
@@ -298,6 +302,7 @@ impl PoseTracker {
             }
             for (side, target) in targets.into_iter().enumerate() {
                 self.reach(side, target, dt);
+                self.keep_toe_down(side);
             }
         } else {
             for side in (0..2).filter(|&side| excess[side] > 0.0) {
@@ -488,6 +493,33 @@ impl PoseTracker {
         let reachable = hip.y - (reach * reach - across).sqrt();
         lock.rise = (reachable - target.y).clamp(0.0, HEEL_RISE_M);
         target.y += lock.rise;
+    }
+
+    /// Turns foot `side` (and what hangs below it) about its ankle so that its toe stays as
+    /// low as the animation has it while the heel is raised ([`Self::raise_out_of_reach`],
+    /// and the rise's offset after the hold lets go): a heel rise, not a hovering foot.
+    fn keep_toe_down(&mut self, side: usize) {
+        let lock = &self.locks[side];
+        let rise = if lock.locked {
+            lock.rise
+        } else {
+            lock.offset.y.max(0.0)
+        };
+        let Some(toe) = self.toes[side].filter(|_| rise > 1e-5) else {
+            return;
+        };
+        let foot = self.legs[side][2];
+        let ankle = self.world_positions[foot];
+        let to_toe = self.world_positions[toe] - ankle;
+        let turn = Quat::from_rotation_arc(
+            to_toe.normalize_or_zero(),
+            (to_toe - Vec3::Y * rise).normalize_or_zero(),
+        );
+        self.world_rotations[foot] = (turn * self.world_rotations[foot]).normalize();
+        for &j in &self.below_feet[side] {
+            self.world_positions[j] = ankle + turn * (self.world_positions[j] - ankle);
+            self.world_rotations[j] = (turn * self.world_rotations[j]).normalize();
+        }
     }
 
     /// Lowers the whole body just enough that both legs reach their feet' `targets` (a held

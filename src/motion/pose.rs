@@ -74,6 +74,32 @@ struct Offsets {
     w: Vec<Vec3>,
 }
 
+impl Offsets {
+    /// No offset on any of `n` joints.
+    fn zero(n: usize) -> Self {
+        Self {
+            t: vec![Vec3::ZERO; n],
+            v: vec![Vec3::ZERO; n],
+            r: vec![Quat::IDENTITY; n],
+            w: vec![Vec3::ZERO; n],
+        }
+    }
+
+    fn clear(&mut self) {
+        self.t.fill(Vec3::ZERO);
+        self.v.fill(Vec3::ZERO);
+        self.r.fill(Quat::IDENTITY);
+        self.w.fill(Vec3::ZERO);
+    }
+
+    fn copy_from(&mut self, other: &Self) {
+        self.t.copy_from_slice(&other.t);
+        self.v.copy_from_slice(&other.v);
+        self.r.copy_from_slice(&other.r);
+        self.w.copy_from_slice(&other.w);
+    }
+}
+
 /// Tracks the displayed pose frame by frame.
 pub struct PoseTracker {
     db: Arc<Database>,
@@ -105,10 +131,8 @@ pub struct PoseTracker {
     below_feet: [Vec<usize>; 2],
     /// Each foot's toe joint, which stays down while its heel rises.
     toes: [Option<usize>; 2],
-    offset_t: Vec<Vec3>,
-    offset_v: Vec<Vec3>,
-    offset_r: Vec<Quat>,
-    offset_w: Vec<Vec3>,
+    /// The blend's offsets now.
+    offsets: Offsets,
     /// The offsets before this frame's decay, kept to decay them again by less time
     /// ([`Self::blend_within_envelope`]), and the blended world pose of the last frame and of
     /// this one (before the body's lowering and the feet's IK), which joint speeds are
@@ -206,16 +230,8 @@ impl PoseTracker {
             below_feet,
             toes,
             db,
-            offset_t: vec![Vec3::ZERO; n],
-            offset_v: vec![Vec3::ZERO; n],
-            offset_r: vec![Quat::IDENTITY; n],
-            offset_w: vec![Vec3::ZERO; n],
-            offsets_before: Offsets {
-                t: vec![Vec3::ZERO; n],
-                v: vec![Vec3::ZERO; n],
-                r: vec![Quat::IDENTITY; n],
-                w: vec![Vec3::ZERO; n],
-            },
+            offsets: Offsets::zero(n),
+            offsets_before: Offsets::zero(n),
             blended_before: vec![Vec3::ZERO; n],
             blended_now: vec![Vec3::ZERO; n],
             legs_shown_before: [[Vec3::ZERO; 2]; 2],
@@ -254,10 +270,7 @@ impl PoseTracker {
 
     /// Starts showing `event.frame` with no blending.
     pub fn reset(&mut self, event: &FrameEvent) {
-        self.offset_t.fill(Vec3::ZERO);
-        self.offset_v.fill(Vec3::ZERO);
-        self.offset_r.fill(Quat::IDENTITY);
-        self.offset_w.fill(Vec3::ZERO);
+        self.offsets.clear();
         self.locks = [FootLock::default(); 2];
         self.jump_source = None;
         self.lowering = Vec3::ZERO;
@@ -278,14 +291,14 @@ impl PoseTracker {
         if event.jumped_from.is_some() {
             // The offset takes the displayed pose onto the destination pose.
             for j in 0..self.in_t.len() {
-                self.offset_t[j] = self.local_translations[j] - self.in_t[j];
-                self.offset_v[j] = self.velocities[j] - self.in_v[j];
-                self.offset_r[j] = shortest(self.local_rotations[j] * self.in_r[j].inverse());
-                self.offset_w[j] = self.angular_velocities[j] - self.in_w[j];
+                self.offsets.t[j] = self.local_translations[j] - self.in_t[j];
+                self.offsets.v[j] = self.velocities[j] - self.in_v[j];
+                self.offsets.r[j] = shortest(self.local_rotations[j] * self.in_r[j].inverse());
+                self.offsets.w[j] = self.angular_velocities[j] - self.in_w[j];
                 if self.blend_velocity == BlendVelocity::Shrink {
-                    let (t, r) = (self.offset_t[j], self.offset_r[j].to_scaled_axis());
-                    self.offset_v[j] = shrinking_velocity(t, self.offset_v[j], self.halflife);
-                    self.offset_w[j] = shrinking_velocity(r, self.offset_w[j], self.halflife);
+                    let (t, r) = (self.offsets.t[j], self.offsets.r[j].to_scaled_axis());
+                    self.offsets.v[j] = shrinking_velocity(t, self.offsets.v[j], self.halflife);
+                    self.offsets.w[j] = shrinking_velocity(r, self.offsets.w[j], self.halflife);
                 }
             }
         }
@@ -324,17 +337,11 @@ impl PoseTracker {
     fn blend_within_envelope(&mut self, event: &FrameEvent, dt: f32) {
         let checked = dt > 0.0;
         if checked {
-            self.offsets_before.t.copy_from_slice(&self.offset_t);
-            self.offsets_before.v.copy_from_slice(&self.offset_v);
-            self.offsets_before.r.copy_from_slice(&self.offset_r);
-            self.offsets_before.w.copy_from_slice(&self.offset_w);
+            self.offsets_before.copy_from(&self.offsets);
         }
         for share in [1.0, 0.5, 0.25, 0.0] {
             if share < 1.0 {
-                self.offset_t.copy_from_slice(&self.offsets_before.t);
-                self.offset_v.copy_from_slice(&self.offsets_before.v);
-                self.offset_r.copy_from_slice(&self.offsets_before.r);
-                self.offset_w.copy_from_slice(&self.offsets_before.w);
+                self.offsets.copy_from(&self.offsets_before);
             }
             self.blend(event, share * dt);
             if !checked || !self.blend_too_fast(dt) {
@@ -348,21 +355,21 @@ impl PoseTracker {
     fn blend(&mut self, event: &FrameEvent, dt: f32) {
         for j in 0..self.in_t.len() {
             decay_spring(
-                &mut self.offset_t[j],
-                &mut self.offset_v[j],
+                &mut self.offsets.t[j],
+                &mut self.offsets.v[j],
                 self.halflife,
                 dt,
             );
             decay_spring_rotation(
-                &mut self.offset_r[j],
-                &mut self.offset_w[j],
+                &mut self.offsets.r[j],
+                &mut self.offsets.w[j],
                 self.halflife,
                 dt,
             );
-            self.local_translations[j] = self.in_t[j] + self.offset_t[j];
-            self.velocities[j] = self.in_v[j] + self.offset_v[j];
-            self.local_rotations[j] = (self.offset_r[j] * self.in_r[j]).normalize();
-            self.angular_velocities[j] = self.in_w[j] + self.offset_w[j];
+            self.local_translations[j] = self.in_t[j] + self.offsets.t[j];
+            self.velocities[j] = self.in_v[j] + self.offsets.v[j];
+            self.local_rotations[j] = (self.offsets.r[j] * self.in_r[j]).normalize();
+            self.angular_velocities[j] = self.in_w[j] + self.offsets.w[j];
         }
         forward_kinematics(
             &self.db.skeleton.parents,
@@ -378,17 +385,18 @@ impl PoseTracker {
         }
     }
 
+    /// The farthest (m) joint `j` may move in `dt` seconds: the clips' fastest, with the
+    /// meter's margin, less [`SPEED_HEADROOM`].
+    fn allowed_move(&self, j: usize, dt: f32) -> f32 {
+        SPEED_HEADROOM * SPEED_MARGIN * self.db.envelope().max_joint_speed[j] * dt
+    }
+
     /// Whether a joint of the blended pose moved faster than the envelope allows since the
     /// last frame's blended pose, `dt` seconds ago.
     fn blend_too_fast(&self, dt: f32) -> bool {
-        let fastest = &self.db.envelope().max_joint_speed;
-        self.world_positions
-            .iter()
-            .zip(&self.blended_before)
-            .zip(fastest)
-            .any(|((p, q), &v)| {
-                p.distance_squared(*q) > (SPEED_HEADROOM * SPEED_MARGIN * v * dt).powi(2)
-            })
+        (self.world_positions.iter().zip(&self.blended_before))
+            .enumerate()
+            .any(|(j, (p, q))| p.distance_squared(*q) > self.allowed_move(j, dt).powi(2))
     }
 
     /// Keeps `jump_source` on the frame the clip jumped from would show now, for
@@ -565,16 +573,15 @@ impl PoseTracker {
     /// `d` moves joint `j` by `e - d Y`, with `e` its blend's move, so `d` is at most
     /// `e.y + sqrt(limit^2 - e.x^2 - e.z^2)` for every joint.
     fn deepest_lowering_step(&self, dt: f32) -> f32 {
-        let fastest = &self.db.envelope().max_joint_speed;
         let mut deepest = f32::INFINITY;
-        for ((now, then), &v) in self
+        for (j, (now, then)) in self
             .blended_now
             .iter()
             .zip(&self.blended_before)
-            .zip(fastest)
+            .enumerate()
         {
             let e = *now - *then;
-            let limit = SPEED_HEADROOM * SPEED_MARGIN * v * dt;
+            let limit = self.allowed_move(j, dt);
             let room = (limit * limit - e.x * e.x - e.z * e.z).max(0.0).sqrt();
             deepest = deepest.min(e.y + room);
         }
@@ -638,11 +645,9 @@ impl PoseTracker {
     /// (with the blend's headroom) since they were last shown, `dt` seconds ago.
     fn leg_too_fast(&self, side: usize, pose: &LegPose, dt: f32) -> bool {
         let [_, knee, foot] = self.legs[side];
-        let fastest = &self.db.envelope().max_joint_speed;
         let [knee_before, foot_before] = self.legs_shown_before[side];
-        let too_far = |p: Vec3, q: Vec3, j: usize| {
-            p.distance_squared(q) > (SPEED_HEADROOM * SPEED_MARGIN * fastest[j] * dt).powi(2)
-        };
+        let too_far =
+            |p: Vec3, q: Vec3, j: usize| p.distance_squared(q) > self.allowed_move(j, dt).powi(2);
         too_far(pose.knee, knee_before, knee) || too_far(pose.foot, foot_before, foot)
     }
 

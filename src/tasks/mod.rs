@@ -103,6 +103,10 @@ pub struct TaskConfig {
     pub speed_curriculum: f32,
     /// Boxes move at a random velocity below this (m/s).
     pub obstacle_max_speed: f32,
+    /// Training only: this share of each layout's boxes stands still, as a game's level is
+    /// still geometry with some moving things among it; standing never clears a still box.
+    /// Evaluation always draws every box moving (0: training does too).
+    pub still_box_share: f32,
     /// The character is a solid body to the boxes: a box that would move into its circle
     /// bounces off it, as at the area's edge, so every collision is the character walking
     /// into a box. `false`: boxes sweep over the character (a harder setting, in which no
@@ -185,6 +189,7 @@ impl Default for TaskConfig {
             goal_curriculum: 0.0,
             speed_curriculum: 0.0,
             obstacle_max_speed: 0.5,
+            still_box_share: 0.0,
             boxes_yield: true,
             obstacle_max_length: 10.0,
             obstacle_width: [0.2, 0.6],
@@ -227,6 +232,7 @@ pub const RANGES: &[Range] = &[
     Range::closed("goal_curriculum", 0.0, 1.0),
     Range::closed("speed_curriculum", 0.0, 1.0),
     Range::closed("obstacle_max_speed", 0.0, 5.0),
+    Range::closed("still_box_share", 0.0, 1.0),
     Range::above("obstacle_max_length", 0.0, 50.0),
     Range::above("obstacle_width", 0.0, 5.0),
     Range::above("area_size", 0.0, 200.0),

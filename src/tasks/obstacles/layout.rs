@@ -57,6 +57,16 @@ impl ObstacleEnv {
         })
     }
 
+    /// [`Self::sample_box`], standing still with probability `still_share` (no draw is
+    /// spent on that when the share is 0, so such layouts are those of before).
+    fn sample_layout_box(&self, rng: &mut impl Rng) -> Option<MovingBox> {
+        let mut b = self.sample_box(rng)?;
+        if self.still_share > 0.0 && rng.random::<f32>() < self.still_share {
+            b.velocity = Vec2::ZERO;
+        }
+        Some(b)
+    }
+
     /// Draws layouts of `count` boxes until the goal can be reached from the start, at most
     /// [`MAX_LAYOUT_DRAWS`] of them. Leaves `paths` solved for the layout drawn.
     fn try_layout(&mut self, count: usize, rng: &mut impl Rng) -> Result<(), LayoutError> {
@@ -67,7 +77,7 @@ impl ObstacleEnv {
             self.layouts += 1;
             self.boxes.clear();
             for _ in 0..count {
-                let b = self.sample_box(rng).ok_or(LayoutError::NoClearBox)?;
+                let b = self.sample_layout_box(rng).ok_or(LayoutError::NoClearBox)?;
                 self.boxes.push(b);
             }
             self.paths.compute(&self.boxes, radius, goal, None);

@@ -137,6 +137,9 @@ pub struct ObstacleEnv {
     /// The next boxes' top speed (m/s): `obstacle_max_speed`, or less early in
     /// `speed_curriculum`.
     pub max_speed: f32,
+    /// The share of the next layouts' boxes that stand still: `still_box_share` in
+    /// training, 0 in evaluation.
+    pub still_share: f32,
     /// Path distances to the goal around the boxes, for the progress reward.
     pub paths: PathField,
     /// With `task.route_points`: the way to the goal around the boxes as they stood at the
@@ -197,6 +200,7 @@ impl ObstacleEnv {
             box_count: config.obstacle_count,
             goal_range: config.goal_range_m,
             max_speed: config.obstacle_max_speed,
+            still_share: 0.0,
             paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
             route: Polyline::with_capacity(64),
             seen_paths: PathField::new(Vec2::ZERO, config.area_size / 2.0, PATH_CELL_M),
@@ -673,9 +677,11 @@ impl Env for ObstacleEnv {
         let box_count = (c.obstacle_count as f32 * ramp(c.obstacle_curriculum)).round();
         let goal_range = first_range + (c.goal_range_m - first_range) * ramp(c.goal_curriculum);
         let max_speed = c.obstacle_max_speed * ramp(c.speed_curriculum);
+        let still_share = c.still_box_share;
         self.box_count = box_count as usize;
         self.goal_range = goal_range;
         self.max_speed = max_speed;
+        self.still_share = still_share;
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Step {

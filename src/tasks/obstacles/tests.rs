@@ -164,3 +164,33 @@ fn the_memory_channel_keeps_a_wall_that_has_left_the_sensor() {
     env.observe(&mut obs);
     assert_eq!(obs[2 * n..3 * n], env.memory[..]);
 }
+
+#[test]
+fn a_share_of_still_boxes_stands_still_in_training_only() {
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).unwrap());
+    let search = Arc::new(BlockSearch::new(&db));
+    let task = TaskConfig {
+        kind: crate::tasks::TaskKind::Obstacles,
+        still_box_share: 0.5,
+        ..TaskConfig::default()
+    };
+    let still_in = |env: &mut ObstacleEnv| {
+        env.reset_episode(&mut ChaCha8Rng::seed_from_u64(5));
+        let still = env
+            .boxes
+            .iter()
+            .filter(|b| b.velocity == Vec2::ZERO)
+            .count();
+        (still, env.boxes.len())
+    };
+    let mut env = ObstacleEnv::new(db, search, &motion, &task);
+    // Evaluation: every box moves, as without the key.
+    let (still, count) = still_in(&mut env);
+    assert_eq!((still, count), (0, 200));
+    // Training: about half of them stand.
+    env.set_training_progress(1.0);
+    let (still, count) = still_in(&mut env);
+    assert_eq!(count, 200);
+    assert!((70..=130).contains(&still), "{still} of 200 still");
+}

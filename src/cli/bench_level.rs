@@ -253,11 +253,20 @@ pub fn level(bundle: &Path, options: &LevelOptions) -> Result<LevelBench, String
 
 impl LevelBench {
     pub fn print(&self) {
+        let unreached = if self.reached_rate < 1.0 {
+            format!(
+                "the goals not reached: {:.1} m left, standing {:.1}%",
+                self.unreached_left_m_median,
+                100.0 * self.unreached_standing_share
+            )
+        } else {
+            "every goal reached".to_string()
+        };
         println!(
             "a level of {} still and {} moving boxes, {} characters: {:.3} of {} goals \
              reached within {GOAL_LIMIT_S} s (median {:.1} s), {} collisions, standing {:.1}% \
-             of the time (the goals not reached: {:.1} m left, standing {:.1}%); one control \
-             step {:.1} us (p99 {:.1} us); the level handed over in {:.2} ms each",
+             of the time ({unreached}); one control step {:.1} us (p99 {:.1} us); the level \
+             handed over in {:.2} ms each",
             self.still_boxes,
             self.moving_boxes,
             self.characters,
@@ -266,8 +275,6 @@ impl LevelBench {
             self.median_time_s,
             self.collisions,
             100.0 * self.standing_share,
-            self.unreached_left_m_median,
-            100.0 * self.unreached_standing_share,
             self.step_us_mean,
             self.step_us_p99,
             self.static_ms_each

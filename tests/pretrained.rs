@@ -61,6 +61,17 @@ fn the_shipped_route_policy_reaches_its_readme_figure() {
 }
 
 #[test]
+fn the_shipped_level_policy_reaches_its_figure_among_moving_boxes() {
+    // docs/results.md: 0.804 on 1,000 episodes of 200 moving boxes (its level figure is
+    // `mmrl bench runtime --level`'s, on an exported bundle); 100 episodes vary by about 0.05.
+    let success = check("level", 100);
+    assert!(
+        success >= 0.70,
+        "success {success} (docs/results.md: 0.804)"
+    );
+}
+
+#[test]
 fn the_shipped_path_policy_follows_its_paths() {
     // README: 0.995 on 1,000 random paths (1.00 smooth, 0.99 with corners).
     let success = check("path", 100);

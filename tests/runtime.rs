@@ -266,7 +266,7 @@ fn relative_walk(bundle: &str, start: Vec2, goals: &[Vec2], boxes: &[Vec2]) -> V
 fn a_character_reset_anywhere_walks_as_at_the_origin() {
     let goals = [Vec2::new(3.0, 5.0), Vec2::new(-4.0, 9.0)];
     let boxes = [Vec2::new(2.0, 2.5), Vec2::new(-3.0, 6.0)];
-    for bundle in ["goal", "obstacles", "navigate"] {
+    for bundle in ["goal", "obstacles", "navigate", "level"] {
         let boxes: &[Vec2] = if bundle == "goal" { &[] } else { &boxes };
         let home = relative_walk(bundle, Vec2::ZERO, &goals, boxes);
         let reached = home.last().unwrap().distance(goals[1]);
@@ -294,7 +294,7 @@ fn a_character_reset_anywhere_walks_as_at_the_origin() {
 
 #[test]
 fn a_goal_far_beyond_training_is_reached_along_the_way() {
-    for bundle in ["goal", "obstacles", "navigate"] {
+    for bundle in ["goal", "obstacles", "navigate", "level"] {
         let mut character = Character::load(&exported(bundle)).unwrap();
         character.reset(18.0, 0.0, 0.0, None).unwrap();
         character.set_goal(18.0 + 60.0, 80.0).unwrap();

@@ -272,13 +272,13 @@ pub fn play_roots(name: &str, args: &[&str], seed: u64) -> Vec<Vec3> {
         .collect()
 }
 
-/// The shipped goal, obstacle and path policies exported (`mmrl export`) once per test binary:
+/// The shipped policies exported (`mmrl export`) once per test binary:
 /// the bundle folder of `name`.
 pub fn exported(name: &str) -> PathBuf {
     static DIR: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
     let dir = DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
-        for name in ["goal", "obstacles", "navigate", "path"] {
+        for name in ["goal", "obstacles", "navigate", "level", "path"] {
             let checkpoint = format!(
                 "{}/checkpoints/pretrained/{name}",
                 env!("CARGO_MANIFEST_DIR")

@@ -31,8 +31,8 @@ pub enum LayoutError {
 }
 
 impl ObstacleEnv {
-    /// One random box clear of the start and the goal, or `None` after [`MAX_BOX_DRAWS`]
-    /// boxes that were not.
+    /// One random box clear of the start and the goal (still with probability
+    /// `still_share`), or `None` after [`MAX_BOX_DRAWS`] boxes that were not.
     fn sample_box(&self, rng: &mut impl Rng) -> Option<MovingBox> {
         let c = self.config();
         let half = c.area_size / 2.0;
@@ -40,7 +40,7 @@ impl ObstacleEnv {
         let clear = c.clearance_m + c.character_radius_m;
         let length = 0.5f32.min(c.obstacle_max_length)..=c.obstacle_max_length;
         let width = c.obstacle_width[0]..=c.obstacle_width[1];
-        (0..MAX_BOX_DRAWS).find_map(|_| {
+        let mut b = (0..MAX_BOX_DRAWS).find_map(|_| {
             let b = MovingBox {
                 center: self.origin
                     + Vec2::new(rng.random_range(-half..half), rng.random_range(-half..half)),
@@ -54,13 +54,8 @@ impl ObstacleEnv {
                     * self.max_speed,
             };
             (b.distance(self.origin) >= clear && b.distance(goal) >= clear).then_some(b)
-        })
-    }
-
-    /// [`Self::sample_box`], standing still with probability `still_share` (no draw is
-    /// spent on that when the share is 0, so such layouts are those of before).
-    fn sample_layout_box(&self, rng: &mut impl Rng) -> Option<MovingBox> {
-        let mut b = self.sample_box(rng)?;
+        })?;
+        // No draw is spent on standing still at a share of 0: those layouts are as before.
         if self.still_share > 0.0 && rng.random::<f32>() < self.still_share {
             b.velocity = Vec2::ZERO;
         }
@@ -77,7 +72,7 @@ impl ObstacleEnv {
             self.layouts += 1;
             self.boxes.clear();
             for _ in 0..count {
-                let b = self.sample_layout_box(rng).ok_or(LayoutError::NoClearBox)?;
+                let b = self.sample_box(rng).ok_or(LayoutError::NoClearBox)?;
                 self.boxes.push(b);
             }
             self.paths.compute(&self.boxes, radius, goal, None);

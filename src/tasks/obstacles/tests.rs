@@ -2,6 +2,22 @@
 
 use super::*;
 
+/// The obstacle task's defaults.
+fn obstacle_task() -> TaskConfig {
+    TaskConfig {
+        kind: crate::tasks::TaskKind::Obstacles,
+        ..TaskConfig::default()
+    }
+}
+
+/// An obstacle env of `task` on the built-in database.
+fn obstacle_env(task: TaskConfig) -> ObstacleEnv {
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).unwrap());
+    let search = Arc::new(BlockSearch::new(&db));
+    ObstacleEnv::new(db, search, &motion, &task)
+}
+
 #[test]
 fn collisions_tell_walking_into_a_box_from_being_run_over() {
     // A wall along x whose near side is 0.3 m ahead (+z) of a character at the origin.
@@ -37,15 +53,10 @@ fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
 
 /// With `sensor_velocity` or without.
 fn mirrors_as_the_mirrored_world(sensor_velocity: bool) {
-    let motion = MotionConfig::default();
-    let db = Arc::new(Database::load(&motion).unwrap());
-    let search = Arc::new(BlockSearch::new(&db));
-    let task = TaskConfig {
-        kind: crate::tasks::TaskKind::Obstacles,
+    let mut env = obstacle_env(TaskConfig {
         sensor_velocity,
-        ..TaskConfig::default()
-    };
-    let mut env = ObstacleEnv::new(db, search, &motion, &task);
+        ..obstacle_task()
+    });
     env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
     let (at, facing) = (
         env.inner.matcher.root_position,
@@ -111,15 +122,10 @@ fn mirrors_as_the_mirrored_world(sensor_velocity: bool) {
 
 #[test]
 fn the_memory_channel_keeps_a_wall_that_has_left_the_sensor() {
-    let motion = MotionConfig::default();
-    let db = Arc::new(Database::load(&motion).unwrap());
-    let search = Arc::new(BlockSearch::new(&db));
-    let task = TaskConfig {
-        kind: crate::tasks::TaskKind::Obstacles,
+    let mut env = obstacle_env(TaskConfig {
         memory_size_m: 18.0,
-        ..TaskConfig::default()
-    };
-    let mut env = ObstacleEnv::new(db, search, &motion, &task);
+        ..obstacle_task()
+    });
     env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
     assert_eq!(env.grid_channels(), 3);
     let (at, facing) = (
@@ -167,30 +173,21 @@ fn the_memory_channel_keeps_a_wall_that_has_left_the_sensor() {
 
 #[test]
 fn a_share_of_still_boxes_stands_still_in_training_only() {
-    let motion = MotionConfig::default();
-    let db = Arc::new(Database::load(&motion).unwrap());
-    let search = Arc::new(BlockSearch::new(&db));
-    let task = TaskConfig {
-        kind: crate::tasks::TaskKind::Obstacles,
+    let mut env = obstacle_env(TaskConfig {
         still_box_share: 0.5,
-        ..TaskConfig::default()
-    };
-    let still_in = |env: &mut ObstacleEnv| {
+        ..obstacle_task()
+    });
+    // Of the boxes of a layout, how many stand still, and how many there are.
+    let still_in_a_layout = |env: &mut ObstacleEnv| {
         env.reset_episode(&mut ChaCha8Rng::seed_from_u64(5));
-        let still = env
-            .boxes
-            .iter()
-            .filter(|b| b.velocity == Vec2::ZERO)
-            .count();
-        (still, env.boxes.len())
+        let still = env.boxes.iter().filter(|b| b.velocity == Vec2::ZERO);
+        (still.count(), env.boxes.len())
     };
-    let mut env = ObstacleEnv::new(db, search, &motion, &task);
     // Evaluation: every box moves, as without the key.
-    let (still, count) = still_in(&mut env);
-    assert_eq!((still, count), (0, 200));
+    assert_eq!(still_in_a_layout(&mut env), (0, 200));
     // Training: about half of them stand.
     env.set_training_progress(1.0);
-    let (still, count) = still_in(&mut env);
+    let (still, count) = still_in_a_layout(&mut env);
     assert_eq!(count, 200);
     assert!((70..=130).contains(&still), "{still} of 200 still");
 }

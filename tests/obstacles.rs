@@ -798,3 +798,58 @@ fn standing_costs_only_when_the_way_ahead_is_free() {
     let leaving = Some((Vec2::new(0.0, 1.9), Vec2::new(0.0, 0.5)));
     assert!((idle(0.0, leaving) - 1.0).abs() < 1e-5, "a wall moving off");
 }
+
+#[test]
+fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
+    use mmrl::tasks::scripted::{trajectory_towards, PlayOut, ScriptedConfig, Sight};
+    let scripted = ScriptedConfig {
+        play_out: PlayOut::Database,
+        lookahead_steps: 4,
+        seeing_margin_m: 0.0,
+        ..ScriptedConfig::default()
+    };
+    let mut env = obstacle_env(default_obstacles());
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    // Proposals of walking towards a goal 8 m ahead, away from it, and standing: their costs
+    // with nothing in the way, and with a wall across the way ahead.
+    let mut costs_among = |boxes: Vec<MovingBox>| {
+        env.reset(4, &mut obs);
+        let (rotation, _, world) = character_frame(&env);
+        let goal = world(Vec2::new(0.0, 8.0));
+        env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+        // (Boxes given in the character's frame: x left, y forward.)
+        let to_world = |b: &MovingBox| MovingBox {
+            center: world(b.center),
+            axis: world(b.center + b.axis) - world(b.center),
+            ..*b
+        };
+        env.boxes = boxes.iter().map(to_world).collect();
+        let ahead = rotation * Vec3::new(0.0, 0.0, 1.3);
+        let mut queries = vec![0.0; 36];
+        for (q, v) in queries
+            .chunks_exact_mut(12)
+            .zip([ahead, -ahead, Vec3::ZERO])
+        {
+            trajectory_towards(&env.inner.matcher, v, &scripted, q);
+        }
+        let mut costs = [0f32; 3];
+        assert!(!env.query_costs_seeing(&scripted, Sight::Sensor, &queries, &mut costs));
+        assert!(env.query_costs_seeing(&scripted, Sight::All, &queries, &mut costs));
+        costs
+    };
+    let open = costs_among(Vec::new());
+    let [towards, away, stand] = open;
+    assert!(towards + 0.5 < stand && towards + 0.5 < away, "{open:?}");
+    // A wall 1.2 m ahead across the way, 3 m wide (the box's axis along the character's left).
+    let wall = MovingBox {
+        center: Vec2::new(0.0, 1.2),
+        axis: Vec2::X,
+        half_extents: Vec2::new(1.5, 0.2),
+        velocity: Vec2::ZERO,
+    };
+    let walled = costs_among(vec![wall]);
+    assert!(
+        walled[0] > towards + 1.0,
+        "open {open:?}, walled {walled:?}"
+    );
+}

@@ -10,6 +10,7 @@ use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
+use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -151,6 +152,10 @@ pub enum ComponentChoice {
     /// likeliest component): a perfect choice among the policy's own means. Slow when the
     /// teacher plays its candidates out on the database.
     Teacher,
+    /// The component the config's teacher (a look-ahead planner that sees the boxes) would
+    /// pay least for as the next step: the teacher judging the policy's own proposals.
+    /// Obstacle task only; slow.
+    Planned,
 }
 
 /// Which episodes `mmrl eval` plays.
@@ -174,6 +179,15 @@ pub fn eval(
     let given = given_paths(&exp, run.paths)?;
     let episodes = episode_count(run.episodes, given.as_deref())?;
     let seed = run.seed;
+    let judges = exp.task.kind == TaskKind::Obstacles
+        && exp.scripted.lookahead_steps > 0
+        && exp.scripted.teacher_sight != Sight::Sensor;
+    if component == ComponentChoice::Planned && !judges {
+        return Err(CliError::input(
+            "--component planned: needs the obstacle task with a look-ahead teacher that sees \
+             the boxes (scripted.lookahead_steps > 0, scripted.teacher_sight \"all\" or \"range\")",
+        ));
+    }
     let summary = match exp.task.kind {
         TaskKind::PointMass if component != ComponentChoice::Likeliest => {
             return Err(CliError::input(
@@ -195,6 +209,7 @@ pub fn eval(
             let (k, a) = (policy.components(), policy.action_size());
             let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
             let mut answer = vec![0f32; a];
+            let mut costs = vec![0f32; k];
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             run_episodes_on(env, episodes, seed, |env, obs, action| {
                 policy.act_components(obs, &mut means, &mut log_weights);
@@ -205,6 +220,17 @@ pub fn eval(
                         let lean = likeliest(&log_weights);
                         env.teacher_answer(&exp.scripted, &means[lean * a..][..a], &mut answer);
                         nearest_component(&means, &answer)
+                    }
+                    ComponentChoice::Planned => {
+                        if env.teacher_query_costs(&exp.scripted, &means, &mut costs) {
+                            costs
+                                .iter()
+                                .enumerate()
+                                .min_by(|a, b| a.1.total_cmp(b.1))
+                                .map_or(0, |(c, _)| c)
+                        } else {
+                            likeliest(&log_weights)
+                        }
                     }
                 };
                 action.copy_from_slice(&means[c * a..][..a]);

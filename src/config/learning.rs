@@ -166,6 +166,14 @@ pub struct PpoConfig {
     /// and the teacher term is the mean over the labelled states. A teacher that is costly
     /// to ask (the obstacle task's planner) then costs this share of its time.
     pub teacher_label_fraction: f64,
+    /// A mixture policy's weights learn, in the labelled states, which of its own components
+    /// the teacher would take: a softmax of minus what the teacher would pay for each
+    /// component's mean as the next action ([`crate::rl::env::Env::teacher_costs`]), over
+    /// this temperature (in the teacher's cost unit, metres for the obstacle planner). Near
+    /// ties share the target instead of one of them winning by chance. 0: the weights learn
+    /// the component nearest the teacher's answer (as do mirrored states and envs whose
+    /// teacher cannot judge actions).
+    pub teacher_cost_temperature_m: f64,
 }
 
 impl Default for PpoConfig {
@@ -199,6 +207,7 @@ impl Default for PpoConfig {
             teacher_follows: TeacherFollows::Drawn,
             teacher_memory: 0,
             teacher_label_fraction: 1.0,
+            teacher_cost_temperature_m: 0.0,
         }
     }
 }
@@ -273,6 +282,7 @@ pub const PPO_RANGES: &[Range] = &[
     Range::above("untaught_learning_rate", 0.0, 1.0),
     Range::closed("teacher_memory", 0.0, 1000.0),
     Range::above("teacher_label_fraction", 0.0, 1.0),
+    Range::closed("teacher_cost_temperature_m", 0.0, 1000.0),
 ];
 
 /// Most samples in one batch (`num_envs * rollout_steps`): the rollout's buffers stay within

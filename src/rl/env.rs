@@ -64,6 +64,13 @@ pub trait Env: Send {
     fn teacher_action(&mut self, _policy_mean: &[f32], _action: &mut [f32]) -> bool {
         false
     }
+    /// Writes what the teacher would pay (lower is better) for taking each of `actions`
+    /// (`costs.len()` actions of `action_size` numbers: a mixture policy's component means)
+    /// in the current state into `costs`, for `ppo.teacher_cost_temperature_m`. False: this
+    /// teacher cannot judge actions.
+    fn teacher_costs(&mut self, _actions: &[f32], _costs: &mut [f32]) -> bool {
+        false
+    }
     /// Mirrors an observation and an action left to right in place, as the task's symmetry
     /// maps them, for data augmentation: the mirrored action is what mirrors the original's
     /// effect in the mirrored state. False: the task is not symmetric (nothing is changed).

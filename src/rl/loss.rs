@@ -59,6 +59,9 @@ pub struct Minibatch {
     /// Empty unless the update has a teacher term.
     pub teacher_actions: Vec<f32>,
     pub teacher_mask: Vec<f32>,
+    /// Empty unless the teacher judges the components (`ppo.teacher_cost_temperature_m`):
+    /// each row's weight targets, `[rows, components]` (zeros: none for that row).
+    pub teacher_weights: Vec<f32>,
     /// Rows the teacher labelled (`teacher_mask` 1).
     pub labelled: usize,
     /// Empty unless the teacher term also fits mirror images (`ppo.teacher_mirror`): the
@@ -96,6 +99,7 @@ impl Minibatch {
         self.values.clear();
         self.teacher_actions.clear();
         self.teacher_mask.clear();
+        self.teacher_weights.clear();
         self.mirrored_obs.clear();
         self.mirrored_teacher_actions.clear();
         self.mirrored_before.clear();
@@ -112,6 +116,9 @@ impl Minibatch {
                 self.teacher_actions
                     .extend_from_slice(&r.teacher_actions[k * ad..(k + 1) * ad]);
                 self.teacher_mask.push(r.teacher_mask[k]);
+                let kc = r.weight_components;
+                self.teacher_weights
+                    .extend_from_slice(&r.teacher_weights[k * kc..(k + 1) * kc]);
             }
             let labelled = teach && r.teacher_mask[k] > 0.0;
             if teach && mirror {
@@ -261,7 +268,7 @@ pub fn chunk_gradients(
             let obs = tensor2(&obs[rows.start * od..rows.end * od], od, device);
             let teacher = tensor2(&teacher[rows.start * ad..rows.end * ad], ad, device);
             let (means, log_weights) = model.policy.heads(obs);
-            teacher_fit(means.reshape([n, kc, ad]), log_weights, teacher).0
+            teacher_fit(means.reshape([n, kc, ad]), log_weights, teacher, None).0
         };
         // A mean over the labelled rows (`ppo.teacher_label_fraction`: all of them at 1).
         let taught_scale = 1.0 / mb.labelled.max(1) as f32;
@@ -272,7 +279,15 @@ pub fn chunk_gradients(
             ad,
             device,
         );
-        let (fit, reported) = teacher_fit(means, log_weights, teacher);
+        // The teacher's judgement of the components, where it gave one.
+        let judged = (!mb.teacher_weights.is_empty()).then(|| {
+            tensor2(
+                &mb.teacher_weights[rows.start * kc..rows.end * kc],
+                kc,
+                device,
+            )
+        });
+        let (fit, reported) = teacher_fit(means, log_weights, teacher, judged);
         let mut term = masked(fit);
         if !mb.mirrored_before.is_empty() {
             let mirrored = mb.mirrored_before[rows.start]..mb.mirrored_before[rows.end];
@@ -339,11 +354,14 @@ pub fn chunk_gradients(
 /// The teacher term's per-state fit `[n, 1]` of the components' means `[n, K, act]` to the
 /// teacher's actions `[n, act]` (one Gaussian: the squared difference per action number; a
 /// mixture: the nearest component's plus the weights' cross-entropy on it), and the reported
-/// squared difference of the most probable component `[n, 1]` (no gradient).
+/// squared difference of the most probable component `[n, 1]` (no gradient). With `judged`
+/// (`[n, K]`, rows summing to 1 or all 0) the weights learn a row's judged shares instead of
+/// the nearest component, where it has them.
 fn teacher_fit(
     means: Tensor<3>,
     log_weights: Option<Tensor<2>>,
     teacher: Tensor<2>,
+    judged: Option<Tensor<2>>,
 ) -> (Tensor<2>, Tensor<2>) {
     let [n, kc, ad] = means.dims();
     let sq = (means - teacher.unsqueeze_dim::<3>(1))
@@ -355,9 +373,51 @@ fn teacher_fit(
         None => (sq.clone(), sq.detach()),
         Some(lw) => {
             let (nearest, winner) = sq.clone().min_dim_with_indices(1);
-            let cross_entropy = -lw.clone().gather(1, winner);
+            let nearest_entropy = -lw.clone().gather(1, winner);
+            let cross_entropy = match judged {
+                None => nearest_entropy,
+                Some(shares) => {
+                    let unjudged = shares.clone().sum_dim(1).neg().add_scalar(1.0);
+                    -(lw.clone() * shares).sum_dim(1) + nearest_entropy * unjudged
+                }
+            };
             let reported = sq.detach().gather(1, lw.detach().argmax(1));
             (nearest + cross_entropy, reported)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn judged_weights_replace_the_nearest_components_cross_entropy_where_given() {
+        let device = Device::default();
+        // Two states, two components of one number: component 0 nearest the teacher in both.
+        let means = Tensor::<3>::from_data(
+            TensorData::new(vec![0.0, 2.0, 0.0, 2.0], [2, 2, 1]),
+            &device,
+        );
+        let log_weights = [0.2f32.ln(), 0.8f32.ln()];
+        let lw = tensor2(&[log_weights, log_weights].concat(), 2, &device);
+        let teacher = tensor2(&[0.1, 0.1], 1, &device);
+        // The first state judged all for component 1, the second not judged.
+        let judged = tensor2(&[0.0, 1.0, 0.0, 0.0], 2, &device);
+        let (fit, _) = teacher_fit(means, Some(lw), teacher, Some(judged));
+        let fit = host(fit);
+        let nearest_sq = 0.1f32 * 0.1;
+        assert!(
+            (fit[0] - (nearest_sq - log_weights[1])).abs() < 1e-5,
+            "{fit:?}"
+        );
+        assert!(
+            (fit[1] - (nearest_sq - log_weights[0])).abs() < 1e-5,
+            "{fit:?}"
+        );
+    }
+
+    fn host(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().try_into_vec::<f32>().unwrap()
     }
 }

@@ -243,6 +243,11 @@ impl<E: Env> Ppo<E> {
                 spec.size(),
                 act,
                 cfg.teacher_mirror,
+                if cfg.teacher_cost_temperature_m > 0.0 {
+                    policy.mixture_components.max(1)
+                } else {
+                    0
+                },
             ),
             minibatch: Minibatch::default(),
             indices: (0..cfg.batch_size()).collect(),
@@ -367,6 +372,7 @@ impl<E: Env> Ppo<E> {
                 .collect(),
             mirror: self.teacher_coef() > 0.0 && self.cfg.teacher_mirror,
             teacher_follows: self.cfg.teacher_follows,
+            cost_temperature: self.cfg.teacher_cost_temperature_m as f32,
         };
         let progress = self.updates as f32 / self.cfg.num_updates().max(1) as f32;
         for slot in &mut self.slots {
@@ -570,7 +576,7 @@ mod tests {
     #[test]
     fn gae_bootstraps_truncation_but_not_termination() {
         // One env, 3 steps: step 0 terminated, step 1 ordinary, step 2 last of the rollout.
-        let mut r = Rollout::new(1, 3, 1, 1, false);
+        let mut r = Rollout::new(1, 3, 1, 1, false, 0);
         r.values = vec![1.0, 2.0, 3.0];
         r.rewards = vec![1.0, 0.5, 0.25];
         r.dones = vec![1.0, 0.0, 0.0];

@@ -64,10 +64,26 @@ pub struct Rollout {
     /// `[k, obs_dim]`, and the mirror of its teacher action, `[k, act_dim]`.
     pub mirrored_obs: Vec<f32>,
     pub mirrored_teacher_actions: Vec<f32>,
+    /// With `ppo.teacher_cost_temperature_m` (else empty): in each labelled state, the share
+    /// of a mixture's weight the teacher's costs give each component, `[k, components]`
+    /// (a row of zeros where the teacher could not judge them).
+    pub teacher_weights: Vec<f32>,
+    /// Components per row of `teacher_weights` (0 when it is empty).
+    pub weight_components: usize,
 }
 
 impl Rollout {
-    pub fn new(envs: usize, steps: usize, obs_dim: usize, act_dim: usize, mirror: bool) -> Self {
+    /// Buffers for `envs` x `steps` samples; `mirror`: room for mirror images;
+    /// `weight_components`: room for the teacher's weight targets over that many components
+    /// (0: none).
+    pub fn new(
+        envs: usize,
+        steps: usize,
+        obs_dim: usize,
+        act_dim: usize,
+        mirror: bool,
+        weight_components: usize,
+    ) -> Self {
         let n = envs * steps;
         let mirrored = if mirror { n } else { 0 };
         Self {
@@ -89,6 +105,8 @@ impl Rollout {
             teacher_mask: vec![0.0; n],
             mirrored_obs: vec![0.0; mirrored * obs_dim],
             mirrored_teacher_actions: vec![0.0; mirrored * act_dim],
+            teacher_weights: vec![0.0; n * weight_components],
+            weight_components,
         }
     }
 
@@ -112,6 +130,8 @@ impl Rollout {
             &mut self.mirrored_obs[..],
             &mut self.mirrored_teacher_actions[..],
         );
+        let mut weights = &mut self.teacher_weights[..];
+        let kc = self.weight_components;
         // Rows per sample of the mirror buffers: as the others, or 0 when they are empty.
         let (mirror_od, mirror_ad) = if m_obs.is_empty() { (0, 0) } else { (od, ad) };
         let mut out = Vec::with_capacity(counts.len());
@@ -130,6 +150,8 @@ impl Rollout {
             let (mo, mo_rest) = m_obs.split_at_mut(n * t * mirror_od);
             let (mt, mt_rest) = m_teach.split_at_mut(n * t * mirror_ad);
             (m_obs, m_teach) = (mo_rest, mt_rest);
+            let (tw, tw_rest) = weights.split_at_mut(n * t * kc);
+            weights = tw_rest;
             out.push(RolloutSlice {
                 obs: o,
                 actions: a,
@@ -143,6 +165,7 @@ impl Rollout {
                 teacher_mask: tm,
                 mirrored_obs: mo,
                 mirrored_teacher_actions: mt,
+                teacher_weights: tw,
             });
             (obs, act, lp, val, rew, done, boot, last) = (
                 o_rest, a_rest, l_rest, v_rest, r_rest, d_rest, b_rest, lv_rest,
@@ -166,6 +189,7 @@ pub(crate) struct RolloutSlice<'a> {
     pub(crate) teacher_mask: &'a mut [f32],
     pub(crate) mirrored_obs: &'a mut [f32],
     pub(crate) mirrored_teacher_actions: &'a mut [f32],
+    pub(crate) teacher_weights: &'a mut [f32],
 }
 
 /// What a worker reports besides the buffer contents.
@@ -196,6 +220,31 @@ pub(crate) struct RolloutCtx<'a> {
     pub(crate) mirror: bool,
     /// Which component's mean a mixture shows its teacher.
     pub(crate) teacher_follows: TeacherFollows,
+    /// Ask the teacher what each component would cost, and turn the costs into weight
+    /// targets at this temperature (`ppo.teacher_cost_temperature_m`; 0: no).
+    pub(crate) cost_temperature: f32,
+}
+
+/// Turns the teacher's costs of a mixture's components into the weights it would give them,
+/// in place: a softmax of minus cost over `temperature`. Costs that are not finite get none.
+pub(crate) fn weights_from_costs(costs: &mut [f32], temperature: f32) {
+    let least = costs.iter().copied().fold(f32::INFINITY, f32::min);
+    if !least.is_finite() {
+        costs.fill(0.0);
+        return;
+    }
+    let mut sum = 0.0;
+    for c in costs.iter_mut() {
+        *c = if c.is_finite() {
+            (-(*c - least) / temperature).exp()
+        } else {
+            0.0
+        };
+        sum += *c;
+    }
+    for c in costs.iter_mut() {
+        *c /= sum;
+    }
 }
 
 pub(crate) fn non_finite(what: &str, env: usize, values: &[f32]) -> Result<(), String> {
@@ -293,6 +342,14 @@ pub(crate) fn run_worker<E: Env>(
                 let teacher = &mut out.teacher_actions[k * ad..(k + 1) * ad];
                 let has = slot.env.teacher_action(lean, teacher);
                 out.teacher_mask[k] = if has { 1.0 } else { 0.0 };
+                if ctx.cost_temperature > 0.0 && has && kc > 1 {
+                    let target = &mut out.teacher_weights[k * kc..(k + 1) * kc];
+                    if slot.env.teacher_costs(means_i, target) {
+                        weights_from_costs(target, ctx.cost_temperature);
+                    } else {
+                        target.fill(0.0);
+                    }
+                }
                 if ctx.mirror && has {
                     mirrored_raw.copy_from_slice(&slot.obs);
                     let answer = &mut out.mirrored_teacher_actions[k * ad..(k + 1) * ad];
@@ -349,4 +406,27 @@ pub(crate) fn run_worker<E: Env>(
     let v = value_only(batch, n);
     out.last_values.copy_from_slice(&v);
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::weights_from_costs;
+
+    #[test]
+    fn the_teachers_costs_become_weights_that_share_ties_and_drop_hits() {
+        // Two dodges a centimetre apart, one a metre worse, one into a box.
+        let mut costs = [5.0, 5.01, 6.0, 1005.0];
+        weights_from_costs(&mut costs, 0.5);
+        assert!((costs.iter().sum::<f32>() - 1.0).abs() < 1e-6, "{costs:?}");
+        assert!((costs[0] - costs[1]).abs() < 0.01, "{costs:?}");
+        assert!(
+            (costs[2] / costs[0] - (-2.0f32).exp()).abs() < 1e-4,
+            "{costs:?}"
+        );
+        assert_eq!(costs[3], 0.0);
+        // Nothing judged: no target.
+        let mut unknown = [f32::INFINITY; 3];
+        weights_from_costs(&mut unknown, 0.5);
+        assert_eq!(unknown, [0.0; 3]);
+    }
 }

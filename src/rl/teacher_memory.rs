@@ -157,7 +157,7 @@ mod tests {
     /// A rollout of one env and `steps` states whose observation and teacher action are the
     /// state's label, `first + k`, taught where `taught(k)`.
     fn rollout(steps: usize, first: f32, taught: impl Fn(usize) -> bool) -> Rollout {
-        let mut r = Rollout::new(1, steps, 2, 1, true);
+        let mut r = Rollout::new(1, steps, 2, 1, true, 0);
         for k in 0..steps {
             let label = first + k as f32;
             r.obs[2 * k..2 * k + 2].copy_from_slice(&[label, label]);

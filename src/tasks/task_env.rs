@@ -323,6 +323,20 @@ impl TaskEnv {
             .scripted_query(teacher, sight, Some(policy_mean), out);
     }
 
+    /// What the teacher `teacher` (a look-ahead planner that sees the boxes) would pay for
+    /// each of `queries` (12 normalized numbers each) as the next step, into `costs`; false
+    /// where it cannot say (no boxes, or a teacher without a look-ahead).
+    pub fn teacher_query_costs(
+        &mut self,
+        teacher: &ScriptedConfig,
+        queries: &[f32],
+        costs: &mut [f32],
+    ) -> bool {
+        let sight = teacher.teacher_sight;
+        self.obstacles_mut()
+            .is_some_and(|o| o.query_costs_seeing(teacher, sight, queries, costs))
+    }
+
     /// With nothing to do (the path task with every path behind it), writes the query that
     /// stands still into `out` and says so: whoever drives, the character waits.
     pub fn idle_query(&self, scripted: &ScriptedConfig, out: &mut [f32]) -> bool {
@@ -412,5 +426,9 @@ impl Env for TaughtEnv {
     fn teacher_action(&mut self, policy_mean: &[f32], action: &mut [f32]) -> bool {
         self.env.teacher_answer(&self.teacher, policy_mean, action);
         true
+    }
+
+    fn teacher_costs(&mut self, actions: &[f32], costs: &mut [f32]) -> bool {
+        self.env.teacher_query_costs(&self.teacher, actions, costs)
     }
 }

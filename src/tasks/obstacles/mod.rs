@@ -481,6 +481,38 @@ impl ObstacleEnv {
         sight: Sight,
         policy_query: Option<&[f32]>,
     ) -> Vec3 {
+        self.plan_seeing(scripted, desired, sight, policy_query, None)
+    }
+
+    /// What the look-ahead planner (`scripted.lookahead_steps` > 0, seeing as `sight` says)
+    /// would pay for each of `queries` (12 normalized trajectory numbers each: a mixture
+    /// policy's component means) as its next step, into `costs` (metres, one per query; see
+    /// [`ScriptedConfig::query_costs`]). False, and nothing written, without a look-ahead.
+    pub fn query_costs_seeing(
+        &mut self,
+        scripted: &ScriptedConfig,
+        sight: Sight,
+        queries: &[f32],
+        costs: &mut [f32],
+    ) -> bool {
+        if scripted.lookahead_steps == 0 || sight == Sight::Sensor {
+            return false;
+        }
+        let desired = scripted.desired_velocity(self.inner.matcher.root_position, self.inner.goal);
+        self.plan_seeing(scripted, desired, sight, None, Some((queries, costs)));
+        true
+    }
+
+    /// [`Self::velocity_seeing`], or with `score` the costs of its queries instead (the
+    /// returned velocity is then zero).
+    fn plan_seeing(
+        &mut self,
+        scripted: &ScriptedConfig,
+        desired: Vec3,
+        sight: Sight,
+        policy_query: Option<&[f32]>,
+        score: Option<(&[f32], &mut [f32])>,
+    ) -> Vec3 {
         let radius = self.config().character_radius_m + scripted.seeing_margin_m;
         let goal = ground(self.inner.goal);
         let steps = self.inner.steps;
@@ -563,6 +595,10 @@ impl ObstacleEnv {
                 };
                 scripted.follow_cost(m, v, policy_query) + scripted.follow_route * off_route
             };
+            if let Some((queries, costs)) = score {
+                scripted.query_costs(queries, m, &world, to_go, &mut self.lookahead, costs);
+                return Vec3::ZERO;
+            }
             return scripted.plan_ahead(desired, m, &world, to_go, bias, &mut self.lookahead);
         }
         let to_go = |p: Vec2| match times.time_to_goal(p, ends_at) {

@@ -17,7 +17,7 @@
 use super::config::ScriptedConfig;
 use super::query::trajectory_towards;
 use super::{HIT_COST, UNREACHABLE_COST};
-use crate::motion::features::TRAJECTORY_DIM;
+use crate::motion::features::{POSE_DIM, TRAJECTORY_DIM};
 use crate::motion::matching::Matcher;
 use crate::profile::{self, Section};
 use crate::tasks::obstacles::boxes::{BoxRules, MovingBox};
@@ -131,6 +131,43 @@ impl ScriptedConfig {
         to_go: &impl Fn(Vec2, f32) -> Option<f32>,
         scratch: &mut LookAheadScratch,
     ) -> f32 {
+        let ask = |m: &Matcher, query: &mut [f32]| trajectory_towards(m, v, self, query);
+        self.plan_cost(ask, v, character, world, to_go, scratch)
+    }
+
+    /// What each of the queries `queries` (12 normalized trajectory numbers each, in the
+    /// character's frame, as a policy writes them) costs the character, judged as the
+    /// candidates are: its first step played as written, then the better carrying-on of
+    /// holding the velocity it ends on, standing and descending. Written into `costs` (metres,
+    /// one per query): what the teacher would pay for taking each of a policy's proposals.
+    pub fn query_costs(
+        &self,
+        queries: &[f32],
+        character: &Matcher,
+        world: &BoxWorld,
+        to_go: impl Fn(Vec2, f32) -> Option<f32>,
+        scratch: &mut LookAheadScratch,
+        costs: &mut [f32],
+    ) {
+        for (query, cost) in queries.chunks_exact(TRAJECTORY_DIM).zip(costs.iter_mut()) {
+            let hold = query_velocity(character, query);
+            let ask = |_: &Matcher, out: &mut [f32]| out.copy_from_slice(query);
+            *cost = self.plan_cost(ask, hold, character, world, &to_go, scratch);
+        }
+    }
+
+    /// What a plan costs whose first step asks `first` (writing its query) and whose holding
+    /// on asks for velocity `hold`: the first step played as the task will play it, then the
+    /// better of holding, standing and descending for `lookahead_steps` more.
+    fn plan_cost(
+        &self,
+        first_query: impl Fn(&Matcher, &mut [f32]),
+        hold: Vec3,
+        character: &Matcher,
+        world: &BoxWorld,
+        to_go: &impl Fn(Vec2, f32) -> Option<f32>,
+        scratch: &mut LookAheadScratch,
+    ) -> f32 {
         let mut first = character.clone();
         scratch.first.clear();
         scratch.first.extend_from_slice(world.boxes);
@@ -145,7 +182,7 @@ impl ScriptedConfig {
             &mut first,
             &mut scratch.first,
             world,
-            |_, _| v,
+            |m, _, query| first_query(m, query),
             1,
             &mut outcome,
         );
@@ -153,7 +190,7 @@ impl ScriptedConfig {
             return self.outcome_cost(&outcome, world, to_go);
         }
         let mut best = f32::INFINITY;
-        for carry_on in [CarryOn::Hold(v), CarryOn::Stand, CarryOn::Descend] {
+        for carry_on in [CarryOn::Hold(hold), CarryOn::Stand, CarryOn::Descend] {
             if matches!(carry_on, CarryOn::Stand) && best < HIT_COST / 2.0 {
                 break; // holding on is clear: the candidate is what holding it costs
             }
@@ -171,7 +208,7 @@ impl ScriptedConfig {
                 &mut m,
                 &mut scratch.branch,
                 world,
-                velocity,
+                |m, t, query| trajectory_towards(m, velocity(m, t), self, query),
                 steps,
                 &mut branch,
             );
@@ -211,21 +248,22 @@ impl ScriptedConfig {
         best.1
     }
 
-    /// Plays `steps` control steps asking for `velocity(m, t)` on `m` among `boxes`, recording a
-    /// hit, an arrival and where it ended in `outcome` (which holds where it starts).
+    /// Plays `steps` control steps on `m` among `boxes`, each asking the query `ask(m, t, out)`
+    /// writes (`t`: seconds from now), recording a hit, an arrival and where it ended in
+    /// `outcome` (which holds where it starts).
     fn play_steps(
         &self,
         m: &mut Matcher,
         boxes: &mut [MovingBox],
         world: &BoxWorld,
-        velocity: impl Fn(&Matcher, f32) -> Vec3,
+        ask: impl Fn(&Matcher, f32, &mut [f32]),
         steps: usize,
         outcome: &mut Outcome,
     ) {
         let dt = 1.0 / m.db.fps;
         let mut query = [0f32; TRAJECTORY_DIM];
         for _ in 0..steps {
-            trajectory_towards(m, velocity(m, outcome.end_s), self, &mut query);
+            ask(m, outcome.end_s, &mut query);
             let mut clock = outcome.end_s;
             let mut hit = None;
             let closest = &mut outcome.closest_m;
@@ -282,4 +320,17 @@ impl ScriptedConfig {
         };
         elapsed + rest + hit + crowding
     }
+}
+
+/// The velocity (world) a query (12 normalized trajectory numbers) ends on: between its last
+/// two future points, which the springs have brought nearest the velocity it asks for.
+fn query_velocity(character: &Matcher, query: &[f32]) -> Vec3 {
+    let db = &character.db;
+    let mut raw = [0f32; TRAJECTORY_DIM];
+    raw.copy_from_slice(&query[..TRAJECTORY_DIM]);
+    db.normalization.denormalize_part(POSE_DIM, &mut raw);
+    let [.., before, last] = db.future_frames;
+    let seconds = (last - before) as f32 / db.fps;
+    let step = Vec3::new(raw[4] - raw[2], 0.0, raw[5] - raw[3]);
+    character.root_rotation * step / seconds.max(1e-3)
 }

@@ -79,6 +79,31 @@ fn run(cli: Cli) -> CliResult {
                 seed,
                 json,
             } => cli::bench::oracle(&config, &sight, episodes, seed, json),
+            BenchCommand::Chooser {
+                checkpoint,
+                overrides,
+                train_episodes,
+                epochs,
+                temperature,
+                episodes,
+                seed,
+                json,
+            } => {
+                let opts = mmrl::rl::chooser::ChooserOptions {
+                    epochs,
+                    temperature,
+                    ..Default::default()
+                };
+                cli::bench_chooser::chooser(
+                    &checkpoint,
+                    &overrides,
+                    train_episodes,
+                    episodes,
+                    seed,
+                    &opts,
+                    json,
+                )
+            }
             BenchCommand::Live {
                 checkpoint,
                 overrides,

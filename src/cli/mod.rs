@@ -1,6 +1,7 @@
 //! Command-line interface: parses arguments and wires motion, tasks and RL together.
 
 pub mod bench;
+pub mod bench_chooser;
 pub mod bench_level;
 pub mod bench_runtime;
 pub mod commands;
@@ -251,6 +252,32 @@ pub enum BenchCommand {
         /// Also train on the mirror image of every training state (left and right swapped).
         #[arg(long)]
         mirror: bool,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Can a network learn the teacher's choice among a policy's proposals? Collects states
+    /// with the policy driving and the config's look-ahead teacher judging each of its
+    /// components, fits a scorer of [state, proposal], and plays the evaluation goals with the
+    /// components it picks beside the policy's own likeliest.
+    Chooser {
+        /// A training run or checkpoint folder of a mixture policy of the obstacle task.
+        #[arg(long)]
+        checkpoint: std::path::PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Episodes to collect states from (every 5th held out).
+        #[arg(long, default_value_t = 500)]
+        train_episodes: usize,
+        #[arg(long, default_value_t = 10)]
+        epochs: usize,
+        /// Of the teacher's shares, in its cost unit (m).
+        #[arg(long, default_value_t = 0.3)]
+        temperature: f32,
+        /// Evaluation episodes, and their seed.
+        #[arg(long, default_value_t = 1000)]
+        episodes: usize,
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
         #[arg(long)]
         json: bool,
     },

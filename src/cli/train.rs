@@ -10,7 +10,6 @@ use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
-use mmrl::tasks::scripted::Sight;
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -179,9 +178,7 @@ pub fn eval(
     let given = given_paths(&exp, run.paths)?;
     let episodes = episode_count(run.episodes, given.as_deref())?;
     let seed = run.seed;
-    let judges = exp.task.kind == TaskKind::Obstacles
-        && exp.scripted.lookahead_steps > 0
-        && exp.scripted.teacher_sight != Sight::Sensor;
+    let judges = exp.task.kind == TaskKind::Obstacles && exp.scripted.judges_actions();
     if component == ComponentChoice::Planned && !judges {
         return Err(CliError::input(
             "--component planned: needs the obstacle task with a look-ahead teacher that sees \

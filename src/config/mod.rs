@@ -129,9 +129,7 @@ impl Experiment {
         self.ppo.validate()?;
         self.checkpoint.validate()?;
         let judged = self.ppo.teacher_cost_temperature_m > 0.0;
-        let judges = self.policy.mixture_components > 1
-            && self.scripted.lookahead_steps > 0
-            && self.scripted.teacher_sight != crate::tasks::scripted::Sight::Sensor;
+        let judges = self.policy.mixture_components > 1 && self.scripted.judges_actions();
         require(!judged || judges, "ppo.teacher_cost_temperature_m", || {
             "needs a mixture policy (policy.mixture_components > 1) and a look-ahead teacher \
              that sees the boxes (scripted.lookahead_steps > 0, teacher_sight \"all\" or \"range\")"

@@ -22,6 +22,8 @@ pub mod backend;
 pub mod bench;
 #[cfg(feature = "train")]
 pub mod checkpoint;
+#[cfg(feature = "train")]
+pub mod chooser;
 pub mod env;
 #[cfg(feature = "train")]
 pub mod error;

@@ -166,6 +166,13 @@ pub const RANGES: &[Range] = &[
 ];
 
 impl ScriptedConfig {
+    /// Whether this teacher can judge a policy's actions ([`Self::query_costs`]): it looks
+    /// ahead (`lookahead_steps` > 0) and teaches seeing the boxes (`teacher_sight` all or
+    /// range).
+    pub fn judges_actions(&self) -> bool {
+        self.lookahead_steps > 0 && self.teacher_sight != Sight::Sensor
+    }
+
     /// Every key in its range ([`RANGES`]), and the keys that need each other set alike.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_ranges("scripted", self, RANGES)?;

@@ -85,6 +85,7 @@ fn run(cli: Cli) -> CliResult {
                 train_episodes,
                 epochs,
                 temperature,
+                near_boxes,
                 episodes,
                 seed,
                 json,
@@ -94,15 +95,13 @@ fn run(cli: Cli) -> CliResult {
                     temperature,
                     ..Default::default()
                 };
-                cli::bench_chooser::chooser(
-                    &checkpoint,
-                    &overrides,
+                let run = cli::bench_chooser::ChooserRun {
                     train_episodes,
                     episodes,
                     seed,
-                    &opts,
-                    json,
-                )
+                    near_boxes,
+                };
+                cli::bench_chooser::chooser(&checkpoint, &overrides, &run, &opts, json)
             }
             BenchCommand::Live {
                 checkpoint,

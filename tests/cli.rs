@@ -49,6 +49,13 @@ fn config_errors_name_the_key_and_exit_2() {
         err.contains("scripted.follow_policy") && err.lines().count() == 1,
         "{err}"
     );
+    // Weights the teacher judges need a mixture and a look-ahead teacher that sees the boxes.
+    let (code, _, err) = mmrl(&["db", "--set", "ppo.teacher_cost_temperature_m=0.3"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("ppo.teacher_cost_temperature_m") && err.lines().count() == 1,
+        "{err}"
+    );
     let (code, _, err) = mmrl(&["db", "--set", "scripted.seeing_margin_m=-0.1"]);
     assert_eq!(code, 2);
     assert!(
@@ -398,5 +405,32 @@ fn config_values_that_would_crash_or_hang_are_one_line_errors_within_5_s() {
             "{set}: {err}"
         );
         assert!(took.as_secs_f32() < 5.0, "{set}: {took:?}");
+    }
+}
+
+#[test]
+fn the_teachers_choice_among_the_components_needs_a_teacher_that_judges() {
+    // The paper config's teacher plans one step on its samples: it cannot judge a query.
+    for args in [
+        &[
+            "eval",
+            "--checkpoint",
+            "checkpoints/pretrained/obstacles",
+            "--component",
+            "planned",
+        ][..],
+        &[
+            "bench",
+            "chooser",
+            "--checkpoint",
+            "checkpoints/pretrained/obstacles",
+        ][..],
+    ] {
+        let (code, _, err) = mmrl(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("look-ahead") && err.trim().lines().count() == 1,
+            "{err}"
+        );
     }
 }

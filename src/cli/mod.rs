@@ -273,6 +273,10 @@ pub enum BenchCommand {
         /// Of the teacher's shares, in its cost unit (m).
         #[arg(long, default_value_t = 0.3)]
         temperature: f32,
+        /// Also show the scorer this many boxes nearest the character exactly (centre, axis,
+        /// half size, velocity and distance in its frame), as a game could.
+        #[arg(long, default_value_t = 0)]
+        near_boxes: usize,
         /// Evaluation episodes, and their seed.
         #[arg(long, default_value_t = 1000)]
         episodes: usize,

@@ -121,13 +121,13 @@ pub fn chooser(
         critic: 0,
         ..policy_spec
     };
-    let mut row = Vec::with_capacity(seen + near_boxes * BOX_NUMBERS);
-    let mut scorer_row = move |env: &TaskEnv, obs: &[f32]| {
+    // What the scorer reads of a state, written into `row`.
+    let scorer_row = |env: &TaskEnv, obs: &[f32], row: &mut Vec<f32>| {
         row.clear();
         row.extend_from_slice(&obs[..seen]);
-        push_near_boxes(env, near_boxes, &mut row);
-        row.clone()
+        push_near_boxes(env, near_boxes, row);
     };
+    let mut row = Vec::with_capacity(seen + near_boxes * BOX_NUMBERS);
     // 1. Collect: the policy drives, drawing a component by its weight.
     let mut data = ChoiceData::new(spec, k, a);
     let (mut means, mut log_weights, mut costs) = (vec![0f32; k * a], vec![0f32; k], vec![0f32; k]);
@@ -139,8 +139,9 @@ pub fn chooser(
         }
         policy.act_components(obs, &mut means, &mut log_weights);
         if env.teacher_query_costs(&exp.scripted, &means, &mut costs) {
+            scorer_row(env, obs, &mut row);
             data.push(
-                &scorer_row(env, obs),
+                &row,
                 &means,
                 &costs,
                 likeliest(&log_weights),
@@ -158,7 +159,8 @@ pub fn chooser(
         let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
         run_episodes_on(env, episodes, seed, |env, obs, action| {
             policy.act_components(obs, &mut means, &mut log_weights);
-            let c = choose(&scorer_row(env, obs), &means, &log_weights);
+            scorer_row(env, obs, &mut row);
+            let c = choose(&row, &means, &log_weights);
             action.copy_from_slice(&means[c * a..][..a]);
         })
     };

@@ -28,6 +28,7 @@ use super::networks::ActorCritic;
 use super::normalizer::{Moments, ObsNormalizer, RunningMeanStd};
 use super::rollout::{host, weights_from_costs};
 use crate::config::learning::PolicyConfig;
+use crate::policy::mixture::likeliest;
 use crate::policy::observation::ObservationSpec;
 
 /// A cost at least this high is a hit (the look-ahead's hit cost is far above any way round).
@@ -205,7 +206,7 @@ impl Chooser {
             self.norm.normalize(&obs[..seen], &mut row[..seen]);
             row[seen..].copy_from_slice(&proposals[c * ad..][..ad]);
         }
-        let best = argmax(&self.scores(&rows, k));
+        let best = likeliest(&self.scores(&rows, k)); // the best scored
         self.rows = rows;
         best
     }
@@ -218,13 +219,6 @@ impl Chooser {
         );
         host(self.model.policy.heads(x).0)
     }
-}
-
-fn argmax(v: &[f32]) -> usize {
-    v.iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(0, |(i, _)| i)
 }
 
 /// Fits a scorer of `data`'s proposals with the network shape of `policy`.
@@ -288,12 +282,13 @@ pub fn fit_chooser(
         }
         (rows, shares)
     };
-    let quality = |choose: &dyn Fn(usize, &[f32]) -> usize, scores: &[f32]| {
+    // How good the picks `pick(j, s)` are on held-out state `s`, the `j`-th held out.
+    let quality = |pick: &dyn Fn(usize, usize) -> usize| {
         let mut q = ChoiceQuality::default();
         for (j, &s) in held_out.iter().enumerate() {
             let costs = &data.costs[s * k..(s + 1) * k];
             let least = costs.iter().copied().fold(f32::INFINITY, f32::min);
-            let c = choose(s, &scores[j * k..(j + 1) * k]);
+            let c = pick(j, s);
             q.hit_share += (costs[c] >= HIT_COST_M) as u8 as f64;
             q.regret_m += (costs[c] - least).min(REGRET_CAP_M) as f64;
             q.cheapest_share += (costs[c] == least) as u8 as f64;
@@ -305,7 +300,7 @@ pub fn fit_chooser(
             cheapest_share: q.cheapest_share / n,
         }
     };
-    let likeliest = quality(&|s, _| data.likeliest[s], &vec![0.0; held_out.len() * k]);
+    let by_weights = quality(&|_, s| data.likeliest[s]);
     let cheapest_hit_share = held_out
         .iter()
         .filter(|&&s| {
@@ -352,7 +347,7 @@ pub fn fit_chooser(
         epochs.push(ChooserEpoch {
             epoch,
             train_cross_entropy: sum / steps.max(1) as f64,
-            held_out: quality(&|_, s| argmax(s), &scores),
+            held_out: quality(&|j, _| likeliest(&scores[j * k..(j + 1) * k])),
         });
     }
     let chooser = Chooser {
@@ -367,7 +362,7 @@ pub fn fit_chooser(
         options: opts.clone(),
         train_states: train.len(),
         held_out_states: held_out.len(),
-        likeliest,
+        likeliest: by_weights,
         cheapest_hit_share,
         epochs,
         fit_s: start.elapsed().as_secs_f64(),

@@ -84,6 +84,7 @@ fn run(cli: Cli) -> CliResult {
                 overrides,
                 train_episodes,
                 epochs,
+                target,
                 temperature,
                 near_boxes,
                 episodes,
@@ -91,6 +92,7 @@ fn run(cli: Cli) -> CliResult {
                 json,
             } => {
                 let opts = mmrl::rl::chooser::ChooserOptions {
+                    target: target.into(),
                     epochs,
                     temperature,
                     ..Default::default()

@@ -425,6 +425,13 @@ fn the_teachers_choice_among_the_components_needs_a_teacher_that_judges() {
             "--checkpoint",
             "checkpoints/pretrained/obstacles",
         ][..],
+        &[
+            "eval",
+            "--checkpoint",
+            "checkpoints/pretrained/obstacles",
+            "--set",
+            "play.choice=lookahead",
+        ][..],
     ] {
         let (code, _, err) = mmrl(args);
         assert_eq!(code, 2, "{args:?}: {err}");

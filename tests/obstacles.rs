@@ -853,3 +853,60 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
         "open {open:?}, walled {walled:?}"
     );
 }
+
+#[test]
+fn the_game_plays_the_proposal_the_look_ahead_prices_lowest_whatever_the_weights() {
+    use mmrl::tasks::play::{PlayChoice, PlayConfig, ProposalChooser};
+    use mmrl::tasks::scripted::{trajectory_towards, PlayOut, ScriptedConfig};
+    use mmrl::tasks::task_env::TaskEnv;
+    let scripted = ScriptedConfig {
+        play_out: PlayOut::Database,
+        lookahead_steps: 4,
+        ..ScriptedConfig::default()
+    };
+    let motion = MotionConfig::default();
+    let db = Arc::new(Database::load(&motion).expect("the synthetic database builds"));
+    let search = Arc::new(BlockSearch::new(&db));
+    // Open ground, the goal 8 m ahead.
+    let open_ground = || {
+        let mut env = TaskEnv::new(db.clone(), search.clone(), &motion, &default_obstacles());
+        let mut obs = vec![0.0; env.observation_spec().size()];
+        env.reset(4, &mut obs);
+        let o = env.obstacles_mut().expect("the obstacle task");
+        let (_, _, world) = character_frame(o);
+        let goal = world(Vec2::new(0.0, 8.0));
+        o.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+        o.boxes.clear();
+        env
+    };
+    let mut env = open_ground();
+    // Proposals of walking towards the goal and away; the policy's weights lean away.
+    let m = &env.goal_env().matcher;
+    let ahead = m.root_rotation * Vec3::new(0.0, 0.0, 1.3);
+    let mut proposals = vec![0.0; 24];
+    for (q, v) in proposals.chunks_exact_mut(12).zip([ahead, -ahead]) {
+        trajectory_towards(m, v, &scripted, q);
+    }
+    let log_weights = [-3.0, 0.0];
+    let choosing = |choice| PlayConfig {
+        choice,
+        ..PlayConfig::default()
+    };
+    let mut by_weights = ProposalChooser::new(&choosing(PlayChoice::Likeliest), &scripted, 2);
+    assert!(!by_weights.looks_ahead());
+    assert_eq!(by_weights.choose(&mut env, &proposals, &log_weights), 1);
+    let mut looking = ProposalChooser::new(&choosing(PlayChoice::Lookahead), &scripted, 2);
+    assert!(looking.looks_ahead());
+    assert_eq!(looking.choose(&mut env, &proposals, &log_weights), 0);
+    let mut action = [0.0; 12];
+    looking.play(&mut env, &proposals, &log_weights, &mut action);
+    assert_eq!(action[..], proposals[..12]);
+    // Judging leaves the task as it was: the step after it is the step without it.
+    let mut unjudged = open_ground();
+    let mut obs = vec![0.0; env.observation_spec().size()];
+    let mut obs_unjudged = obs.clone();
+    let step = env.step(&action, &mut obs);
+    let step_unjudged = unjudged.step(&action, &mut obs_unjudged);
+    assert_eq!(obs, obs_unjudged);
+    assert_eq!(step.reward, step_unjudged.reward);
+}

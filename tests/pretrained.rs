@@ -54,10 +54,11 @@ fn the_shipped_obstacle_policy_reaches_its_readme_figure() {
 
 #[test]
 fn the_shipped_route_policy_reaches_its_readme_figure() {
-    // README: 0.856 on 1,000 episodes; these 100 measured 0.81 here. 100 episodes vary by
-    // about 0.05, and another CPU moves a run's figures by about as much again.
+    // Its proposals chosen by the look-ahead (`[play]`). README: 0.969 on 1,000 episodes;
+    // 100 episodes vary by about 0.03 at that rate, and another CPU moves a run's figures
+    // by about as much again.
     let success = check("navigate", 100);
-    assert!(success >= 0.71, "success {success} (README: 0.856)");
+    assert!(success >= 0.90, "success {success} (README: 0.969)");
 }
 
 #[test]

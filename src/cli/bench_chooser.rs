@@ -144,7 +144,7 @@ pub fn chooser(
                 &row,
                 &means,
                 &costs,
-                likeliest(&log_weights),
+                &log_weights,
                 episode.is_multiple_of(5),
             );
         }
@@ -165,7 +165,10 @@ pub fn chooser(
         })
     };
     let by_weights = play(&mut |_, _, lw| likeliest(lw), &mut policy);
-    let chosen = play(&mut |obs, means, _| chooser.choose(obs, means), &mut policy);
+    let chosen = play(
+        &mut |obs, means, lw| chooser.choose(obs, means, lw),
+        &mut policy,
+    );
     print_report(
         &ChooserBench {
             checkpoint: checkpoint.display().to_string(),

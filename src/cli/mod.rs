@@ -132,8 +132,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Evaluate a checkpoint's deterministic policy (mean action; of a mixture, the likeliest
-    /// component's, or the one `--component` names) on its task.
+    /// Evaluate a checkpoint's deterministic policy (mean action; of a mixture, the
+    /// component its config's `[play]` picks, or the one `--component` names) on its task.
     Eval {
         #[arg(long, value_name = "DIR")]
         checkpoint: PathBuf,
@@ -148,9 +148,10 @@ pub enum Command {
         /// Override a key of the checkpoint's config (e.g. `task.obstacle_max_speed=1.0`).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
-        /// Which component of a mixture policy to play (a single Gaussian has one).
-        #[arg(long, value_enum, default_value_t = train::ComponentChoice::Likeliest)]
-        component: train::ComponentChoice,
+        /// Which component of a mixture policy to play (a single Gaussian has one)
+        /// [default: the config's `play.choice`: likeliest, or planned for "lookahead"].
+        #[arg(long, value_enum)]
+        component: Option<train::ComponentChoice>,
         #[arg(long)]
         json: bool,
     },
@@ -270,6 +271,10 @@ pub enum BenchCommand {
         train_episodes: usize,
         #[arg(long, default_value_t = 10)]
         epochs: usize,
+        /// What the scorer learns: the teacher's cheapest proposal (it chooses), or which
+        /// proposals hit (it vetoes them; the policy's weights choose among the rest).
+        #[arg(long, value_enum, default_value_t = ChooserTargetArg::Cheapest)]
+        target: ChooserTargetArg,
         /// Of the teacher's shares, in its cost unit (m).
         #[arg(long, default_value_t = 0.3)]
         temperature: f32,
@@ -348,4 +353,20 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// `mmrl bench chooser --target`: what the scorer learns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ChooserTargetArg {
+    Cheapest,
+    Hits,
+}
+
+impl From<ChooserTargetArg> for mmrl::rl::chooser::ChooserTarget {
+    fn from(t: ChooserTargetArg) -> Self {
+        match t {
+            ChooserTargetArg::Cheapest => Self::Cheapest,
+            ChooserTargetArg::Hits => Self::Hits,
+        }
+    }
 }

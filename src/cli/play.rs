@@ -45,7 +45,7 @@ pub struct PlayArgs {
 
 pub fn play(args: &PlayArgs) -> CliResult {
     // A checkpoint brings its own experiment (with `--set` overrides on top).
-    let mut policy = match &args.checkpoint {
+    let policy = match &args.checkpoint {
         Some(dir) => Some(mmrl::rl::load_policy(dir)?),
         None => None,
     };
@@ -80,7 +80,7 @@ pub fn play(args: &PlayArgs) -> CliResult {
         seed: args.seed.unwrap_or(exp.experiment.seed),
         goals,
     };
-    let rec = match policy.as_mut() {
+    let rec = match policy {
         Some(p) => {
             if p.observation_size() != env.observation_spec().size() {
                 return Err(CliError::input(format!(
@@ -89,7 +89,8 @@ pub fn play(args: &PlayArgs) -> CliResult {
                     env.observation_spec().size()
                 )));
             }
-            record(&mut env, &options, |_, obs, action| p.act(obs, action))
+            let mut act = crate::cli::serve::played_policy(p, &exp);
+            record(&mut env, &options, |env, obs, action| act(env, obs, action))
         }
         None => record(&mut env, &options, scripted_controller(exp.scripted)),
     };

@@ -25,7 +25,9 @@ use axum::{Json, Router};
 use clap::Args;
 use mmrl::config::Experiment;
 use mmrl::output::body::{body_of, RestSkeleton};
+use mmrl::rl::LoadedPolicy;
 use mmrl::tasks::live::{Controller, LiveFrame, LivePathPoints, LiveSim, LiveState, PolicyFn};
+use mmrl::tasks::play::ProposalChooser;
 use mmrl::tasks::task_env::TaskEnv;
 use mmrl::tasks::TaskKind;
 use serde::Deserialize;
@@ -171,16 +173,31 @@ fn experiment_and_policy(args: &ServeArgs) -> Result<(Experiment, Option<PolicyF
 }
 
 /// The checkpoint in `dir` as a live policy, with the experiment it was trained in (its
-/// config, `overrides` on top): what `mmrl serve` and `mmrl bench live` drive.
+/// config, `overrides` on top): what `mmrl serve` and `mmrl bench live` drive. Its proposals
+/// are chosen as the config's `[play]` says.
 pub(crate) fn checkpoint_policy(
     dir: &std::path::Path,
     overrides: &[String],
 ) -> Result<(Experiment, PolicyFn), CliError> {
-    let mut policy = mmrl::rl::load_policy(dir)?;
+    let policy = mmrl::rl::load_policy(dir)?;
     let origin = format!("{} (its config.toml)", dir.display());
     let exp = Experiment::from_toml_str(&policy.config_toml, &origin, overrides)?;
-    let act: PolicyFn = Box::new(move |obs, action| policy.act(obs, action));
+    let act = played_policy(policy, &exp);
     Ok((exp, act))
+}
+
+/// `policy` as the game plays it in experiment `exp`: its proposals chosen as `[play]` says.
+pub(crate) fn played_policy(mut policy: LoadedPolicy, exp: &Experiment) -> PolicyFn {
+    let (k, a) = (policy.components(), policy.action_size());
+    let mut chooser = ProposalChooser::new(&exp.play, &exp.scripted, k);
+    if !chooser.looks_ahead() {
+        return Box::new(move |_, obs, action| policy.act(obs, action));
+    }
+    let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
+    Box::new(move |env, obs, action| {
+        policy.act_components(obs, &mut means, &mut log_weights);
+        chooser.play(env, &means, &log_weights, action);
+    })
 }
 
 /// The simulation thread: requests between steps, one step whenever the frames of the last

@@ -10,6 +10,7 @@ use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
+use mmrl::tasks::play::{PlayChoice, PlayConfig, ProposalChooser};
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -151,8 +152,8 @@ pub enum ComponentChoice {
     /// likeliest component): a perfect choice among the policy's own means. Slow when the
     /// teacher plays its candidates out on the database.
     Teacher,
-    /// The component the config's teacher (a look-ahead planner that sees the boxes) would
-    /// pay least for as the next step: the teacher judging the policy's own proposals.
+    /// The component the config's look-ahead planner, seeing every box, would pay least for
+    /// as the next step (`play.choice = "lookahead"`, with `play.lookahead_margin_m`).
     /// Obstacle task only; slow.
     Planned,
 }
@@ -169,7 +170,7 @@ pub fn eval(
     checkpoint: &Path,
     run: &EvalRun,
     overrides: &[String],
-    component: ComponentChoice,
+    component: Option<ComponentChoice>,
     json: bool,
 ) -> CliResult {
     let mut policy = rl::load_policy(checkpoint)?;
@@ -178,13 +179,22 @@ pub fn eval(
     let given = given_paths(&exp, run.paths)?;
     let episodes = episode_count(run.episodes, given.as_deref())?;
     let seed = run.seed;
-    let judges = exp.task.kind == TaskKind::Obstacles && exp.scripted.judges_actions();
+    let component = component.unwrap_or(match exp.play.choice {
+        PlayChoice::Likeliest => ComponentChoice::Likeliest,
+        PlayChoice::Lookahead => ComponentChoice::Planned,
+    });
+    let judges = exp.task.kind == TaskKind::Obstacles && exp.scripted.lookahead_steps > 0;
     if component == ComponentChoice::Planned && !judges {
         return Err(CliError::input(
-            "--component planned: needs the obstacle task with a look-ahead teacher that sees \
-             the boxes (scripted.lookahead_steps > 0, scripted.teacher_sight \"all\" or \"range\")",
+            "--component planned: needs the obstacle task with a look-ahead planner \
+             (scripted.lookahead_steps > 0)",
         ));
     }
+    let look_ahead = PlayConfig {
+        choice: PlayChoice::Lookahead,
+        ..exp.play
+    };
+    let mut chooser = ProposalChooser::new(&look_ahead, &exp.scripted, policy.components());
     let summary = match exp.task.kind {
         TaskKind::PointMass if component != ComponentChoice::Likeliest => {
             return Err(CliError::input(
@@ -206,7 +216,6 @@ pub fn eval(
             let (k, a) = (policy.components(), policy.action_size());
             let (mut means, mut log_weights) = (vec![0f32; k * a], vec![0f32; k]);
             let mut answer = vec![0f32; a];
-            let mut costs = vec![0f32; k];
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             run_episodes_on(env, episodes, seed, |env, obs, action| {
                 policy.act_components(obs, &mut means, &mut log_weights);
@@ -218,17 +227,7 @@ pub fn eval(
                         env.teacher_answer(&exp.scripted, &means[lean * a..][..a], &mut answer);
                         nearest_component(&means, &answer)
                     }
-                    ComponentChoice::Planned => {
-                        if env.teacher_query_costs(&exp.scripted, &means, &mut costs) {
-                            costs
-                                .iter()
-                                .enumerate()
-                                .min_by(|a, b| a.1.total_cmp(b.1))
-                                .map_or(0, |(c, _)| c)
-                        } else {
-                            likeliest(&log_weights)
-                        }
-                    }
+                    ComponentChoice::Planned => chooser.choose(env, &means, &log_weights),
                 };
                 action.copy_from_slice(&means[c * a..][..a]);
             })

@@ -10,8 +10,9 @@
 use crate::motion::settings::MotionConfig;
 pub mod learning;
 
+use crate::tasks::play::{PlayChoice, PlayConfig};
 use crate::tasks::scripted::ScriptedConfig;
-use crate::tasks::TaskConfig;
+use crate::tasks::{TaskConfig, TaskKind};
 use crate::validate::{require, ConfigError, Range};
 use learning::{CheckpointConfig, PolicyConfig, PpoConfig};
 use serde::{Deserialize, Serialize};
@@ -45,6 +46,7 @@ pub struct Experiment {
     pub policy: PolicyConfig,
     pub ppo: PpoConfig,
     pub checkpoint: CheckpointConfig,
+    pub play: PlayConfig,
 }
 
 /// Parses one `KEY=VALUE` override into `table`. The value is read as a TOML value, and as a
@@ -135,12 +137,22 @@ impl Experiment {
              that sees the boxes (scripted.lookahead_steps > 0, teacher_sight \"all\" or \"range\")"
                 .into()
         })?;
+        self.play.validate()?;
+        let looks = self.play.choice == PlayChoice::Lookahead;
+        let can = self.task.kind == TaskKind::Obstacles
+            && self.policy.mixture_components > 1
+            && self.scripted.lookahead_steps > 0;
+        require(!looks || can, "play.choice", || {
+            "\"lookahead\" needs the obstacle task, a mixture policy (policy.mixture_components > 1) \
+             and a look-ahead planner (scripted.lookahead_steps > 0)"
+                .into()
+        })?;
         Ok(())
     }
 
     /// Every section's numeric ranges (its `RANGES`), as `(section, ranges)`: what
     /// [`Self::validate`] checks and docs/configuration.md lists.
-    pub fn ranges() -> [(&'static str, &'static [Range]); 7] {
+    pub fn ranges() -> [(&'static str, &'static [Range]); 8] {
         [
             ("motion", crate::motion::settings::RANGES),
             ("task", crate::tasks::RANGES),
@@ -149,6 +161,7 @@ impl Experiment {
             ("policy", crate::config::learning::POLICY_RANGES),
             ("ppo", crate::config::learning::PPO_RANGES),
             ("checkpoint", crate::config::learning::CHECKPOINT_RANGES),
+            ("play", crate::tasks::play::RANGES),
         ]
     }
 
@@ -175,6 +188,24 @@ mod tests {
             .unwrap_err()
             .contains("a.b is not a table"));
         assert!(apply_override(&mut t, "novalue").is_err());
+    }
+
+    #[test]
+    fn the_look_ahead_choice_needs_a_task_it_can_judge() {
+        let parse = |toml: &str| Experiment::from_toml_str(toml, "x.toml", &[]);
+        for bad in [
+            "[play]\nchoice = \"lookahead\"\n",
+            "[play]\nchoice = \"anywhere\"\n",
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.contains("play.choice"), "{e}");
+        }
+        let e = parse("[play]\nlookahead_margin_m = -1\n").unwrap_err();
+        assert!(e.contains("play.lookahead_margin_m"), "{e}");
+        let navigate = std::fs::read_to_string("configs/navigate.toml").unwrap();
+        let exp = parse(&navigate).unwrap();
+        assert_eq!(exp.play.choice, PlayChoice::Lookahead);
+        assert_eq!(exp.play.judge(&exp.scripted).seeing_margin_m, 0.0);
     }
 
     #[test]

@@ -270,6 +270,12 @@ impl PolicyNet {
         &self.scratch.logits
     }
 
+    /// Every component's mean for the last [`Self::act`] (component-major, `components() *
+    /// action_size()`), for a caller that chooses among them itself.
+    pub fn last_means(&self) -> &[f32] {
+        &self.scratch.heads
+    }
+
     /// What the policy file holds beside its weights.
     pub fn layout(&self) -> PolicyLayout {
         let conv = |c: &Conv| [c.out_channels, c.kernel, c.stride];

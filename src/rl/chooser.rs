@@ -9,8 +9,13 @@
 //! 1. **Data** ([`ChoiceData`]): states the policy visited, each with its K means, the
 //!    teacher's cost of each, and which one the policy's weights put first.
 //! 2. **Fit** ([`fit_chooser`]): a network of the policy's own shape (encoder and trunk, one
-//!    output) scores `[state, proposal]`; a softmax of the K scores is fitted to the
-//!    teacher's shares (a softmax of minus cost over `temperature`) by cross-entropy.
+//!    output) scores `[state, proposal]`, to one of two [`ChooserTarget`]s:
+//!    - `Cheapest`: a softmax of the K scores is fitted to the teacher's shares (a softmax of
+//!      minus cost over `temperature`) by cross-entropy; the best scored is chosen.
+//!    - `Hits`: each score is the log-odds that the teacher judges the proposal a hit, fitted
+//!      by cross-entropy with the rare hits weighted up to balance the misses; the policy's
+//!      likeliest proposal among those judged safe is chosen (a veto: the policy's weights
+//!      keep the choice of the way, the scorer only learns what runs into boxes).
 //! 3. **Measure**, after every epoch, on held-out states: the share of states whose chosen
 //!    proposal the teacher judges a hit, and the cost over the cheapest proposal's (capped),
 //!    against the same for the policy's weights.
@@ -52,6 +57,8 @@ pub struct ChoiceData {
     pub proposals: Vec<f32>,
     /// Per state: the teacher's cost of each proposal, `[K]`.
     pub costs: Vec<f32>,
+    /// Per state: the log weights the policy gives its proposals, `[K]`.
+    pub log_weights: Vec<f32>,
     /// Per state: the proposal the policy's weights put first.
     pub likeliest: Vec<usize>,
     pub held_out: Vec<bool>,
@@ -66,6 +73,7 @@ impl ChoiceData {
             obs: Vec::new(),
             proposals: Vec::new(),
             costs: Vec::new(),
+            log_weights: Vec::new(),
             likeliest: Vec::new(),
             held_out: Vec::new(),
         }
@@ -84,27 +92,40 @@ impl ChoiceData {
         self.spec.grid_len() + self.spec.state
     }
 
-    /// Adds one state: its observation (the policy's, whole), proposals, costs and the
-    /// policy's likeliest proposal.
+    /// Adds one state: its observation (the policy's, whole), proposals, their costs and the
+    /// policy's log weights of them.
     pub fn push(
         &mut self,
         obs: &[f32],
         proposals: &[f32],
         costs: &[f32],
-        likeliest: usize,
+        log_weights: &[f32],
         held_out: bool,
     ) {
         self.obs.extend_from_slice(&obs[..self.seen()]);
         self.proposals.extend_from_slice(proposals);
         self.costs.extend_from_slice(costs);
-        self.likeliest.push(likeliest);
+        self.log_weights.extend_from_slice(log_weights);
+        self.likeliest.push(likeliest(log_weights));
         self.held_out.push(held_out);
     }
+}
+
+/// What the scorer learns, and so how it chooses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChooserTarget {
+    /// The teacher's shares among the proposals: it chooses the best scored.
+    Cheapest,
+    /// Whether the teacher judges each proposal a hit: it vetoes those, and the policy's
+    /// weights choose among the rest.
+    Hits,
 }
 
 /// How to fit.
 #[derive(Debug, Clone, Serialize)]
 pub struct ChooserOptions {
+    pub target: ChooserTarget,
     pub epochs: usize,
     /// States per gradient step (each is K scorer rows).
     pub minibatch_size: usize,
@@ -117,6 +138,7 @@ pub struct ChooserOptions {
 impl Default for ChooserOptions {
     fn default() -> Self {
         Self {
+            target: ChooserTarget::Cheapest,
             epochs: 10,
             minibatch_size: 128,
             learning_rate: 1e-3,
@@ -137,11 +159,23 @@ pub struct ChoiceQuality {
     pub cheapest_share: f64,
 }
 
+/// How well a hit scorer tells hits apart on held-out proposals (a proposal is flagged when
+/// its odds of a hit are above even).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct HitQuality {
+    /// Share of the hits it flags.
+    pub recall: f64,
+    /// Share of its flags that are hits.
+    pub precision: f64,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct ChooserEpoch {
     pub epoch: usize,
     pub train_cross_entropy: f64,
     pub held_out: ChoiceQuality,
+    /// `Hits` target only.
+    pub hits: Option<HitQuality>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -152,6 +186,10 @@ pub struct ChooserReport {
     /// The policy's weights on the held-out states, and a choice of the cheapest (0 regret).
     pub likeliest: ChoiceQuality,
     pub cheapest_hit_share: f64,
+    /// Share of the training proposals that are hits, and the weight each of those has in
+    /// the `Hits` fit (misses 1).
+    pub hit_row_share: f64,
+    pub hit_weight: f32,
     pub epochs: Vec<ChooserEpoch>,
     pub fit_s: f64,
 }
@@ -173,9 +211,15 @@ impl fmt::Display for ChooserReport {
             self.cheapest_hit_share
         )?;
         for e in &self.epochs {
+            let hits = e.hits.map_or(String::new(), |h| {
+                format!(
+                    "; hits flagged {:.3}, flags right {:.3}",
+                    h.recall, h.precision
+                )
+            });
             writeln!(
                 f,
-                "epoch {:>3}: train cross-entropy {:.4}; held out, the chooser: {}",
+                "epoch {:>3}: train cross-entropy {:.4}; held out, the chooser: {}{hits}",
                 e.epoch,
                 e.train_cross_entropy,
                 q(&e.held_out)
@@ -188,6 +232,7 @@ impl fmt::Display for ChooserReport {
 /// A fitted scorer of `[state, proposal]`.
 pub struct Chooser {
     model: ActorCritic,
+    target: ChooserTarget,
     norm: ObsNormalizer,
     seen: usize,
     components: usize,
@@ -196,9 +241,10 @@ pub struct Chooser {
 }
 
 impl Chooser {
-    /// The proposal (index into the K of `proposals`, `[K, action_size]`) it scores best in
-    /// the state of observation `obs` (the policy's, whole).
-    pub fn choose(&mut self, obs: &[f32], proposals: &[f32]) -> usize {
+    /// The proposal (index into the K of `proposals`, `[K, action_size]`) it chooses in the
+    /// state of observation `obs` (the policy's, whole), where the policy gives the
+    /// proposals `log_weights`.
+    pub fn choose(&mut self, obs: &[f32], proposals: &[f32], log_weights: &[f32]) -> usize {
         let (k, seen, ad) = (self.components, self.seen, self.action_size);
         let mut rows = std::mem::take(&mut self.rows);
         rows.resize(k * (seen + ad), 0.0);
@@ -206,9 +252,9 @@ impl Chooser {
             self.norm.normalize(&obs[..seen], &mut row[..seen]);
             row[seen..].copy_from_slice(&proposals[c * ad..][..ad]);
         }
-        let best = likeliest(&self.scores(&rows, k)); // the best scored
+        let scores = self.scores(&rows, k);
         self.rows = rows;
-        best
+        pick(self.target, &scores, log_weights)
     }
 
     fn scores(&self, rows: &[f32], n: usize) -> Vec<f32> {
@@ -220,6 +266,27 @@ impl Chooser {
         host(self.model.policy.heads(x).0)
     }
 }
+
+/// The proposal chosen by a scorer's `scores` of them: the best scored, or, when they are the
+/// log-odds of hits, the likeliest by the policy's `log_weights` of those judged safe (of
+/// none, the least likely hit).
+fn pick(target: ChooserTarget, scores: &[f32], log_weights: &[f32]) -> usize {
+    match target {
+        ChooserTarget::Cheapest => likeliest(scores),
+        ChooserTarget::Hits => {
+            let safe = (0..scores.len())
+                .filter(|&c| scores[c] < 0.0)
+                .max_by(|&a, &b| log_weights[a].total_cmp(&log_weights[b]));
+            safe.unwrap_or_else(|| {
+                let odds: Vec<f32> = scores.iter().map(|s| -s).collect();
+                likeliest(&odds)
+            })
+        }
+    }
+}
+
+/// The most a rare hit weighs against a miss in the `Hits` fit.
+const MAX_HIT_WEIGHT: f32 = 50.0;
 
 /// Fits a scorer of `data`'s proposals with the network shape of `policy`.
 pub fn fit_chooser(
@@ -267,20 +334,36 @@ pub fn fit_chooser(
         .map_err(|e| e.to_string())?;
     let mut optim = burn::optim::AdamConfig::new().with_epsilon(1e-5).init();
     let width = seen + ad;
-    // The scorer rows and the teacher's shares of states `states`.
+    let is_hit = |cost: f32| (cost >= HIT_COST_M) as u8 as f32;
+    let train_hits: f32 = train
+        .iter()
+        .flat_map(|&s| &data.costs[s * k..(s + 1) * k])
+        .map(|&c| is_hit(c))
+        .sum();
+    let hit_row_share = train_hits as f64 / (train.len() * k) as f64;
+    let hit_weight =
+        ((train.len() * k) as f32 / train_hits.max(1.0) - 1.0).clamp(1.0, MAX_HIT_WEIGHT);
+    // The scorer rows of states `states` and what they learn: the teacher's shares of each
+    // state's proposals, or whether each is a hit.
     let batch = |states: &[usize]| {
         let mut rows = Vec::with_capacity(states.len() * k * width);
-        let mut shares = Vec::with_capacity(states.len() * k);
+        let mut targets = Vec::with_capacity(states.len() * k);
         for &s in states {
             for c in 0..k {
                 rows.extend_from_slice(&obs[s * seen..(s + 1) * seen]);
                 rows.extend_from_slice(&data.proposals[(s * k + c) * ad..][..ad]);
             }
-            let mut share = data.costs[s * k..(s + 1) * k].to_vec();
-            weights_from_costs(&mut share, opts.temperature);
-            shares.extend_from_slice(&share);
+            let costs = &data.costs[s * k..(s + 1) * k];
+            match opts.target {
+                ChooserTarget::Cheapest => {
+                    let mut share = costs.to_vec();
+                    weights_from_costs(&mut share, opts.temperature);
+                    targets.extend_from_slice(&share);
+                }
+                ChooserTarget::Hits => targets.extend(costs.iter().map(|&c| is_hit(c))),
+            }
         }
-        (rows, shares)
+        (rows, targets)
     };
     // How good the picks `pick(j, s)` are on held-out state `s`, the `j`-th held out.
     let quality = |pick: &dyn Fn(usize, usize) -> usize| {
@@ -332,26 +415,55 @@ pub fn fit_chooser(
         let (mut sum, mut steps) = (0.0, 0);
         for states in order.chunks(opts.minibatch_size) {
             let n = states.len();
-            let (rows, shares) = batch(states);
+            let (rows, targets) = batch(states);
             let x = Tensor::<2>::from_data(TensorData::new(rows, [n * k, width]), &device);
-            let shares = Tensor::<2>::from_data(TensorData::new(shares, [n, k]), &device);
+            let targets = Tensor::<2>::from_data(TensorData::new(targets, [n, k]), &device);
             let scores = model.policy.heads(x).0.reshape([n, k]);
-            let log_p = burn::tensor::activation::log_softmax(scores, 1);
-            let loss = -(log_p * shares).sum() / n as f32;
+            let loss = match opts.target {
+                ChooserTarget::Cheapest => {
+                    let log_p = burn::tensor::activation::log_softmax(scores, 1);
+                    -(log_p * targets).sum() / n as f32
+                }
+                ChooserTarget::Hits => {
+                    use burn::tensor::activation::log_sigmoid;
+                    let hit = log_sigmoid(scores.clone()) * targets.clone() * hit_weight;
+                    let miss = log_sigmoid(-scores) * (-targets + 1.0);
+                    -(hit + miss).sum() / n as f32
+                }
+            };
             sum += host(loss.clone().detach().reshape([1, 1]))[0] as f64;
             steps += 1;
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(opts.learning_rate, model, grads);
         }
         let scores = held_out_scores(&model);
+        let hits = (opts.target == ChooserTarget::Hits).then(|| {
+            let rows = held_out
+                .iter()
+                .flat_map(|&s| &data.costs[s * k..(s + 1) * k]);
+            let (mut flagged_hits, mut hits, mut flags) = (0usize, 0usize, 0usize);
+            for (&cost, &score) in rows.zip(&scores) {
+                let (hit, flag) = (cost >= HIT_COST_M, score >= 0.0);
+                flagged_hits += (hit && flag) as usize;
+                hits += hit as usize;
+                flags += flag as usize;
+            }
+            HitQuality {
+                recall: flagged_hits as f64 / hits.max(1) as f64,
+                precision: flagged_hits as f64 / flags.max(1) as f64,
+            }
+        });
+        let weights = |s: usize| &data.log_weights[s * k..(s + 1) * k];
         epochs.push(ChooserEpoch {
             epoch,
             train_cross_entropy: sum / steps.max(1) as f64,
-            held_out: quality(&|j, _| likeliest(&scores[j * k..(j + 1) * k])),
+            held_out: quality(&|j, s| pick(opts.target, &scores[j * k..(j + 1) * k], weights(s))),
+            hits,
         });
     }
     let chooser = Chooser {
         model: model.valid(),
+        target: opts.target,
         norm,
         seen,
         components: k,
@@ -364,6 +476,8 @@ pub fn fit_chooser(
         held_out_states: held_out.len(),
         likeliest: by_weights,
         cheapest_hit_share,
+        hit_row_share,
+        hit_weight,
         epochs,
         fit_s: start.elapsed().as_secs_f64(),
     };
@@ -396,7 +510,13 @@ mod tests {
                 .iter()
                 .map(|p| 10.0 * (p - obs[0]).abs())
                 .collect();
-            data.push(&obs, &proposals, &costs, 0, i % 5 == 0);
+            data.push(
+                &obs,
+                &proposals,
+                &costs,
+                &[0.0, -1.0, -1.0, -1.0],
+                i % 5 == 0,
+            );
         }
         let policy = PolicyConfig {
             hidden_sizes: vec![32, 32],
@@ -408,12 +528,16 @@ mod tests {
             learning_rate: 3e-3,
             temperature: 1.0,
             seed: 1,
+            target: ChooserTarget::Cheapest,
         };
         let (mut chooser, report) = fit_chooser(&data, &policy, &opts).unwrap();
         let last = report.epochs.last().unwrap().held_out;
         assert!(report.likeliest.cheapest_share < 0.35, "{report}");
         assert!(last.cheapest_share > 0.8, "{report}");
         // Played: of proposals 0.9, -0.5 and 0.1 in a state whose number is -0.4.
-        assert_eq!(chooser.choose(&[-0.4, 0.0], &[0.9, -0.5, 0.1, 0.8]), 1);
+        assert_eq!(
+            chooser.choose(&[-0.4, 0.0], &[0.9, -0.5, 0.1, 0.8], &[0.0; 4]),
+            1
+        );
     }
 }

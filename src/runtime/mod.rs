@@ -35,6 +35,7 @@ pub use crate::tasks::obstacles::boxes::BoxMotion;
 use crate::tasks::obstacles::boxes::MovingBox;
 use crate::tasks::obstacles::ground;
 use crate::tasks::path::shapes::given_path;
+use crate::tasks::play::ProposalChooser;
 use crate::tasks::scripted::ScriptedConfig;
 use crate::tasks::task_env::TaskEnv;
 use frames::FrameBuffer;
@@ -105,6 +106,8 @@ pub struct Character {
     /// is walked at (the last path's).
     scripted: ScriptedConfig,
     path_speed: f32,
+    /// Which of the policy's proposals [`Self::step`] plays (`[play]` of the bundle's config).
+    chooser: ProposalChooser,
 }
 
 /// A bundle loaded once for any number of characters: they share its motion database and
@@ -184,6 +187,7 @@ impl Character {
     pub fn from_shared(bundle: &SharedBundle) -> Result<Character, String> {
         let experiment = &bundle.experiment;
         let policy = bundle.policy.clone();
+        let policy_components = policy.components();
         let db = bundle.database.clone();
         let mut env = TaskEnv::new(
             db.clone(),
@@ -237,6 +241,11 @@ impl Character {
             shown_counts: LiveCounts::default(),
             scripted: experiment.scripted,
             path_speed: DEFAULT_PATH_SPEED,
+            chooser: ProposalChooser::new(
+                &experiment.play,
+                &experiment.scripted,
+                policy_components,
+            ),
         };
         character.reset(0.0, 0.0, 0.0, None)?;
         Ok(character)
@@ -517,6 +526,12 @@ impl Character {
                 if !self.env.idle_query(&self.scripted, &mut self.action) {
                     let n = self.bundle_policy.observation_size();
                     self.bundle_policy.act(&self.obs[..n], &mut self.action);
+                    if self.chooser.looks_ahead() {
+                        let net = &self.bundle_policy;
+                        let (means, logits) = (net.last_means(), net.last_logits());
+                        self.chooser
+                            .play(&mut self.env, means, logits, &mut self.action);
+                    }
                 }
                 self.control_step();
             }

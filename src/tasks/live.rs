@@ -50,8 +50,9 @@ pub enum Controller {
     Scripted,
 }
 
-/// A policy: the deterministic action for a raw observation.
-pub type PolicyFn = Box<dyn FnMut(&[f32], &mut [f32]) + Send>;
+/// A policy: the deterministic action for a raw observation, in the state of the task (which
+/// a look-ahead choice among a mixture's proposals judges them in; see [`super::play`]).
+pub type PolicyFn = Box<dyn FnMut(&mut TaskEnv, &[f32], &mut [f32]) + Send>;
 
 /// One frame as shown: the root on the ground, its yaw, every joint's world position.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -406,7 +407,9 @@ impl LiveSim {
     pub fn step(&mut self, out: &mut Vec<LiveFrame>) {
         match (self.controller, self.policy.as_mut()) {
             _ if self.env.idle_query(&self.scripted, &mut self.action) => {}
-            (Controller::Policy, Some(policy)) => policy(&self.obs, &mut self.action),
+            (Controller::Policy, Some(policy)) => {
+                policy(&mut self.env, &self.obs, &mut self.action)
+            }
             _ => self
                 .env
                 .scripted_query(&self.scripted, self.sight, &mut self.action),

@@ -6,6 +6,7 @@ pub mod goal_chain;
 pub mod live;
 pub mod obstacles;
 pub mod path;
+pub mod play;
 pub mod recording;
 pub mod route;
 pub mod scripted;

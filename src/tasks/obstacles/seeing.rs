@@ -85,7 +85,13 @@ impl ObstacleEnv {
             });
         if stale {
             let c = &self.inner.config;
-            self.seen_paths.recenter(self.origin);
+            // Where a game plays it, the window follows the character as the route's does.
+            if self.route_window_follows {
+                self.seen_paths.follow(ground(m.root_position));
+            } else {
+                self.seen_paths.recenter(self.origin);
+            }
+            let window = (self.seen_paths.window_center(), c.area_size / 2.0);
             profile::time(Section::TeacherPaths, || {
                 self.seen_paths
                     .compute(seen, c.character_radius_m, goal, None)
@@ -97,7 +103,7 @@ impl ObstacleEnv {
                     ground(self.inner.matcher.root_position),
                     speed,
                     seen,
-                    (self.origin, c.area_size / 2.0),
+                    window,
                     radius,
                     goal,
                     c.success_radius_m,

@@ -13,7 +13,7 @@
 //! use mmrl::tasks::play::{PlayChoice, PlayConfig, ProposalChooser};
 //! use mmrl::tasks::scripted::ScriptedConfig;
 //! let play = PlayConfig { choice: PlayChoice::Likeliest, ..PlayConfig::default() };
-//! let mut chooser = ProposalChooser::new(&play, &ScriptedConfig::default(), 2);
+//! let chooser = ProposalChooser::new(&play, &ScriptedConfig::default(), 2);
 //! assert!(!chooser.looks_ahead());
 //! ```
 

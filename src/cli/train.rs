@@ -10,7 +10,7 @@ use mmrl::profile::{self, Section};
 use mmrl::rl::env::{Done, Env, EpisodeInfo};
 use mmrl::rl::{self, BenchPpoOptions, PointMass, RlError, TrainSetup, TrainSummary};
 use mmrl::tasks::baseline::{episode_seed, run_episodes_on, EpisodeSummary};
-use mmrl::tasks::play::{PlayChoice, PlayConfig, ProposalChooser};
+use mmrl::tasks::play::{can_look_ahead, PlayChoice, PlayConfig, ProposalChooser};
 use mmrl::tasks::TaskKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -183,8 +183,7 @@ pub fn eval(
         PlayChoice::Likeliest => ComponentChoice::Likeliest,
         PlayChoice::Lookahead => ComponentChoice::Planned,
     });
-    let judges = exp.task.kind == TaskKind::Obstacles && exp.scripted.lookahead_steps > 0;
-    if component == ComponentChoice::Planned && !judges {
+    if component == ComponentChoice::Planned && !can_look_ahead(&exp.task, &exp.scripted) {
         return Err(CliError::input(
             "--component planned: needs the obstacle task with a look-ahead planner \
              (scripted.lookahead_steps > 0)",

@@ -10,9 +10,9 @@
 use crate::motion::settings::MotionConfig;
 pub mod learning;
 
-use crate::tasks::play::{PlayChoice, PlayConfig};
+use crate::tasks::play::{can_look_ahead, PlayChoice, PlayConfig};
 use crate::tasks::scripted::ScriptedConfig;
-use crate::tasks::{TaskConfig, TaskKind};
+use crate::tasks::TaskConfig;
 use crate::validate::{require, ConfigError, Range};
 use learning::{CheckpointConfig, PolicyConfig, PpoConfig};
 use serde::{Deserialize, Serialize};
@@ -139,9 +139,7 @@ impl Experiment {
         })?;
         self.play.validate()?;
         let looks = self.play.choice == PlayChoice::Lookahead;
-        let can = self.task.kind == TaskKind::Obstacles
-            && self.policy.mixture_components > 1
-            && self.scripted.lookahead_steps > 0;
+        let can = can_look_ahead(&self.task, &self.scripted) && self.policy.mixture_components > 1;
         require(!looks || can, "play.choice", || {
             "\"lookahead\" needs the obstacle task, a mixture policy (policy.mixture_components > 1) \
              and a look-ahead planner (scripted.lookahead_steps > 0)"

@@ -19,6 +19,7 @@
 
 use super::scripted::{ScriptedConfig, Sight};
 use super::task_env::TaskEnv;
+use super::{TaskConfig, TaskKind};
 use crate::policy::mixture::likeliest;
 use crate::validate::{check_ranges, ConfigError, Range};
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,12 @@ impl Default for PlayConfig {
 
 /// `[play]`'s ranges (see [`Range`]).
 pub const RANGES: &[Range] = &[Range::closed("lookahead_margin_m", 0.0, 2.0)];
+
+/// Whether a look-ahead can judge proposals in this task: the obstacle task with a
+/// look-ahead planner (`scripted.lookahead_steps` > 0).
+pub fn can_look_ahead(task: &TaskConfig, scripted: &ScriptedConfig) -> bool {
+    task.kind == TaskKind::Obstacles && scripted.lookahead_steps > 0
+}
 
 impl PlayConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {

@@ -812,8 +812,14 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
     let mut obs = vec![0.0; env.observation_spec().size()];
     // Proposals of walking towards a goal 8 m ahead, away from it, and standing: their costs
     // with nothing in the way, and with a wall across the way ahead.
-    let mut costs_among = |boxes: Vec<MovingBox>| {
+    let mut costs_among = |scripted: &ScriptedConfig, boxes: Vec<MovingBox>, stood_s: f32| {
         env.reset(4, &mut obs);
+        env.boxes.clear();
+        let mut stand = [0f32; 12];
+        for _ in 0..(stood_s / env.inner.step_seconds()).round() as usize {
+            trajectory_towards(&env.inner.matcher, Vec3::ZERO, scripted, &mut stand);
+            env.step(&stand, &mut obs);
+        }
         let (rotation, _, world) = character_frame(&env);
         let goal = world(Vec2::new(0.0, 8.0));
         env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
@@ -830,14 +836,14 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
             .chunks_exact_mut(12)
             .zip([ahead, -ahead, Vec3::ZERO])
         {
-            trajectory_towards(&env.inner.matcher, v, &scripted, q);
+            trajectory_towards(&env.inner.matcher, v, scripted, q);
         }
         let mut costs = [0f32; 3];
-        assert!(!env.query_costs_seeing(&scripted, Sight::Sensor, &queries, &mut costs));
-        assert!(env.query_costs_seeing(&scripted, Sight::All, &queries, &mut costs));
+        assert!(!env.query_costs_seeing(scripted, Sight::Sensor, &queries, &mut costs));
+        assert!(env.query_costs_seeing(scripted, Sight::All, &queries, &mut costs));
         costs
     };
-    let open = costs_among(Vec::new());
+    let open = costs_among(&scripted, Vec::new(), 0.0);
     let [towards, away, stand] = open;
     assert!(towards + 0.5 < stand && towards + 0.5 < away, "{open:?}");
     // A wall 1.2 m ahead across the way, 3 m wide (the box's axis along the character's left).
@@ -847,11 +853,31 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
         half_extents: Vec2::new(1.5, 0.2),
         velocity: Vec2::ZERO,
     };
-    let walled = costs_among(vec![wall]);
+    let walled = costs_among(&scripted, vec![wall], 0.0);
     assert!(
         walled[0] > towards + 1.0,
         "open {open:?}, walled {walled:?}"
     );
+    // A cost of standing: for a character that has stood for 2 s, the proposal whose first
+    // step stands pays all of it (a start from a stand is slow too, so no proposal pays
+    // more); for one walking (as the episode starts), walking on pays nothing.
+    let stalling = ScriptedConfig {
+        standing_cost_m: 1.0,
+        ..scripted
+    };
+    let mut extra = |stood_s| {
+        let (plain, priced) = (
+            costs_among(&scripted, Vec::new(), stood_s),
+            costs_among(&stalling, Vec::new(), stood_s),
+        );
+        let extra: Vec<f32> = priced.iter().zip(plain).map(|(p, o)| p - o).collect();
+        extra
+    };
+    let stood = extra(2.0);
+    assert!((0.9..=1.0).contains(&stood[2]), "standing pays {stood:?}");
+    assert!(stood.iter().all(|e| (0.0..=1.0).contains(e)), "{stood:?}");
+    let walking = extra(0.0);
+    assert_eq!(walking[0], 0.0, "walking on pays {walking:?}");
 }
 
 #[test]

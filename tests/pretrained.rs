@@ -54,12 +54,12 @@ fn the_shipped_obstacle_policy_reaches_its_readme_figure() {
 
 #[test]
 fn the_shipped_route_policy_reaches_its_readme_figure() {
-    // Its proposals chosen by the look-ahead (`[play]`): 0.971 on 1,000 episodes (README:
-    // 0.968, the mean of three training seeds);
+    // Its proposals chosen by the look-ahead (`[play]`): 0.967 on 1,000 episodes (README:
+    // 0.967, the mean of three training seeds too);
     // 100 episodes vary by about 0.03 at that rate, and another CPU moves a run's figures
     // by about as much again.
     let success = check("navigate", 100);
-    assert!(success >= 0.90, "success {success} (1,000 episodes: 0.971)");
+    assert!(success >= 0.90, "success {success} (1,000 episodes: 0.967)");
 }
 
 #[test]

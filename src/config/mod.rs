@@ -198,8 +198,20 @@ mod tests {
             let e = parse(bad).unwrap_err();
             assert!(e.contains("play.choice"), "{e}");
         }
-        let e = parse("[play]\nlookahead_margin_m = -1\n").unwrap_err();
-        assert!(e.contains("play.lookahead_margin_m"), "{e}");
+        for (bad, key) in [
+            (
+                "[play]\nlookahead_margin_m = -1\n",
+                "play.lookahead_margin_m",
+            ),
+            ("[play]\nstanding_cost_m = 11\n", "play.standing_cost_m"),
+            (
+                "[scripted]\nstanding_cost_m = -0.5\n",
+                "scripted.standing_cost_m",
+            ),
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.contains(key), "{e}");
+        }
         let navigate = std::fs::read_to_string("configs/navigate.toml").unwrap();
         let exp = parse(&navigate).unwrap();
         assert_eq!(exp.play.choice, PlayChoice::Lookahead);

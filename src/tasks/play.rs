@@ -44,6 +44,10 @@ pub struct PlayConfig {
     /// teacher's `scripted.seeing_margin_m`, which teaches with more room than a choice
     /// among finished proposals needs).
     pub lookahead_margin_m: f32,
+    /// `lookahead`: metres a proposal pays whose next step, played on the database, stands
+    /// (as `scripted.standing_cost_m`, which the teacher keeps): where waiting and walking on
+    /// reach the goal about as soon, the character walks on.
+    pub standing_cost_m: f32,
 }
 
 impl Default for PlayConfig {
@@ -51,12 +55,16 @@ impl Default for PlayConfig {
         Self {
             choice: PlayChoice::Likeliest,
             lookahead_margin_m: 0.0,
+            standing_cost_m: 0.0,
         }
     }
 }
 
 /// `[play]`'s ranges (see [`Range`]).
-pub const RANGES: &[Range] = &[Range::closed("lookahead_margin_m", 0.0, 2.0)];
+pub const RANGES: &[Range] = &[
+    Range::closed("lookahead_margin_m", 0.0, 2.0),
+    Range::closed("standing_cost_m", 0.0, 10.0),
+];
 
 /// Whether a look-ahead can judge proposals in this task: the obstacle task with a
 /// look-ahead planner (`scripted.lookahead_steps` > 0).
@@ -70,11 +78,12 @@ impl PlayConfig {
     }
 
     /// The planner that judges the proposals: the config's teacher, seeing every box, with
-    /// this section's margin.
+    /// this section's margin and cost of standing.
     pub fn judge(&self, scripted: &ScriptedConfig) -> ScriptedConfig {
         ScriptedConfig {
             teacher_sight: Sight::All,
             seeing_margin_m: self.lookahead_margin_m,
+            standing_cost_m: self.standing_cost_m,
             ..*scripted
         }
     }

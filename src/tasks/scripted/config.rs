@@ -48,6 +48,10 @@ pub struct ScriptedConfig {
     /// after playing its first step on the character (see [`super::lookahead`]); 0: the
     /// sampled planner's one play-out of `horizon_s`.
     pub lookahead_steps: usize,
+    /// Look-ahead planner: metres a plan pays whose first step, played on the database,
+    /// stands, less the faster it goes (nothing from `walk_speed` up). Where waiting and
+    /// walking on reach the goal about as soon, the character walks on.
+    pub standing_cost_m: f32,
     /// Look-ahead planner with a route (`task.route_points`): metres of cost a candidate pays
     /// for heading against the route's way (half at right angles, and for standing), so that
     /// of dodges about as good the teacher takes the side the route takes, which the policy
@@ -143,6 +147,7 @@ impl Default for ScriptedConfig {
             follow_policy: 0.0,
             seeing_margin_m: 0.05,
             lookahead_steps: 0,
+            standing_cost_m: 0.0,
             follow_route: 0.0,
             path_query: PathQuery::Corner,
         }
@@ -162,6 +167,7 @@ pub const RANGES: &[Range] = &[
     Range::closed("follow_policy", 0.0, 1000.0),
     Range::closed("seeing_margin_m", 0.0, 2.0),
     Range::closed("lookahead_steps", 0.0, 25.0),
+    Range::closed("standing_cost_m", 0.0, 10.0),
     Range::closed("follow_route", 0.0, 100.0),
 ];
 

@@ -158,7 +158,8 @@ impl ScriptedConfig {
 
     /// What a plan costs whose first step asks `first` (writing its query) and whose holding
     /// on asks for velocity `hold`: the first step played as the task will play it, then the
-    /// better of holding, standing and descending for `lookahead_steps` more.
+    /// better of holding, standing and descending for `lookahead_steps` more; and, if the
+    /// first step stands, its [`Self::stall_cost`].
     fn plan_cost(
         &self,
         first_query: impl Fn(&Matcher, &mut [f32]),
@@ -186,8 +187,9 @@ impl ScriptedConfig {
             1,
             &mut outcome,
         );
+        let stall = self.stall_cost(character, outcome.end);
         if outcome.hit_s.is_some() || outcome.arrived_s.is_some() || self.lookahead_steps == 0 {
-            return self.outcome_cost(&outcome, world, to_go);
+            return self.outcome_cost(&outcome, world, to_go) + stall;
         }
         let mut best = f32::INFINITY;
         for carry_on in [CarryOn::Hold(hold), CarryOn::Stand, CarryOn::Descend] {
@@ -218,7 +220,18 @@ impl ScriptedConfig {
             };
             best = best.min(self.outcome_cost(&branch, world, to_go) + swerve);
         }
-        best
+        best + stall
+    }
+
+    /// What a plan pays ([`ScriptedConfig::standing_cost_m`]) whose first step, from where
+    /// `character` stands, ends at `end`: all of it for standing, nothing for walking on.
+    fn stall_cost(&self, character: &Matcher, end: Vec2) -> f32 {
+        if self.standing_cost_m == 0.0 {
+            return 0.0;
+        }
+        let step_s = character.step_frames as f32 / character.db.fps;
+        let speed = end.distance(ground(character.root_position)) / step_s;
+        self.standing_cost_m * (1.0 - speed / self.walk_speed).max(0.0)
     }
 
     /// The velocity (world) down the way left from where `m` stands `t` s from now: towards

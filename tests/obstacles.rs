@@ -812,38 +812,39 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
     let mut obs = vec![0.0; env.observation_spec().size()];
     // Proposals of walking towards a goal 8 m ahead, away from it, and standing: their costs
     // with nothing in the way, and with a wall across the way ahead.
-    let mut costs_among = |scripted: &ScriptedConfig, boxes: Vec<MovingBox>, stood_s: f32| {
-        env.reset(4, &mut obs);
-        env.boxes.clear();
-        let mut stand = [0f32; 12];
-        for _ in 0..(stood_s / env.inner.step_seconds()).round() as usize {
-            trajectory_towards(&env.inner.matcher, Vec3::ZERO, scripted, &mut stand);
-            env.step(&stand, &mut obs);
-        }
-        let (rotation, _, world) = character_frame(&env);
-        let goal = world(Vec2::new(0.0, 8.0));
-        env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
-        // (Boxes given in the character's frame: x left, y forward.)
-        let to_world = |b: &MovingBox| MovingBox {
-            center: world(b.center),
-            axis: world(b.center + b.axis) - world(b.center),
-            ..*b
+    let mut costs_among =
+        |scripted: &ScriptedConfig, boxes: Vec<MovingBox>, stood_s: f32, goal_m: f32| {
+            env.reset(4, &mut obs);
+            env.boxes.clear();
+            let mut stand = [0f32; 12];
+            for _ in 0..(stood_s / env.inner.step_seconds()).round() as usize {
+                trajectory_towards(&env.inner.matcher, Vec3::ZERO, scripted, &mut stand);
+                env.step(&stand, &mut obs);
+            }
+            let (rotation, _, world) = character_frame(&env);
+            let goal = world(Vec2::new(0.0, goal_m));
+            env.inner.goal = Vec3::new(goal.x, 0.0, goal.y);
+            // (Boxes given in the character's frame: x left, y forward.)
+            let to_world = |b: &MovingBox| MovingBox {
+                center: world(b.center),
+                axis: world(b.center + b.axis) - world(b.center),
+                ..*b
+            };
+            env.boxes = boxes.iter().map(to_world).collect();
+            let ahead = rotation * Vec3::new(0.0, 0.0, 1.3);
+            let mut queries = vec![0.0; 36];
+            for (q, v) in queries
+                .chunks_exact_mut(12)
+                .zip([ahead, -ahead, Vec3::ZERO])
+            {
+                trajectory_towards(&env.inner.matcher, v, scripted, q);
+            }
+            let mut costs = [0f32; 3];
+            assert!(!env.query_costs_seeing(scripted, Sight::Sensor, &queries, &mut costs));
+            assert!(env.query_costs_seeing(scripted, Sight::All, &queries, &mut costs));
+            costs
         };
-        env.boxes = boxes.iter().map(to_world).collect();
-        let ahead = rotation * Vec3::new(0.0, 0.0, 1.3);
-        let mut queries = vec![0.0; 36];
-        for (q, v) in queries
-            .chunks_exact_mut(12)
-            .zip([ahead, -ahead, Vec3::ZERO])
-        {
-            trajectory_towards(&env.inner.matcher, v, scripted, q);
-        }
-        let mut costs = [0f32; 3];
-        assert!(!env.query_costs_seeing(scripted, Sight::Sensor, &queries, &mut costs));
-        assert!(env.query_costs_seeing(scripted, Sight::All, &queries, &mut costs));
-        costs
-    };
-    let open = costs_among(&scripted, Vec::new(), 0.0);
+    let open = costs_among(&scripted, Vec::new(), 0.0, 8.0);
     let [towards, away, stand] = open;
     assert!(towards + 0.5 < stand && towards + 0.5 < away, "{open:?}");
     // A wall 1.2 m ahead across the way, 3 m wide (the box's axis along the character's left).
@@ -853,31 +854,34 @@ fn the_teacher_judges_a_policys_proposals_by_where_they_lead() {
         half_extents: Vec2::new(1.5, 0.2),
         velocity: Vec2::ZERO,
     };
-    let walled = costs_among(&scripted, vec![wall], 0.0);
+    let walled = costs_among(&scripted, vec![wall], 0.0, 8.0);
     assert!(
         walled[0] > towards + 1.0,
         "open {open:?}, walled {walled:?}"
     );
     // A cost of standing: for a character that has stood for 2 s, the proposal whose first
     // step stands pays all of it (a start from a stand is slow too, so no proposal pays
-    // more); for one walking (as the episode starts), walking on pays nothing.
+    // more); for one walking (as the episode starts), walking on pays nothing; at the goal
+    // (a game's character waiting for the next), standing pays nothing.
     let stalling = ScriptedConfig {
         standing_cost_m: 1.0,
         ..scripted
     };
-    let mut extra = |stood_s| {
+    let mut extra = |stood_s, goal_m| {
         let (plain, priced) = (
-            costs_among(&scripted, Vec::new(), stood_s),
-            costs_among(&stalling, Vec::new(), stood_s),
+            costs_among(&scripted, Vec::new(), stood_s, goal_m),
+            costs_among(&stalling, Vec::new(), stood_s, goal_m),
         );
         let extra: Vec<f32> = priced.iter().zip(plain).map(|(p, o)| p - o).collect();
         extra
     };
-    let stood = extra(2.0);
+    let stood = extra(2.0, 8.0);
     assert!((0.9..=1.0).contains(&stood[2]), "standing pays {stood:?}");
     assert!(stood.iter().all(|e| (0.0..=1.0).contains(e)), "{stood:?}");
-    let walking = extra(0.0);
+    let walking = extra(0.0, 8.0);
     assert_eq!(walking[0], 0.0, "walking on pays {walking:?}");
+    let arrived = extra(2.0, 0.0);
+    assert_eq!(arrived, [0.0; 3], "at the goal {arrived:?}");
 }
 
 #[test]

@@ -49,8 +49,9 @@ pub struct ScriptedConfig {
     /// sampled planner's one play-out of `horizon_s`.
     pub lookahead_steps: usize,
     /// Look-ahead planner: metres a plan pays whose first step, played on the database,
-    /// stands, less the faster it goes (nothing from `walk_speed` up). Where waiting and
-    /// walking on reach the goal about as soon, the character walks on.
+    /// stands, less the faster it goes (nothing from `walk_speed` up), beyond the
+    /// look-ahead's walk of the goal. Where waiting and walking on reach the goal about as
+    /// soon, the character walks on.
     pub standing_cost_m: f32,
     /// Look-ahead planner with a route (`task.route_points`): metres of cost a candidate pays
     /// for heading against the route's way (half at right angles, and for standing), so that

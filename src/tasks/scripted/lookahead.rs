@@ -187,7 +187,7 @@ impl ScriptedConfig {
             1,
             &mut outcome,
         );
-        let stall = self.stall_cost(character, outcome.end);
+        let stall = self.stall_cost(character, outcome.end, world);
         if outcome.hit_s.is_some() || outcome.arrived_s.is_some() || self.lookahead_steps == 0 {
             return self.outcome_cost(&outcome, world, to_go) + stall;
         }
@@ -225,12 +225,16 @@ impl ScriptedConfig {
 
     /// What a plan pays ([`ScriptedConfig::standing_cost_m`]) whose first step, from where
     /// `character` stands, ends at `end`: all of it for standing, nothing for walking on.
-    fn stall_cost(&self, character: &Matcher, end: Vec2) -> f32 {
-        if self.standing_cost_m == 0.0 {
+    /// Nothing either within the look-ahead's walk of the goal, where the plans see the
+    /// arrival itself and a game's character waits for its next goal.
+    fn stall_cost(&self, character: &Matcher, end: Vec2, world: &BoxWorld) -> f32 {
+        let at = ground(character.root_position);
+        let step_s = character.step_frames as f32 / character.db.fps;
+        let near = self.walk_speed * (self.lookahead_steps + 1) as f32 * step_s;
+        if self.standing_cost_m == 0.0 || at.distance(world.goal) < near {
             return 0.0;
         }
-        let step_s = character.step_frames as f32 / character.db.fps;
-        let speed = end.distance(ground(character.root_position)) / step_s;
+        let speed = end.distance(at) / step_s;
         self.standing_cost_m * (1.0 - speed / self.walk_speed).max(0.0)
     }
 

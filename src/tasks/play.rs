@@ -44,9 +44,10 @@ pub struct PlayConfig {
     /// teacher's `scripted.seeing_margin_m`, which teaches with more room than a choice
     /// among finished proposals needs).
     pub lookahead_margin_m: f32,
-    /// `lookahead`: metres a proposal pays whose next step, played on the database, stands
-    /// (as `scripted.standing_cost_m`, which the teacher keeps): where waiting and walking on
-    /// reach the goal about as soon, the character walks on.
+    /// `lookahead`: metres a proposal pays whose next step, played on the database, stands,
+    /// beyond the look-ahead's walk of the goal (as `scripted.standing_cost_m`, which the
+    /// teacher keeps at 0): where waiting and walking on reach the goal about as soon, the
+    /// character walks on.
     pub standing_cost_m: f32,
 }
 

@@ -85,6 +85,11 @@ impl Matcher {
         self.root_rotation * delta * self.db.fps
     }
 
+    /// Seconds of one control step (`step_frames` frames).
+    pub fn step_seconds(&self) -> f32 {
+        self.step_frames as f32 / self.db.fps
+    }
+
     /// Yaw rate of the root at the current frame (rad/s, positive = turning left, towards +X).
     pub fn root_yaw_rate(&self) -> f32 {
         let (_, turn) = self.db.root_delta(self.frame);

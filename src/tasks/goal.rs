@@ -148,7 +148,7 @@ impl GoalEnv {
 
     /// Seconds of one step.
     pub fn step_seconds(&self) -> f32 {
-        self.matcher.step_frames as f32 / self.matcher.db.fps
+        self.matcher.step_seconds()
     }
 
     pub fn distance_to_goal(&self) -> f32 {

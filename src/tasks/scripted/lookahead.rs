@@ -229,7 +229,7 @@ impl ScriptedConfig {
     /// arrival itself and a game's character waits for its next goal.
     fn stall_cost(&self, character: &Matcher, end: Vec2, world: &BoxWorld) -> f32 {
         let at = ground(character.root_position);
-        let step_s = character.step_frames as f32 / character.db.fps;
+        let step_s = character.step_seconds();
         let near = self.walk_speed * (self.lookahead_steps + 1) as f32 * step_s;
         if self.standing_cost_m == 0.0 || at.distance(world.goal) < near {
             return 0.0;
@@ -252,7 +252,7 @@ impl ScriptedConfig {
         let wanted =
             self.desired_velocity(m.root_position, Vec3::new(world.goal.x, 0.0, world.goal.y));
         let speed = wanted.length();
-        let step_s = m.step_frames as f32 / m.db.fps;
+        let step_s = m.step_seconds();
         let later = t + step_s;
         let mut best = (to_go(at, later).unwrap_or(f32::INFINITY), Vec3::ZERO);
         for k in 0..DESCENT_HEADINGS {

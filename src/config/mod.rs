@@ -228,6 +228,17 @@ mod tests {
         let e = Experiment::from_toml_str("", "x.toml", &["task.success_radius_m=-1".into()])
             .unwrap_err();
         assert!(e.contains("task.success_radius_m"), "{e}");
+        for (set, key) in [
+            ("task.contact_rays=65", "task.contact_rays"),
+            (
+                "task.contact_speeds_m_s=[1, -1]",
+                "task.contact_speeds_m_s[1]",
+            ),
+            ("task.contact_horizon_s=0", "task.contact_horizon_s"),
+        ] {
+            let e = Experiment::from_toml_str("", "x.toml", &[set.into()]).unwrap_err();
+            assert!(e.contains(key), "{e}");
+        }
         let e = Experiment::from_toml_str("[task\n", "x.toml", &[]).unwrap_err();
         assert!(e.starts_with("x.toml:1:"), "{e}");
         let e = Experiment::from_toml_str("", "x.toml", &["motion.bvh_dir=/no/such/dir".into()])

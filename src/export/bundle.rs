@@ -169,6 +169,21 @@ pub fn observation_parts(task: &TaskConfig, spec: &ObservationSpec) -> Vec<Obser
             ),
         );
     }
+    if task.contact_rays > 0 && spec.grid.is_some() {
+        push(
+            "contact",
+            2 * task.contact_rays,
+            format!(
+                "the time to contact along {} headings from straight ahead towards the left, at \
+                 {} then {} m/s: how soon walking straight that way would touch a box, over {} \
+                 s, as a fraction of it (1: free)",
+                task.contact_rays,
+                task.contact_speeds_m_s[0],
+                task.contact_speeds_m_s[1],
+                task.contact_horizon_s
+            ),
+        );
+    }
     let _ = at;
     parts
 }

@@ -681,15 +681,24 @@ struct Level {
 
 impl Level {
     /// How near (m) a still box must be to matter: within the route's window (which moves
-    /// with the character) where the policy sees a route, else the sensor's square, and the
-    /// walk until the next gathering.
+    /// with the character) where the policy sees a route, else the sensor's square or the
+    /// contact rays' walk, whichever is farther, and the walk until the next gathering.
     fn reach(config: &crate::tasks::TaskConfig) -> f32 {
         let half = if config.route_points > 0 {
             config.area_size / 2.0
         } else {
             config.sensor_size_m / 2.0
         };
-        half * std::f32::consts::SQRT_2 + LEVEL_REFRESH_M + config.character_radius_m
+        let rays = if config.contact_rays > 0 {
+            let fastest = config
+                .contact_speeds_m_s
+                .iter()
+                .fold(0.0f32, |a, &s| a.max(s));
+            fastest * config.contact_horizon_s
+        } else {
+            0.0
+        };
+        (half * std::f32::consts::SQRT_2).max(rays) + LEVEL_REFRESH_M + config.character_radius_m
     }
 
     /// Gathers the boxes near `at` again if the level is new or the character has walked
@@ -718,5 +727,30 @@ impl Level {
         for (local, b) in self.boxes.iter_mut().zip(&self.world) {
             local.center = (b.center.as_dvec2() - anchor).as_vec2();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tasks::TaskConfig;
+
+    #[test]
+    fn a_level_gathers_the_boxes_the_contact_rays_walk_to() {
+        let sensor = TaskConfig {
+            sensor_size_m: 6.0,
+            route_points: 0,
+            ..TaskConfig::default()
+        };
+        let rays = TaskConfig {
+            contact_rays: 16,
+            contact_speeds_m_s: [1.3, 3.0],
+            contact_horizon_s: 2.0,
+            ..sensor.clone()
+        };
+        // The sensor's corner is 4.2 m away; the fastest ray walks 6 m in its horizon.
+        let slack = LEVEL_REFRESH_M + sensor.character_radius_m;
+        assert!((Level::reach(&sensor) - (3.0 * std::f32::consts::SQRT_2 + slack)).abs() < 1e-5);
+        assert!((Level::reach(&rays) - (6.0 + slack)).abs() < 1e-5);
     }
 }

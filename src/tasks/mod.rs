@@ -157,6 +157,13 @@ pub struct TaskConfig {
     /// 0 (the default): the sensor alone, as in the paper. Needs `path_progress`.
     pub route_points: usize,
     pub route_spacing_m: f32,
+    /// Obstacle task: the policy also sees, after the route, the time to contact along this
+    /// many headings at each of `contact_speeds_m_s` (see [`obstacles::contact`]): how soon
+    /// walking straight that way would touch a box moving on as it moves, over
+    /// `contact_horizon_s`, as a fraction of it (1: free). 0 (the default): not seen.
+    pub contact_rays: usize,
+    pub contact_speeds_m_s: [f32; 2],
+    pub contact_horizon_s: f32,
     /// Obstacle task: one more sensor channel, a memory of what the sensor has seen (see
     /// [`seen_map::SeenMap`]): `sensor_cells` x `sensor_cells` over this many metres around
     /// the character in its frame, each cell the most occupied place seen in it, faded over
@@ -207,6 +214,9 @@ impl Default for TaskConfig {
             critic_inputs: false,
             route_points: 0,
             route_spacing_m: 1.0,
+            contact_rays: 0,
+            contact_speeds_m_s: [1.3, 3.0],
+            contact_horizon_s: 2.0,
             memory_size_m: 0.0,
             memory_fade_s: 10.0,
             observe_previous_query: false,
@@ -245,6 +255,9 @@ pub const RANGES: &[Range] = &[
     Range::closed("sensor_second_channel_s", -5.0, 5.0),
     Range::closed("route_points", 0.0, 32.0),
     Range::above("route_spacing_m", 0.0, 10.0),
+    Range::closed("contact_rays", 0.0, 64.0),
+    Range::closed("contact_speeds_m_s", 0.0, 10.0),
+    Range::above("contact_horizon_s", 0.0, 10.0),
     Range::closed("memory_size_m", 0.0, 100.0),
     Range::above("memory_fade_s", 0.0, 1000.0),
 ];

@@ -4,7 +4,8 @@
 //! `sensor_second_channel_s` ahead; with `task.sensor_velocity` two velocity channels after
 //! them; with `task.memory_size_m` the memory of what was seen last), then the goal task's state (17 numbers, 29 with `task.observe_previous_query`), then
 //! with `task.route_points` the route to the goal (x, z of each point in the character's
-//! frame), then with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network
+//! frame), then with `task.contact_rays` the time to contact along rays ([`contact`]), then
+//! with `task.critic_inputs` the [`CRITIC_INPUTS`] that only the value network
 //! reads. A
 //! collision of the character's circle (`character_radius_m` around the root) with a box ends
 //! the episode with a large penalty (see [`GoalEnv::judge`]). With `task.boxes_yield` (the
@@ -12,6 +13,7 @@
 //! the character walking into a box.
 
 pub mod boxes;
+pub mod contact;
 mod layout;
 pub mod path_field;
 pub mod reachability;
@@ -28,6 +30,7 @@ use crate::rl::env::{Env, ObservationSpec, Step};
 use crate::tasks::baseline::STANDING_SPEED_M_PER_S;
 use crate::tasks::goal::GoalEnv;
 use crate::tasks::obstacles::boxes::{left_of, BoxMotion, BoxRules, MovingBox, SensorGrid};
+use crate::tasks::obstacles::contact::ContactRays;
 use crate::tasks::obstacles::path_field::PathField;
 use crate::tasks::obstacles::seen_map::SeenMap;
 use crate::tasks::obstacles::space_time::SpaceTimeField;
@@ -273,9 +276,21 @@ impl ObstacleEnv {
         &self.second
     }
 
-    /// Length of the state: the goal task's, then the route's points.
+    /// Length of the state: the goal task's, then the route's points, then the rays' times
+    /// to contact.
     pub fn state_size(&self) -> usize {
-        self.inner.state_size() + 2 * self.config().route_points
+        self.inner.state_size() + 2 * self.config().route_points + self.contact_rays().len()
+    }
+
+    /// The rays of `task.contact_rays`.
+    pub fn contact_rays(&self) -> ContactRays {
+        let c = self.config();
+        ContactRays {
+            rays: c.contact_rays,
+            speeds: c.contact_speeds_m_s,
+            horizon_s: c.contact_horizon_s,
+            radius: c.character_radius_m,
+        }
     }
 
     /// Traces [`Self::route`] from the character down the path distances, as last solved
@@ -379,14 +394,22 @@ impl ObstacleEnv {
         let state = self.state_size();
         let m = &self.inner.matcher;
         let spacing = self.config().route_spacing_m;
-        let route = &mut obs[at + goal_state..at + state];
+        let route_end = at + goal_state + 2 * self.config().route_points;
         observe_ahead(
             &self.route,
             0.0,
             spacing,
             m.root_position,
             m.root_rotation,
-            route,
+            &mut obs[at + goal_state..route_end],
+        );
+        let forward = ground(m.root_rotation * Vec3::Z).normalize_or(Vec2::Y);
+        let position = ground(m.root_position);
+        self.contact_rays().observe(
+            &self.boxes,
+            position,
+            forward,
+            &mut obs[route_end..at + state],
         );
         if self.config().critic_inputs {
             self.observe_critic(&mut obs[at + state..at + state + CRITIC_INPUTS]);
@@ -532,17 +555,19 @@ impl Env for ObstacleEnv {
 
     /// The goal task's mirror, each sensor grid's columns (x in the character frame)
     /// reversed, the x-velocity channel, the route points' x and the critic's way direction's
-    /// x negated.
+    /// x negated, the contact rays turned the other way.
     fn mirror(&self, obs: &mut [f32], action: &mut [f32]) -> bool {
         let cells = self.config().sensor_cells;
         let grid = self.grid_channels() * cells * cells;
         let (grids, rest) = obs.split_at_mut(grid);
         let (state, critic) = rest.split_at_mut(self.state_size());
-        let (goal_state, route) = state.split_at_mut(self.inner.state_size());
+        let (goal_state, rest) = state.split_at_mut(self.inner.state_size());
         if !self.inner.mirror(goal_state, action) {
             return false;
         }
+        let (route, contact) = rest.split_at_mut(2 * self.config().route_points);
         route.iter_mut().step_by(2).for_each(|x| *x = -*x);
+        self.contact_rays().mirror(contact);
         grids.chunks_mut(cells).for_each(|row| row.reverse());
         if self.config().sensor_velocity {
             let x = self.config().sensor_channels * cells * cells;

@@ -47,14 +47,16 @@ fn collisions_tell_walking_into_a_box_from_being_run_over() {
 
 #[test]
 fn the_mirror_of_an_observation_is_the_observation_of_the_mirrored_world() {
-    mirrors_as_the_mirrored_world(false);
-    mirrors_as_the_mirrored_world(true);
+    mirrors_as_the_mirrored_world(false, 0);
+    mirrors_as_the_mirrored_world(true, 0);
+    mirrors_as_the_mirrored_world(false, 8);
 }
 
-/// With `sensor_velocity` or without.
-fn mirrors_as_the_mirrored_world(sensor_velocity: bool) {
+/// With `sensor_velocity` or without, and `contact_rays`.
+fn mirrors_as_the_mirrored_world(sensor_velocity: bool, contact_rays: usize) {
     let mut env = obstacle_env(TaskConfig {
         sensor_velocity,
+        contact_rays,
         ..obstacle_task()
     });
     env.reset_episode(&mut ChaCha8Rng::seed_from_u64(3));
@@ -114,6 +116,14 @@ fn mirrors_as_the_mirrored_world(sensor_velocity: bool) {
     assert!((mirrored[goal] + seen[goal]).abs() < 1e-6);
     assert!((mirrored[goal] - seen_mirrored[goal]).abs() < 1e-4);
     assert!((mirrored[goal + 1] - seen_mirrored[goal + 1]).abs() < 1e-4);
+    // The rays (the state's end): some meet a box, and mirror as the world does.
+    let contact = size - 2 * contact_rays..size;
+    assert!(contact.is_empty() || seen[contact.clone()].iter().any(|&t| t < 1.0));
+    let rays_agree = mirrored[contact.clone()]
+        .iter()
+        .zip(&seen_mirrored[contact])
+        .all(|(a, b)| (a - b).abs() < 1e-5);
+    assert!(rays_agree, "contact rays");
     // A mirror twice is the identity.
     assert!(env.mirror(&mut mirrored, &mut action));
     let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);

@@ -172,7 +172,7 @@ pub fn observation_parts(task: &TaskConfig, spec: &ObservationSpec) -> Vec<Obser
     if task.contact_rays > 0 && spec.grid.is_some() {
         push(
             "contact",
-            2 * task.contact_rays,
+            crate::tasks::obstacles::contact::ContactRays::of(task).len(),
             format!(
                 "the time to contact along {} headings from straight ahead towards the left, at \
                  {} then {} m/s: how soon walking straight that way would touch a box, over {} \

@@ -94,6 +94,9 @@ fn enters_circle(q: Vec2, w: Vec2, radius: f32) -> Option<f32> {
     Some((-b - (b * b - a * c).sqrt()) / a)
 }
 
+/// Most headings per speed (`task.contact_rays`' range).
+pub const MAX_RAYS: usize = 64;
+
 /// The rays' headings and speeds, and how far ahead they look.
 #[derive(Debug, Clone, Copy)]
 pub struct ContactRays {
@@ -105,6 +108,24 @@ pub struct ContactRays {
 }
 
 impl ContactRays {
+    /// The rays `task` asks for, around a character of its `character_radius_m`.
+    pub fn of(task: &crate::tasks::TaskConfig) -> ContactRays {
+        ContactRays {
+            rays: task.contact_rays,
+            speeds: task.contact_speeds_m_s,
+            horizon_s: task.contact_horizon_s,
+            radius: task.character_radius_m,
+        }
+    }
+
+    /// How far (m) the fastest ray walks within the horizon; 0 with no rays.
+    pub fn walk_m(&self) -> f32 {
+        if self.is_empty() {
+            return 0.0;
+        }
+        self.speeds.iter().fold(0.0f32, |a, &s| a.max(s)) * self.horizon_s
+    }
+
     /// Numbers written by [`Self::observe`].
     pub fn len(&self) -> usize {
         self.rays * self.speeds.len()
@@ -120,19 +141,22 @@ impl ContactRays {
     pub fn observe(&self, boxes: &[MovingBox], at: Vec2, forward: Vec2, out: &mut [f32]) {
         out.fill(1.0);
         let left = left_of(forward);
-        let fastest = self.speeds.iter().fold(0.0f32, |a, &s| a.max(s));
+        let mut headings = [Vec2::ZERO; MAX_RAYS];
+        for (k, heading) in headings.iter_mut().take(self.rays).enumerate() {
+            let angle = k as f32 / self.rays as f32 * std::f32::consts::TAU;
+            *heading = forward * angle.cos() + left * angle.sin();
+        }
         for b in boxes {
             // Cheap rejection: out of reach of the fastest ray within the horizon.
             let reach = b.bounding_radius()
                 + self.radius
-                + (fastest + b.velocity.length()) * self.horizon_s;
+                + self.walk_m()
+                + b.velocity.length() * self.horizon_s;
             if b.center.distance_squared(at) > reach * reach {
                 continue;
             }
             for (s, &speed) in self.speeds.iter().enumerate() {
-                for k in 0..self.rays {
-                    let angle = k as f32 / self.rays as f32 * std::f32::consts::TAU;
-                    let heading = forward * angle.cos() + left * angle.sin();
+                for (k, &heading) in headings.iter().take(self.rays).enumerate() {
                     let slot = &mut out[s * self.rays + k];
                     if let Some(t) =
                         time_to_contact(b, at, heading * speed, self.radius, self.horizon_s)

@@ -284,13 +284,7 @@ impl ObstacleEnv {
 
     /// The rays of `task.contact_rays`.
     pub fn contact_rays(&self) -> ContactRays {
-        let c = self.config();
-        ContactRays {
-            rays: c.contact_rays,
-            speeds: c.contact_speeds_m_s,
-            horizon_s: c.contact_horizon_s,
-            radius: c.character_radius_m,
-        }
+        ContactRays::of(self.config())
     }
 
     /// Traces [`Self::route`] from the character down the path distances, as last solved

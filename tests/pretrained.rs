@@ -55,7 +55,7 @@ fn the_shipped_obstacle_policy_reaches_its_readme_figure() {
 #[test]
 fn the_shipped_route_policy_reaches_its_readme_figure() {
     // Its proposals chosen by the look-ahead (`[play]`): 0.967 on 1,000 episodes (README:
-    // 0.967, the mean of three training seeds too);
+    // 0.966, the mean of three training seeds);
     // 100 episodes vary by about 0.03 at that rate, and another CPU moves a run's figures
     // by about as much again.
     let success = check("navigate", 100);
@@ -75,7 +75,10 @@ fn the_shipped_level_policy_reaches_its_figure_among_moving_boxes() {
 
 #[test]
 fn the_shipped_path_policy_follows_its_paths() {
-    // README: 0.995 on 1,000 random paths (1.00 smooth, 0.99 with corners).
+    // docs/results.md: 0.995 on 1,000 random paths (1.00 smooth, 0.99 with corners).
     let success = check("path", 100);
-    assert!(success >= 0.95, "success {success} (README: 0.995)");
+    assert!(
+        success >= 0.95,
+        "success {success} (docs/results.md: 0.995)"
+    );
 }

@@ -689,15 +689,7 @@ impl Level {
         } else {
             config.sensor_size_m / 2.0
         };
-        let rays = if config.contact_rays > 0 {
-            let fastest = config
-                .contact_speeds_m_s
-                .iter()
-                .fold(0.0f32, |a, &s| a.max(s));
-            fastest * config.contact_horizon_s
-        } else {
-            0.0
-        };
+        let rays = crate::tasks::obstacles::contact::ContactRays::of(config).walk_m();
         (half * std::f32::consts::SQRT_2).max(rays) + LEVEL_REFRESH_M + config.character_radius_m
     }
 

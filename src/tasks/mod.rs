@@ -255,7 +255,7 @@ pub const RANGES: &[Range] = &[
     Range::closed("sensor_second_channel_s", -5.0, 5.0),
     Range::closed("route_points", 0.0, 32.0),
     Range::above("route_spacing_m", 0.0, 10.0),
-    Range::closed("contact_rays", 0.0, 64.0),
+    Range::closed("contact_rays", 0.0, obstacles::contact::MAX_RAYS as f64),
     Range::closed("contact_speeds_m_s", 0.0, 10.0),
     Range::above("contact_horizon_s", 0.0, 10.0),
     Range::closed("memory_size_m", 0.0, 100.0),

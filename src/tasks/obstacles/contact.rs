@@ -141,6 +141,7 @@ impl ContactRays {
     pub fn observe(&self, boxes: &[MovingBox], at: Vec2, forward: Vec2, out: &mut [f32]) {
         out.fill(1.0);
         let left = left_of(forward);
+        let walk = self.walk_m();
         let mut headings = [Vec2::ZERO; MAX_RAYS];
         for (k, heading) in headings.iter_mut().take(self.rays).enumerate() {
             let angle = k as f32 / self.rays as f32 * std::f32::consts::TAU;
@@ -148,10 +149,8 @@ impl ContactRays {
         }
         for b in boxes {
             // Cheap rejection: out of reach of the fastest ray within the horizon.
-            let reach = b.bounding_radius()
-                + self.radius
-                + self.walk_m()
-                + b.velocity.length() * self.horizon_s;
+            let reach =
+                b.bounding_radius() + self.radius + walk + b.velocity.length() * self.horizon_s;
             if b.center.distance_squared(at) > reach * reach {
                 continue;
             }
